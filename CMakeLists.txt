@@ -1,0 +1,113 @@
+cmake_minimum_required(VERSION 3.25)
+project(spiral VERSION 0.1.0 LANGUAGES CXX)
+
+# Spiral: low-thrust trajectory optimization by differential dynamic programming
+# (J. D. Aziz, 2018, ch. 3-7) with a basin-hopping search and an SQLite archive.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+option(SPIRAL_NATIVE "Tune for this machine's CPU (-march=native)" OFF)
+option(SPIRAL_TESTS "Build the Catch2 tests" ON)
+option(SPIRAL_BENCH "Build the benchmarks" ON)
+option(SPIRAL_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+
+if(SPIRAL_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(SPIRAL_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(TBB REQUIRED)
+find_package(Boost 1.74 REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ERFA REQUIRED IMPORTED_TARGET erfa)
+pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
+
+# ddp/: the solver. Depends on Eigen and OpenMP only; knows no astrodynamics.
+file(GLOB SPIRAL_DDP_SRC CONFIGURE_DEPENDS ddp/src/*.cpp)
+add_library(spiral_ddp ${SPIRAL_DDP_SRC})
+target_include_directories(spiral_ddp PUBLIC ddp/include)
+target_link_libraries(spiral_ddp PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
+
+# problems/: integrators, dynamics, ephemerides, units, configs, problem builders.
+file(GLOB SPIRAL_PROBLEMS_SRC CONFIGURE_DEPENDS problems/src/*.cpp)
+add_library(spiral_problems ${SPIRAL_PROBLEMS_SRC})
+target_include_directories(spiral_problems PUBLIC problems/include)
+target_link_libraries(spiral_problems PUBLIC spiral_ddp PkgConfig::ERFA PkgConfig::TOMLPP
+                      nlohmann_json::nlohmann_json fmt::fmt)
+
+# archive/: SQLite storage of solutions. Knows solutions, not solvers.
+file(GLOB SPIRAL_ARCHIVE_SRC CONFIGURE_DEPENDS archive/src/*.cpp)
+if(SPIRAL_ARCHIVE_SRC)
+  add_library(spiral_archive ${SPIRAL_ARCHIVE_SRC})
+  target_include_directories(spiral_archive PUBLIC archive/include)
+  target_link_libraries(spiral_archive PUBLIC SQLite::SQLite3 nlohmann_json::nlohmann_json fmt::fmt)
+endif()
+
+# mbh/: monotonic basin hopping over a problem interface.
+file(GLOB SPIRAL_MBH_SRC CONFIGURE_DEPENDS mbh/src/*.cpp)
+if(SPIRAL_MBH_SRC)
+  add_library(spiral_mbh ${SPIRAL_MBH_SRC})
+  target_include_directories(spiral_mbh PUBLIC mbh/include)
+  target_link_libraries(spiral_mbh PUBLIC spiral_ddp TBB::tbb Boost::boost)
+endif()
+
+# tools/: the spiral program wires everything together.
+file(GLOB SPIRAL_TOOL_SRC CONFIGURE_DEPENDS tools/spiral/*.cpp)
+add_executable(spiral ${SPIRAL_TOOL_SRC})
+target_link_libraries(spiral PRIVATE spiral_problems CLI11::CLI11 fmt::fmt)
+if(TARGET spiral_archive)
+  target_link_libraries(spiral PRIVATE spiral_archive)
+endif()
+if(TARGET spiral_mbh)
+  target_link_libraries(spiral PRIVATE spiral_mbh)
+endif()
+
+if(SPIRAL_BENCH)
+  file(GLOB SPIRAL_BENCH_SRC CONFIGURE_DEPENDS tools/bench/*.cpp)
+  foreach(src ${SPIRAL_BENCH_SRC})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE spiral_problems fmt::fmt)
+  endforeach()
+endif()
+
+if(SPIRAL_TESTS)
+  enable_testing()
+  find_package(Catch2 2 REQUIRED)
+  include(Catch)
+  file(GLOB SPIRAL_TEST_SRC CONFIGURE_DEPENDS tests/*_test.cpp)
+  add_executable(spiral_tests tests/main.cpp ${SPIRAL_TEST_SRC})
+  target_include_directories(spiral_tests PRIVATE tests)
+  target_link_libraries(spiral_tests PRIVATE spiral_problems Catch2::Catch2)
+  if(TARGET spiral_archive)
+    target_link_libraries(spiral_tests PRIVATE spiral_archive)
+  endif()
+  if(TARGET spiral_mbh)
+    target_link_libraries(spiral_tests PRIVATE spiral_mbh)
+  endif()
+  target_compile_definitions(spiral_tests PRIVATE
+    SPIRAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SPIRAL_BINARY="$<TARGET_FILE:spiral>")
+  add_dependencies(spiral_tests spiral)
+  catch_discover_tests(spiral_tests PROPERTIES TIMEOUT 900)
+endif()
+
+message(STATUS "Spiral ${PROJECT_VERSION}: ${CMAKE_BUILD_TYPE}, native=${SPIRAL_NATIVE}, "
+               "tests=${SPIRAL_TESTS}, bench=${SPIRAL_BENCH}, sanitize=${SPIRAL_SANITIZE}, "
+               "OpenMP ${OpenMP_CXX_VERSION}, TBB ${TBB_VERSION}, Eigen ${Eigen3_VERSION}")
