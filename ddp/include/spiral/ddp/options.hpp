@@ -1,0 +1,65 @@
+// Options and outcome of a DDP solve, as plain structs (cf. Ceres Solver::Options
+// and Summary). Defaults are those used for the thesis' Earth-Mars case.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace spiral::ddp {
+
+struct Options {
+  int max_iterations = 2000;
+  double time_limit_s = 0.0;              // 0: none
+  double feasibility_tolerance = 1e-8;    // on ||psi|| (problem units), sec. 3.7
+  double optimality_tolerance = 1e-9;     // on |ER_0,0| (eq. 3.39), sec. 3.7
+  // Trust region (eq. 3.38, 3.40): radius on ||D du||, ||D dlambda||, ||D dw||.
+  double trust_region_initial = 0.1;
+  double trust_region_min = 1e-10;
+  double trust_region_max = 10.0;
+  double trust_region_kappa = 0.5;        // kappa of eq. 3.40
+  double trust_region_epsilon = 0.5;      // epsilon_1 of eq. 3.40: accept rho in [1-eps, 1+eps]
+  // Penalty matrix Sigma (eq. 3.8), diagonal; one entry per constraint, or one
+  // entry used for all. Held constant over the iterations (sec. 3.4).
+  std::vector<double> penalty = {1.0};
+  int threads = 0;                        // OpenMP threads for the STM sweep; 0: all
+  bool update_multipliers = true;         // eq. 3.33
+  int max_stall_iterations = 50;          // consecutive rejected iterations at the minimum radius
+
+  // Empty when valid; otherwise a message naming the option and its value.
+  [[nodiscard]] std::string validate() const;
+};
+
+enum class Termination { Converged, IterationLimit, TimeLimit, Stalled, NumericalFailure };
+const char* to_string(Termination t);
+
+struct IterationInfo {
+  int iteration = 0;
+  double cost = 0.0;            // augmented Lagrangian J (eq. 3.9)
+  double objective = 0.0;       // sum of phi_i
+  double constraint_norm = 0.0; // ||psi||
+  double expected_reduction = 0.0;
+  double ratio = 0.0;           // rho (eq. 3.39)
+  double trust_region = 0.0;    // Delta
+  bool accepted = false;
+  double seconds = 0.0;         // since the start of the solve
+};
+
+struct Summary {
+  Termination termination = Termination::NumericalFailure;
+  std::string message;
+  int iterations = 0;
+  int accepted_iterations = 0;
+  double objective = 0.0;
+  double cost = 0.0;
+  double constraint_norm = 0.0;
+  std::vector<Eigen::VectorXd> multipliers;  // lambda_i per phase
+  double total_seconds = 0.0;
+  double stm_seconds = 0.0;       // STM/STT sweeps
+  double backward_seconds = 0.0;  // backward sweeps
+  double forward_seconds = 0.0;   // forward passes
+  [[nodiscard]] bool converged() const { return termination == Termination::Converged; }
+  [[nodiscard]] std::string brief_report() const;
+};
+
+}  // namespace spiral::ddp
