@@ -1,0 +1,721 @@
+// HDDP solver (thesis ch. 3). Notation follows the thesis: the augmented state
+// of a stage is z = [x, u, w] (eq. 3.20), the cost-to-go of a stage is expanded
+// over q = [u, x, w, lambda] (eq. 3.12, 3.25) and the optimal cost-to-go over
+// r = [x, w, lambda] (eq. 3.17b). Every elimination of a block of variables
+// (controls eq. 3.15/3.27, multipliers eq. 3.33/3.35, parameters eq. 3.36/3.37)
+// is the same operation: solve a TRQP for the feed-forward step, form feedback
+// gains from the shifted Hessian, and substitute b = A + K r into the quadratic
+// model. `eliminate_block` implements it once.
+#include <spiral/ddp/solver.hpp>
+#include <spiral/ddp/trqp.hpp>
+
+#include <Eigen/Eigenvalues>
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <ostream>
+#include <stdexcept>
+
+namespace spiral::ddp {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+bool all_finite(const Eigen::Ref<const MatrixXd>& m) { return m.allFinite(); }
+
+// Quadratic model over [b; r]: value offset is tracked by the caller through ER.
+struct Quadratic {
+  VectorXd g;
+  MatrixXd H;
+  void resize(int n) {
+    g.setZero(n);
+    H.setZero(n, n);
+  }
+};
+
+// Solves (S) K_f = R for the free rows, with S symmetric positive semidefinite
+// up to rounding: eigenvalues are floored at a small fraction of the largest so
+// that a singular direction (e.g. steering at zero throttle) gets no feedback
+// instead of an infinite one.
+void solve_gains(const SmallMat& S, const Eigen::Ref<const MatrixXd>& R, double min_curvature, Eigen::Ref<MatrixXd> K) {
+  Eigen::SelfAdjointEigenSolver<SmallMat> es(S);
+  const auto& ev = es.eigenvalues();
+  const double floor = std::max(1e-12 * ev.cwiseAbs().maxCoeff(), 1e-300);
+  SmallMat inv = SmallMat::Zero(S.rows(), S.cols());
+  for (int i = 0; i < ev.size(); ++i) {
+    if (ev[i] > floor)
+      inv.noalias() += (1.0 / std::max(ev[i], min_curvature)) * es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose();
+  }
+  K.noalias() = inv * R;
+}
+
+// Expected reduction ER (eq. 3.27a, 3.35a, 3.37a) and the sum of the absolute
+// values of its contributions. Control and parameter steps predict decreases
+// and multiplier steps (maximizers, eq. 3.33) increases; where they cancel,
+// ER alone says nothing of the model's accuracy, so the acceptance test
+// measures the model error against `scale` (for pure minimization steps this
+// is exactly rho in [1 - eps, 1 + eps] of eq. 3.40).
+struct Reduction {
+  double value = 0.0;
+  double scale = 0.0;
+  void add(double x) {
+    value += x;
+    scale += std::abs(x);
+  }
+};
+
+struct BlockElimination {
+  VectorXd A;  // feed-forward step
+  MatrixXd K;  // feedback on the remaining variables
+};
+
+// Eliminates the leading nb variables b of the model (g, H) over [b; r] by
+// minimizing (or maximizing, for multipliers: eq. 3.33) within the trust
+// region ||b|| <= delta and the box lower <= b <= upper; writes the gains and the
+// model over r alone (eq. 3.27, 3.35, 3.37) and adds the expected reduction
+// of the step (eq. 3.27a, 3.35a, 3.37a). Returns false on numerical failure.
+bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
+                     double delta, BlockElimination& out, Quadratic& rest, Reduction& er) {
+  const int n = static_cast<int>(in.g.size());
+  const int nr = n - nb;
+  if (nb == 0) {
+    rest.g = in.g;
+    rest.H = in.H;
+    return true;
+  }
+  const double sgn = maximize ? -1.0 : 1.0;
+  const auto gb = in.g.head(nb);
+  const auto Hbb = in.H.topLeftCorner(nb, nb);
+  const auto Hbr = in.H.topRightCorner(nb, nr);
+  const VectorXd d = VectorXd::Ones(nb);
+  VectorXd lo(nb), hi(nb);
+  if (lower) lo = *lower; else lo.setConstant(-std::numeric_limits<double>::infinity());
+  if (upper) hi = *upper; else hi.setConstant(std::numeric_limits<double>::infinity());
+  if (!gb.allFinite() || !Hbb.allFinite()) return false;
+
+  const BoundedTrqpResult tr = solve_bounded_trqp(sgn * gb, sgn * Hbb, d, delta, lo, hi);
+  out.A = tr.step.head(nb);
+  if (!out.A.allFinite()) return false;
+
+  // Feedback gains on the free variables from the shifted Hessian (HDDP null-space method).
+  out.K.setZero(nb, nr);
+  int nf = 0;
+  std::array<int, kTrqpMaxDim> free_idx{};
+  for (int i = 0; i < nb; ++i)
+    if (tr.is_free(i)) free_idx[static_cast<std::size_t>(nf++)] = i;
+  if (nf > 0 && nr > 0) {
+    SmallMat S(nf, nf);
+    MatrixXd R(nf, nr);
+    for (int a = 0; a < nf; ++a) {
+      for (int b = 0; b < nf; ++b) S(a, b) = sgn * Hbb(free_idx[a], free_idx[b]);
+      S(a, a) += tr.nu;
+      R.row(a) = -sgn * Hbr.row(free_idx[a]);
+    }
+    MatrixXd Kf(nf, nr);
+    // Curvature below |g_f| / Delta is raised to it for the gains: a direction
+    // flatter than that would have been cut by the trust region had the
+    // gradient pointed along it, and unbounded feedback along nearly singular
+    // directions (steering at low throttle) makes the cost-to-go explode.
+    double gf2 = 0.0;
+    for (int a = 0; a < nf; ++a) gf2 += gb[free_idx[a]] * gb[free_idx[a]];
+    solve_gains(S, R, std::sqrt(gf2) / delta, Kf);
+    for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = Kf.row(a);
+  }
+
+  // Substitute b = A + K r into the model (eq. 3.27b-j in block form). The
+  // cost-to-go is propagated with the trust-region-shifted Hessian
+  // H~ = H + nu D^2 on the free block, the Hessian the gains were computed
+  // from (the thesis' "J_uu positive definite" of sec. 3.5.4): with the plain
+  // H an indefinite stage would add -nu K^T K to V_xx and the sweep blows up
+  // upstream. The expected reduction uses the plain H (eq. 3.27a).
+  const auto gr = in.g.tail(nr);
+  const auto Hrr = in.H.bottomRightCorner(nr, nr);
+  MatrixXd Hs = Hbb;
+  for (int a = 0; a < nf; ++a) Hs(free_idx[a], free_idx[a]) += sgn * tr.nu;
+  const VectorXd HbbA = Hbb * out.A;
+  const VectorXd HsA = Hs * out.A;
+  rest.g.resize(nr);
+  rest.g.noalias() = gr + out.K.transpose() * (gb + HsA) + Hbr.transpose() * out.A;
+  const MatrixXd HbbK = Hs * out.K;
+  rest.H.resize(nr, nr);
+  rest.H.noalias() = Hrr + out.K.transpose() * HbbK;
+  rest.H.noalias() += out.K.transpose() * Hbr;
+  rest.H.noalias() += Hbr.transpose() * out.K;
+  rest.H = 0.5 * (rest.H + rest.H.transpose()).eval();
+  er.add(gb.dot(out.A) + 0.5 * out.A.dot(HbbA));
+  return rest.g.allFinite() && rest.H.allFinite();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------
+// Forward simulation helpers
+
+void forward_simulate(const Problem& problem, Trajectory& traj) {
+  const int M = problem.num_phases();
+  VectorExpansion g0;
+  for (int i = 0; i < M; ++i) {
+    const PhaseDims d = problem.dims(i);
+    auto& ph = traj[static_cast<std::size_t>(i)];
+    ph.x.resize(d.nx, d.stages + 1);
+    problem.initial_state(i, ph.w, g0, false);
+    ph.x.col(0) = g0.value;
+    VectorXd xk(d.nx), uk(d.nu);
+    for (int k = 0; k < d.stages; ++k) {
+      xk = ph.x.col(k);
+      uk = ph.u.col(k);
+      problem.transition(i, k, xk, uk, ph.w, ph.x.col(k + 1));
+    }
+  }
+}
+
+Trajectory make_trajectory(const Problem& problem, const std::vector<VectorXd>& controls_per_phase,
+                           const std::vector<VectorXd>& parameters_per_phase) {
+  const int M = problem.num_phases();
+  if (static_cast<int>(controls_per_phase.size()) != M || static_cast<int>(parameters_per_phase.size()) != M)
+    throw std::invalid_argument("make_trajectory: one control and one parameter vector per phase expected");
+  Trajectory traj(static_cast<std::size_t>(M));
+  for (int i = 0; i < M; ++i) {
+    const PhaseDims d = problem.dims(i);
+    auto& ph = traj[static_cast<std::size_t>(i)];
+    if (controls_per_phase[static_cast<std::size_t>(i)].size() != d.nu ||
+        parameters_per_phase[static_cast<std::size_t>(i)].size() != d.nw)
+      throw std::invalid_argument("make_trajectory: control or parameter size does not match the problem");
+    ph.u = controls_per_phase[static_cast<std::size_t>(i)].replicate(1, d.stages);
+    ph.w = parameters_per_phase[static_cast<std::size_t>(i)];
+    ph.lambda.setZero(d.nc);
+  }
+  forward_simulate(problem, traj);
+  return traj;
+}
+
+// ---------------------------------------------------------------------------
+// Solver implementation
+
+struct Solver::Impl {
+  const Problem& prob;
+  Options opt;
+  int M = 0;
+
+  struct PhaseData {
+    PhaseDims d;
+    int nz = 0, nq = 0, nr = 0, ny = 0;
+    // Per-stage storage, preallocated once (crocoddyl-style model/data split).
+    MatrixXd stm;   // nx x (nz N): d x_{k+1} / d z_k (eq. 3.21a)
+    MatrixXd stt;   // nz x (nx nz N): block (k, i) is d2 x^i_{k+1} / d z_k^2 (eq. 3.21b)
+    MatrixXd ff;    // nu x N: feed-forward A_k (eq. 3.15)
+    MatrixXd fb;    // nu x (nr N): feedback [B_k C_k D_k] on [dx, dw, dlambda] (eq. 3.15)
+    MatrixXd ulo, uhi;  // control bounds, nu x N
+    VectorXd wlo, whi;
+    MatrixXd Lg;    // nz x N stage-cost gradients (if any)
+    MatrixXd LH;    // nz x (nz N) stage-cost Hessians (if any)
+    bool stage_cost = false;
+    // Inter-phase gains (eq. 3.33, 3.36): dlambda = A_l + K_l [dw, prev]; dw = A_w + K_w prev.
+    BlockElimination lam, par;
+    // Expansions at the nominal.
+    VectorExpansion gamma;
+    ScalarExpansion phi;
+    VectorExpansion psi;
+    double Lsum = 0.0;
+  };
+  std::vector<PhaseData> ph;
+  std::vector<Eigen::VectorXd> sigma;  // penalty diagonal per phase
+
+  // Workspaces.
+  ScalarExpansion scratch_phi;
+  VectorExpansion scratch_psi;
+  Quadratic V, Q, tmpq;
+  MatrixXd G, VG;
+
+  Impl(const Problem& p, Options o) : prob(p), opt(std::move(o)) {
+    if (const std::string e = opt.validate(); !e.empty()) throw std::invalid_argument(e);
+    M = prob.num_phases();
+    if (M < 1) throw std::invalid_argument("problem has no phases");
+    ph.resize(static_cast<std::size_t>(M));
+    sigma.resize(static_cast<std::size_t>(M));
+    for (int i = 0; i < M; ++i) {
+      auto& P = ph[static_cast<std::size_t>(i)];
+      P.d = prob.dims(i);
+      const auto& d = P.d;
+      if (d.nx < 1 || d.nu < 0 || d.nw < 0 || d.nc < 0 || d.stages < 1)
+        throw std::invalid_argument("invalid phase dimensions");
+      if (d.nu > kTrqpMaxDim || d.nc > kTrqpMaxDim || d.nw > kTrqpMaxDim)
+        throw std::invalid_argument("too many controls, parameters or constraints for the TRQP");
+      P.nz = d.nz();
+      P.nq = d.nu + d.nx + d.nw + d.nc;
+      P.nr = d.nx + d.nw + d.nc;
+      P.ny = (i + 1 < M) ? d.nx + d.nw + prob.dims(i + 1).nx + prob.dims(i + 1).nw : d.nx + d.nw;
+      const int N = d.stages;
+      P.stm.setZero(d.nx, P.nz * N);
+      P.stt.setZero(P.nz, d.nx * P.nz * N);
+      P.ff.setZero(d.nu, N);
+      P.fb.setZero(d.nu, P.nr * N);
+      P.ulo.resize(d.nu, N);
+      P.uhi.resize(d.nu, N);
+      for (int k = 0; k < N; ++k) prob.control_bounds(i, k, P.ulo.col(k), P.uhi.col(k));
+      P.wlo.resize(d.nw);
+      P.whi.resize(d.nw);
+      prob.parameter_bounds(i, P.wlo, P.whi);
+      P.stage_cost = prob.has_stage_cost(i);
+      if (P.stage_cost) {
+        P.Lg.setZero(P.nz, N);
+        P.LH.setZero(P.nz, P.nz * N);
+      }
+      VectorXd s(d.nc);
+      if (opt.penalty.size() == 1) s.setConstant(opt.penalty[0]);
+      else if (static_cast<int>(opt.penalty.size()) == d.nc)
+        for (int c = 0; c < d.nc; ++c) s[c] = opt.penalty[static_cast<std::size_t>(c)];
+      else
+        throw std::invalid_argument("penalty: expected 1 or " + std::to_string(d.nc) + " entries");
+      sigma[static_cast<std::size_t>(i)] = s;
+    }
+  }
+
+  // y_i = [x_{i,N}, w_i, x_{i+1,0}, w_{i+1}] (eq. 3.10).
+  VectorXd link_vector(const Trajectory& t, int i) const {
+    const auto& P = ph[static_cast<std::size_t>(i)];
+    VectorXd y(P.ny);
+    const auto& a = t[static_cast<std::size_t>(i)];
+    y.head(P.d.nx) = a.x.col(P.d.stages);
+    y.segment(P.d.nx, P.d.nw) = a.w;
+    if (i + 1 < M) {
+      const auto& b = t[static_cast<std::size_t>(i + 1)];
+      y.segment(P.d.nx + P.d.nw, b.x.rows()) = b.x.col(0);
+      y.tail(b.w.size()) = b.w;
+    }
+    return y;
+  }
+
+  struct CostParts {
+    double cost = 0.0, objective = 0.0, cnorm = 0.0;
+  };
+
+  // Cost J of eq. 3.9 with the augmented Lagrangian of eq. 3.8; with derivs,
+  // stores the terminal expansions of every phase.
+  bool evaluate(const Trajectory& t, CostParts& c, bool derivs) {
+    c = CostParts{};
+    double c2 = 0.0;
+    for (int i = 0; i < M; ++i) {
+      auto& P = ph[static_cast<std::size_t>(i)];
+      const auto& a = t[static_cast<std::size_t>(i)];
+      const VectorXd y = link_vector(t, i);
+      // The nominal's expansions feed the backward sweep; a trial's values go to scratch.
+      ScalarExpansion& phi = derivs ? P.phi : scratch_phi;
+      VectorExpansion& psis = derivs ? P.psi : scratch_psi;
+      prob.phase_objective(i, y, phi, derivs);
+      prob.phase_constraints(i, y, psis, derivs);
+      const VectorXd& psi = psis.value;
+      const VectorXd& s = sigma[static_cast<std::size_t>(i)];
+      c.objective += phi.value;
+      c.cost += phi.value + a.lambda.dot(psi) + psi.dot(s.cwiseProduct(psi));
+      c2 += psi.squaredNorm();
+      P.Lsum = 0.0;
+      if (P.stage_cost) {
+        ScalarExpansion L;
+        VectorXd xk(P.d.nx), uk(P.d.nu);
+        for (int k = 0; k < P.d.stages; ++k) {
+          xk = a.x.col(k);
+          uk = a.u.col(k);
+          prob.stage_cost(i, k, xk, uk, a.w, L, false);
+          P.Lsum += L.value;
+        }
+        c.cost += P.Lsum;
+        c.objective += P.Lsum;
+      }
+    }
+    c.cnorm = std::sqrt(c2);
+    return std::isfinite(c.cost) && std::isfinite(c.cnorm);
+  }
+
+  // Augmented Lagrangian phi~ of phase i (eq. 3.8) expanded over [y_i, lambda_i].
+  void augmented_terminal(int i, const VectorXd& lambda, Quadratic& out) const {
+    const auto& P = ph[static_cast<std::size_t>(i)];
+    const int ny = P.ny, nc = P.d.nc;
+    const VectorXd& s = sigma[static_cast<std::size_t>(i)];
+    const VectorXd& psi = P.psi.value;
+    out.resize(ny + nc);
+    const VectorXd weight = lambda + 2.0 * s.cwiseProduct(psi);
+    out.g.head(ny) = P.phi.grad + P.psi.jac.transpose() * weight;
+    out.g.tail(nc) = psi;
+    out.H.topLeftCorner(ny, ny) = P.phi.hess + 2.0 * P.psi.jac.transpose() * s.asDiagonal() * P.psi.jac;
+    for (int c = 0; c < nc; ++c) out.H.topLeftCorner(ny, ny) += weight[c] * P.psi.hess[static_cast<std::size_t>(c)];
+    out.H.topRightCorner(ny, nc) = P.psi.jac.transpose();
+    out.H.bottomLeftCorner(nc, ny) = P.psi.jac;
+  }
+
+  // STMs and STTs of every stage at the nominal, in parallel (sec. 4.2.4).
+  bool stm_sweep(const Trajectory& t) {
+    std::vector<std::pair<int, int>> jobs;
+    for (int i = 0; i < M; ++i)
+      for (int k = 0; k < ph[static_cast<std::size_t>(i)].d.stages; ++k) jobs.emplace_back(i, k);
+    const int n = static_cast<int>(jobs.size());
+    const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+    bool ok = true;
+#pragma omp parallel num_threads(threads) reduction(&& : ok)
+    {
+      VectorXd xk, uk, xn;
+      ScalarExpansion L;
+#pragma omp for schedule(static)
+      for (int j = 0; j < n; ++j) {
+        const auto [i, k] = jobs[static_cast<std::size_t>(j)];
+        auto& P = ph[static_cast<std::size_t>(i)];
+        const auto& a = t[static_cast<std::size_t>(i)];
+        const int nx = P.d.nx, nz = P.nz;
+        xk = a.x.col(k);
+        uk = a.u.col(k);
+        xn.resize(nx);
+        TransitionOut out{Eigen::Map<VectorXd>(xn.data(), nx),
+                          Eigen::Map<MatrixXd>(P.stm.data() + static_cast<std::ptrdiff_t>(k) * nx * nz, nx, nz),
+                          Eigen::Map<MatrixXd>(P.stt.data() + static_cast<std::ptrdiff_t>(k) * nz * nx * nz, nz, nx * nz)};
+        prob.transition_derivatives(i, k, xk, uk, a.w, out);
+        ok = ok && out.stm.allFinite() && out.stt.allFinite();
+        if (P.stage_cost) {
+          prob.stage_cost(i, k, xk, uk, a.w, L, true);
+          P.Lg.col(k) = L.grad;
+          P.LH.middleCols(static_cast<Eigen::Index>(k) * nz, nz) = L.hess;
+          ok = ok && L.grad.allFinite() && L.hess.allFinite();
+        }
+      }
+    }
+    for (int i = 0; i < M; ++i) {
+      auto& P = ph[static_cast<std::size_t>(i)];
+      prob.initial_state(i, t[static_cast<std::size_t>(i)].w, P.gamma, true);
+    }
+    return ok;
+  }
+
+  // Backward sweep (sec. 3.5) for trust-region radius delta; returns ER_{0,0}.
+  bool backward_sweep(const Trajectory& t, double delta, Reduction& er) {
+    er = Reduction{};
+    for (int i = M - 1; i >= 0; --i) {
+      auto& P = ph[static_cast<std::size_t>(i)];
+      const auto& a = t[static_cast<std::size_t>(i)];
+      const int nx = P.d.nx, nu = P.d.nu, nw = P.d.nw, nc = P.d.nc, nz = P.nz, nq = P.nq, nr = P.nr;
+      if (i == M - 1) {
+        // J*_N = phi~ (sec. 3.5.4, end): over [x_N, w, lambda] = r.
+        augmented_terminal(i, a.lambda, V);
+      }  // else V already holds the model over r from phase i+1's inter-phase step.
+
+      G.setZero(nr, nq);
+      G.block(nx, nu + nx, nw, nw).setIdentity();
+      G.block(nx + nw, nz, nc, nc).setIdentity();
+      VectorXd lo(nu), hi(nu);
+      BlockElimination el;
+      for (int k = P.d.stages - 1; k >= 0; --k) {
+        const auto stm = P.stm.middleCols(static_cast<Eigen::Index>(k) * nz, nz);
+        // Lifted Jacobian of r' = [f(z), w, lambda] with respect to q = [u, x, w, lambda].
+        G.block(0, 0, nx, nu) = stm.middleCols(nx, nu);
+        G.block(0, nu, nx, nx) = stm.leftCols(nx);
+        G.block(0, nu + nx, nx, nw) = stm.rightCols(nw);
+        // eq. 3.26: Q_q = L_q + G^T V_r, Q_qq = L_qq + G^T V_rr G + V_x^i Phi^{i,..}.
+        Q.g.resize(nq);
+        Q.g.noalias() = G.transpose() * V.g;
+        VG.resize(nr, nq);
+        VG.noalias() = V.H * G;
+        Q.H.resize(nq, nq);
+        Q.H.noalias() = G.transpose() * VG;
+        // STT contraction, permuted from z = [x, u, w] order to q = [u, x, w] order.
+        tmpq.H.setZero(nz, nz);
+        for (int c = 0; c < nx; ++c)
+          tmpq.H.noalias() += V.g[c] * P.stt.middleCols((static_cast<Eigen::Index>(k) * nx + c) * nz, nz);
+        if (P.stage_cost) {
+          tmpq.H += P.LH.middleCols(static_cast<Eigen::Index>(k) * nz, nz);
+          const auto Lg = P.Lg.col(k);
+          Q.g.segment(0, nu) += Lg.segment(nx, nu);
+          Q.g.segment(nu, nx) += Lg.head(nx);
+          Q.g.segment(nu + nx, nw) += Lg.tail(nw);
+        }
+        add_permuted(tmpq.H, nx, nu, nw, Q.H);
+
+        lo = P.ulo.col(k) - a.u.col(k);
+        hi = P.uhi.col(k) - a.u.col(k);
+        lo = lo.cwiseMin(0.0);
+        hi = hi.cwiseMax(0.0);
+        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, el, V, er)) return false;
+        P.ff.col(k) = el.A;
+        P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
+      }
+
+      // Inter-phase subproblem (sec. 3.5.5-3.5.7) over
+      // p = [x+, w+, lambda+, x-, w-, lambda-] -> s = [lambda+, w+, x-, w-, lambda-].
+      const int nxm = i > 0 ? ph[static_cast<std::size_t>(i - 1)].d.nx : 0;
+      const int nwm = i > 0 ? ph[static_cast<std::size_t>(i - 1)].d.nw : 0;
+      const int ncm = i > 0 ? ph[static_cast<std::size_t>(i - 1)].d.nc : 0;
+      const int nprev = nxm + nwm + ncm;
+      const int np = nx + nw + nc + nprev;
+      Quadratic C;
+      C.resize(np);
+      C.g.head(nr) = V.g;
+      C.H.topLeftCorner(nr, nr) = V.H;
+      if (i > 0) {
+        // phi~_{i-1} over [x-, w-, x+, w+, lambda-] scattered into p (eq. 3.29).
+        Quadratic T;
+        augmented_terminal(i - 1, t[static_cast<std::size_t>(i - 1)].lambda, T);
+        const int off_m = nx + nw + nc;  // start of x- in p
+        // index map from T's variables to p's
+        std::vector<int> map;
+        for (int j = 0; j < nxm + nwm; ++j) map.push_back(off_m + j);  // x-, w-
+        for (int j = 0; j < nx + nw; ++j) map.push_back(j);            // x+, w+
+        for (int j = 0; j < ncm; ++j) map.push_back(off_m + nxm + nwm + j);  // lambda-
+        for (std::size_t a1 = 0; a1 < map.size(); ++a1) {
+          C.g[map[a1]] += T.g[static_cast<Eigen::Index>(a1)];
+          for (std::size_t b1 = 0; b1 < map.size(); ++b1)
+            C.H(map[a1], map[b1]) += T.H(static_cast<Eigen::Index>(a1), static_cast<Eigen::Index>(b1));
+        }
+      }
+      // x+ = Gamma(w+) to second order (eq. 3.30-3.32): s -> p lift.
+      const int ns = np - nx;
+      MatrixXd Pm = MatrixXd::Zero(np, ns);
+      // s order: [lambda+ (nc), w+ (nw), prev]
+      Pm.block(0, nc, nx, nw) = P.gamma.jac;                 // x+ = Gamma_w dw+
+      Pm.block(nx, nc, nw, nw).setIdentity();                // w+
+      Pm.block(nx + nw, 0, nc, nc).setIdentity();            // lambda+
+      Pm.block(nx + nw + nc, nc + nw, nprev, nprev).setIdentity();
+      Quadratic S;
+      S.g = Pm.transpose() * C.g;
+      S.H = Pm.transpose() * C.H * Pm;
+      for (int j = 0; j < nx; ++j) S.H.block(nc, nc, nw, nw) += C.g[j] * P.gamma.hess[static_cast<std::size_t>(j)];
+      // Multiplier update as a maximizer (eq. 3.33-3.35).
+      Quadratic R1;
+      if (opt.update_multipliers && nc > 0) {
+        if (!eliminate_block(S, nc, true, nullptr, nullptr, delta, P.lam, R1, er)) return false;
+      } else {
+        P.lam.A.setZero(nc);
+        P.lam.K.setZero(nc, ns - nc);
+        R1.g = S.g.tail(ns - nc);
+        R1.H = S.H.bottomRightCorner(ns - nc, ns - nc);
+      }
+      // Parameter update (eq. 3.36-3.37) within the parameter bounds.
+      VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, P.par, V, er)) return false;
+      if (nw == 0) {
+        P.par.A.resize(0);
+        P.par.K.resize(0, nprev);
+      }
+      // V now holds the model over [x-, w-, lambda-]: phase i-1's r at its last stage.
+    }
+    return std::isfinite(er.value) && std::isfinite(er.scale);
+  }
+
+  // Adds the z-ordered [x, u, w] matrix Z into the q-ordered [u, x, w, lambda] H.
+  static void add_permuted(const MatrixXd& Z, int nx, int nu, int nw, MatrixXd& H) {
+    // q index of z index: x_a -> nu + a, u_a -> a, w_a -> nu + nx + a.
+    H.block(0, 0, nu, nu) += Z.block(nx, nx, nu, nu);
+    H.block(nu, nu, nx, nx) += Z.block(0, 0, nx, nx);
+    H.block(nu + nx, nu + nx, nw, nw) += Z.block(nx + nu, nx + nu, nw, nw);
+    H.block(0, nu, nu, nx) += Z.block(nx, 0, nu, nx);
+    H.block(nu, 0, nx, nu) += Z.block(0, nx, nx, nu);
+    H.block(0, nu + nx, nu, nw) += Z.block(nx, nx + nu, nu, nw);
+    H.block(nu + nx, 0, nw, nu) += Z.block(nx + nu, nx, nw, nu);
+    H.block(nu, nu + nx, nx, nw) += Z.block(0, nx + nu, nx, nw);
+    H.block(nu + nx, nu, nw, nx) += Z.block(nx + nu, 0, nw, nx);
+  }
+
+  // Forward pass with the feedback law (eq. 3.6, 3.15, 3.33, 3.36). Returns
+  // false if a non-finite value appears (the trial is then rejected).
+  bool forward_pass(const Trajectory& nom, Trajectory& trial) {
+    VectorXd prev_dx, prev_dw, prev_dl;  // deviations of the previous phase
+    VectorExpansion g0;
+    for (int i = 0; i < M; ++i) {
+      auto& P = ph[static_cast<std::size_t>(i)];
+      const auto& a = nom[static_cast<std::size_t>(i)];
+      auto& b = trial[static_cast<std::size_t>(i)];
+      const int nx = P.d.nx, nu = P.d.nu, nw = P.d.nw, nc = P.d.nc, nr = P.nr;
+      VectorXd prev(prev_dx.size() + prev_dw.size() + prev_dl.size());
+      prev << prev_dx, prev_dw, prev_dl;
+      VectorXd dw = P.par.A;
+      if (nw > 0 && prev.size() > 0) dw.noalias() += P.par.K * prev;
+      b.w = (a.w + dw).cwiseMax(P.wlo).cwiseMin(P.whi);
+      dw = b.w - a.w;
+      VectorXd lrest(nw + prev.size());
+      lrest << dw, prev;
+      VectorXd dl = P.lam.A;
+      if (nc > 0 && lrest.size() > 0) dl.noalias() += P.lam.K * lrest;
+      b.lambda = a.lambda + dl;
+      prob.initial_state(i, b.w, g0, false);
+      b.x.col(0) = g0.value;
+      VectorXd rr(nr), xk(nx), uk(nu);
+      rr.segment(nx, nw) = dw;
+      rr.tail(nc) = dl;
+      for (int k = 0; k < P.d.stages; ++k) {
+        rr.head(nx) = b.x.col(k) - a.x.col(k);
+        uk = a.u.col(k) + P.ff.col(k);
+        uk.noalias() += P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) * rr;
+        uk = uk.cwiseMax(P.ulo.col(k)).cwiseMin(P.uhi.col(k));
+        b.u.col(k) = uk;
+        xk = b.x.col(k);
+        prob.transition(i, k, xk, uk, b.w, b.x.col(k + 1));
+        if (!b.x.col(k + 1).allFinite()) return false;
+      }
+      prev_dx = b.x.col(P.d.stages) - a.x.col(P.d.stages);
+      prev_dw = dw;
+      prev_dl = dl;
+    }
+    return true;
+  }
+
+  Summary solve(Trajectory& traj, Observer* obs) {
+    const auto t0 = Clock::now();
+    Summary sum;
+    if (obs) obs->on_start(prob, opt);
+    if (static_cast<int>(traj.size()) != M) throw std::invalid_argument("trajectory has the wrong number of phases");
+    for (int i = 0; i < M; ++i) {
+      const auto& d = ph[static_cast<std::size_t>(i)].d;
+      auto& a = traj[static_cast<std::size_t>(i)];
+      if (a.u.rows() != d.nu || a.u.cols() != d.stages || a.w.size() != d.nw)
+        throw std::invalid_argument("initial guess does not match the problem's dimensions");
+      if (a.lambda.size() != d.nc) a.lambda.setZero(d.nc);
+      const auto& P = ph[static_cast<std::size_t>(i)];
+      a.u = a.u.cwiseMax(P.ulo).cwiseMin(P.uhi);
+    }
+    forward_simulate(prob, traj);
+    CostParts cur;
+    const auto finish = [&](Termination term, std::string msg) {
+      sum.termination = term;
+      sum.message = std::move(msg);
+      sum.objective = cur.objective;
+      sum.cost = cur.cost;
+      sum.constraint_norm = cur.cnorm;
+      sum.multipliers.clear();
+      for (const auto& a : traj) sum.multipliers.push_back(a.lambda);
+      sum.total_seconds = seconds_since(t0);
+      if (obs) obs->on_finish(sum);
+      return sum;
+    };
+    if (!evaluate(traj, cur, true)) return finish(Termination::NumericalFailure, "initial guess gives a non-finite cost");
+
+    Trajectory trial = traj;
+    double delta = opt.trust_region_initial;
+    bool need_stm = true;
+    int stall = 0;
+    for (int it = 1; it <= opt.max_iterations; ++it) {
+      if (opt.time_limit_s > 0 && seconds_since(t0) > opt.time_limit_s)
+        return finish(Termination::TimeLimit, "time limit reached");
+      sum.iterations = it;
+      if (need_stm) {
+        const auto ts = Clock::now();
+        const bool ok = stm_sweep(traj);
+        sum.stm_seconds += seconds_since(ts);
+        if (!ok) return finish(Termination::NumericalFailure, "non-finite STM or STT at the nominal trajectory");
+        evaluate(traj, cur, true);
+        need_stm = false;
+      }
+      Reduction er;
+      const auto tb = Clock::now();
+      const bool bok = backward_sweep(traj, delta, er);
+      sum.backward_seconds += seconds_since(tb);
+      IterationInfo info;
+      info.iteration = it;
+      info.cost = cur.cost;
+      info.objective = cur.objective;
+      info.constraint_norm = cur.cnorm;
+      info.trust_region = delta;
+      if (!bok) {
+        info.seconds = seconds_since(t0);
+        if (obs) obs->on_iteration(info);
+        if (delta <= opt.trust_region_min) return finish(Termination::NumericalFailure, "non-finite backward sweep");
+        delta = std::max((1.0 - opt.trust_region_kappa) * delta, opt.trust_region_min);
+        continue;
+      }
+      info.expected_reduction = er.value;
+      // Convergence (sec. 3.7): feasible and no further expected reduction.
+      if (cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance) {
+        info.accepted = true;
+        info.seconds = seconds_since(t0);
+        if (obs) obs->on_iteration(info);
+        return finish(Termination::Converged, "feasible and expected reduction below the optimality tolerance");
+      }
+      const auto tf = Clock::now();
+      bool fok = forward_pass(traj, trial);
+      CostParts tc;
+      if (fok) fok = evaluate(trial, tc, false);
+      sum.forward_seconds += seconds_since(tf);
+      double rho = std::numeric_limits<double>::quiet_NaN();
+      bool accept = false;
+      if (fok) {
+        const double dj = tc.cost - cur.cost;
+        rho = dj / er.value;
+        // eq. 3.39-3.40 with the model error measured against the size of
+        // the predicted changes (see Reduction); rounding noise in J is
+        // tolerated when every predicted change is at that level.
+        const double noise = 1e-13 * std::max(1.0, std::abs(cur.cost));
+        accept = std::abs(dj - er.value) <= opt.trust_region_epsilon * er.scale + noise;
+      }
+      info.ratio = rho;
+      info.accepted = accept;
+      info.seconds = seconds_since(t0);
+      if (obs) obs->on_iteration(info);
+      if (accept) {
+        std::swap(traj, trial);
+        cur = tc;
+        need_stm = true;
+        ++sum.accepted_iterations;
+        stall = 0;
+        delta = std::min((1.0 + opt.trust_region_kappa) * delta, opt.trust_region_max);
+      } else {
+        if (delta <= opt.trust_region_min && ++stall >= opt.max_stall_iterations)
+          return finish(Termination::Stalled, "no acceptable step at the minimum trust-region radius");
+        delta = std::max((1.0 - opt.trust_region_kappa) * delta, opt.trust_region_min);
+      }
+    }
+    return finish(Termination::IterationLimit, "iteration limit reached");
+  }
+
+  std::size_t storage_bytes() const {
+    std::size_t b = 0;
+    for (const auto& P : ph) {
+      b += sizeof(double) * static_cast<std::size_t>(P.stm.size() + P.stt.size() + P.ff.size() + P.fb.size() +
+                                                     P.ulo.size() + P.uhi.size() + P.Lg.size() + P.LH.size());
+    }
+    return b;
+  }
+};
+
+Solver::Solver(const Problem& problem, Options options) : impl_(std::make_unique<Impl>(problem, std::move(options))) {}
+Solver::~Solver() = default;
+Summary Solver::solve(Trajectory& traj, Observer* observer) { return impl_->solve(traj, observer); }
+std::size_t Solver::storage_bytes() const { return impl_->storage_bytes(); }
+int Solver::total_stages() const {
+  int n = 0;
+  for (const auto& P : impl_->ph) n += P.d.stages;
+  return n;
+}
+
+// ---------------------------------------------------------------------------
+// Iteration table
+
+void TablePrinter::on_start(const Problem& problem, const Options& options) {
+  int stages = 0;
+  for (int i = 0; i < problem.num_phases(); ++i) stages += problem.dims(i).stages;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "DDP: %d phase(s), %d stages, feasibility tol %.1e, optimality tol %.1e\n",
+                problem.num_phases(), stages, options.feasibility_tolerance, options.optimality_tolerance);
+  os_ << buf;
+  rows_ = 0;
+}
+
+void TablePrinter::on_iteration(const IterationInfo& r) {
+  char buf[256];
+  if (rows_ % header_every_ == 0) {
+    std::snprintf(buf, sizeof buf, "%5s %16s %16s %10s %11s %10s %9s %9s\n", "iter", "cost", "objective", "||psi||",
+                  "exp.red.", "rho", "radius", "time[s]");
+    os_ << buf;
+  }
+  ++rows_;
+  std::snprintf(buf, sizeof buf, "%5d %16.9e %16.9e %10.3e %11.3e %10.3e %9.2e %9.3f%s\n", r.iteration, r.cost,
+                r.objective, r.constraint_norm, r.expected_reduction, r.ratio, r.trust_region, r.seconds,
+                r.accepted ? "" : " r");
+  os_ << buf;
+}
+
+void TablePrinter::on_finish(const Summary& s) { os_ << s.brief_report() << "\n"; }
+
+}  // namespace spiral::ddp

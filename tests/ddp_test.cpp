@@ -1,0 +1,283 @@
+// DDP core on problems with known solutions: a linear-quadratic problem must
+// converge in one iteration (thesis sec. 3.5.1: the quadratic model is exact),
+// and a two-phase problem with static parameters, linking constraints and a
+// nonlinear initial function must reach the optimum found independently by a
+// dense KKT solve and a golden-section search over the parameter.
+#include <catch2/catch.hpp>
+
+#include <spiral/ddp/solver.hpp>
+
+#include <Eigen/Dense>
+#include <cmath>
+
+using namespace spiral::ddp;
+
+namespace {
+
+// Double integrator x = [p, v], exact zero-order-hold discretization with step h:
+// x+ = F x + B u. Stage cost 0.5 * h * u^2.
+struct DoubleIntegrator {
+  double h;
+  Eigen::Matrix2d F() const { return (Eigen::Matrix2d() << 1, h, 0, 1).finished(); }
+  Eigen::Vector2d B() const { return Eigen::Vector2d(0.5 * h * h, h); }
+};
+
+// Two phases (or one): phase 0 starts at Gamma_0(w0) = [w0, c sin(w0)] (nonlinear
+// when c != 0); phase 1 starts at Gamma_1(w1) = w1 (two parameters). psi_0 links
+// the phases (x_{1,0} - x_{0,N}), psi_1 = x_{1,N} - target. phi_0 = 0.5 k (w0 - a)^2.
+class TwoPhaseToy final : public Problem {
+ public:
+  int N0 = 6, N1 = 5;
+  double h = 0.2, c = 0.0, k = 3.0, a = 0.4;
+  Eigen::Vector2d target{1.0, 0.0};
+  bool two_phases = true;
+  DoubleIntegrator di{0.2};
+
+  int num_phases() const override { return two_phases ? 2 : 1; }
+  PhaseDims dims(int i) const override {
+    if (!two_phases) return PhaseDims{2, 1, 1, 2, N0};
+    return i == 0 ? PhaseDims{2, 1, 1, 2, N0} : PhaseDims{2, 1, 2, 2, N1};
+  }
+  void initial_state(int i, const VectorXd& w, VectorExpansion& out, bool derivs) const override {
+    const int nw = static_cast<int>(w.size());
+    out.resize(2, nw);
+    if (i == 0) {
+      out.value << w[0], c * std::sin(w[0]);
+      if (derivs) {
+        out.jac << 1.0, c * std::cos(w[0]);
+        out.hess[1](0, 0) = -c * std::sin(w[0]);
+      }
+    } else {
+      out.value = w;
+      if (derivs) out.jac.setIdentity();
+    }
+  }
+  void transition(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                  Eigen::Ref<VectorXd> xn) const override {
+    xn = di.F() * x + di.B() * u[0];
+  }
+  void transition_derivatives(int, int, const VectorXd& x, const VectorXd& u, const VectorXd& w,
+                              TransitionOut& out) const override {
+    out.x_next = di.F() * x + di.B() * u[0];
+    out.stm.setZero();
+    out.stm.leftCols(2) = di.F();
+    out.stm.col(2) = di.B();
+    out.stt.setZero();
+  }
+  bool has_stage_cost(int) const override { return true; }
+  void stage_cost(int, int, const VectorXd&, const VectorXd& u, const VectorXd& w, ScalarExpansion& out,
+                  bool derivs) const override {
+    const int nz = 3 + static_cast<int>(w.size());
+    out.resize(nz);
+    out.value = 0.5 * h * u[0] * u[0];
+    if (derivs) {
+      out.grad[2] = h * u[0];
+      out.hess(2, 2) = h;
+    }
+  }
+  void phase_objective(int i, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
+    out.resize(static_cast<int>(y.size()));
+    if (i == 0) {
+      const double d = y[2] - a;  // y = [x_N (2), w0, ...]
+      out.value = 0.5 * k * d * d;
+      if (derivs) {
+        out.grad[2] = k * d;
+        out.hess(2, 2) = k;
+      }
+    }
+  }
+  void phase_constraints(int i, const VectorXd& y, VectorExpansion& out, bool derivs) const override {
+    out.resize(2, static_cast<int>(y.size()));
+    if (i == 0 && two_phases) {
+      // y = [x_{0,N} (2), w0 (1), x_{1,0} (2), w1 (2)]
+      out.value = y.segment(3, 2) - y.head(2);
+      out.jac.block(0, 0, 2, 2) = -Eigen::Matrix2d::Identity();
+      out.jac.block(0, 3, 2, 2) = Eigen::Matrix2d::Identity();
+    } else {
+      out.value = y.head(2) - target;
+      out.jac.block(0, 0, 2, 2) = Eigen::Matrix2d::Identity();
+    }
+  }
+};
+
+// Independent reference: for fixed w0 the rest is an equality-constrained QP in
+// v = [u0 (N0), w1 (2), u1 (N1)] solved by its dense KKT system; w0 by golden section.
+double toy_inner(const TwoPhaseToy& p, double w0, Eigen::VectorXd* v_out = nullptr) {
+  const Eigen::Matrix2d F = p.di.F();
+  const Eigen::Vector2d B = p.di.B();
+  const Eigen::Vector2d x0(w0, p.c * std::sin(w0));
+  const int N0 = p.N0, N1 = p.two_phases ? p.N1 : 0;
+  const int n = N0 + (p.two_phases ? 2 + N1 : 0);
+  // x_{0,N} = F^N0 x0 + sum_j F^(N0-1-j) B u_j
+  Eigen::MatrixXd M0(2, N0);
+  Eigen::Matrix2d Fp = Eigen::Matrix2d::Identity();
+  for (int j = N0 - 1; j >= 0; --j) {
+    M0.col(j) = Fp * B;
+    Fp = Fp * F;
+  }
+  const Eigen::Vector2d free0 = Fp * x0;
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  for (int j = 0; j < N0; ++j) H(j, j) = p.h;
+  Eigen::MatrixXd E;
+  Eigen::VectorXd e;
+  if (p.two_phases) {
+    Eigen::MatrixXd M1(2, N1);
+    Eigen::Matrix2d Fq = Eigen::Matrix2d::Identity();
+    for (int j = N1 - 1; j >= 0; --j) {
+      M1.col(j) = Fq * B;
+      Fq = Fq * F;
+    }
+    for (int j = 0; j < N1; ++j) H(N0 + 2 + j, N0 + 2 + j) = p.h;
+    E = Eigen::MatrixXd::Zero(4, n);
+    e.resize(4);
+    // w1 - x_{0,N} = 0
+    E.block(0, 0, 2, N0) = -M0;
+    E.block(0, N0, 2, 2).setIdentity();
+    e.head(2) = free0;
+    // F^N1 w1 + M1 u1 = target
+    E.block(2, N0, 2, 2) = Fq;
+    E.block(2, N0 + 2, 2, N1) = M1;
+    e.tail(2) = p.target;
+  } else {
+    E = M0;
+    e = p.target - free0;
+  }
+  const int m = static_cast<int>(E.rows());
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n + m, n + m);
+  K.topLeftCorner(n, n) = H;
+  K.topRightCorner(n, m) = E.transpose();
+  K.bottomLeftCorner(m, n) = E;
+  Eigen::VectorXd rhs(n + m);
+  rhs << Eigen::VectorXd::Zero(n), e;
+  const Eigen::VectorXd sol = K.fullPivLu().solve(rhs);
+  const Eigen::VectorXd v = sol.head(n);
+  if (v_out) *v_out = v;
+  return 0.5 * v.dot(H * v) + 0.5 * p.k * (w0 - p.a) * (w0 - p.a);
+}
+
+double toy_reference_w0(const TwoPhaseToy& p) {
+  double lo = -3.0, hi = 3.0;
+  const double g = (std::sqrt(5.0) - 1.0) / 2.0;
+  for (int it = 0; it < 200; ++it) {
+    const double m1 = hi - g * (hi - lo), m2 = lo + g * (hi - lo);
+    if (toy_inner(p, m1) < toy_inner(p, m2)) hi = m2; else lo = m1;
+  }
+  return 0.5 * (lo + hi);
+}
+
+Trajectory toy_guess(const TwoPhaseToy& p) {
+  std::vector<VectorXd> u, w;
+  u.push_back(VectorXd::Zero(1));
+  w.push_back(VectorXd::Constant(1, -0.5));
+  if (p.two_phases) {
+    u.push_back(VectorXd::Zero(1));
+    w.push_back(VectorXd::Zero(2));
+  }
+  return make_trajectory(p, u, w);
+}
+
+}  // namespace
+
+TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)", "[ddp]") {
+  // Single phase with the start position w0 as a static parameter: dynamics,
+  // costs and constraints are linear-quadratic, so the quadratic model is exact
+  // and the first full step (trust region wide open) lands on the optimum; the
+  // next backward sweep expects no reduction.
+  TwoPhaseToy p;
+  p.two_phases = false;
+  p.N0 = 8;
+  Options o;
+  o.trust_region_initial = 1e6;
+  o.trust_region_max = 1e6;
+  o.penalty = {1.0};
+  o.feasibility_tolerance = 1e-10;
+  o.optimality_tolerance = 1e-14;
+  Trajectory t = toy_guess(p);
+  Solver s(p, o);
+  const Summary sum = s.solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  CHECK(sum.accepted_iterations == 1);
+  CHECK(sum.constraint_norm < 1e-10);
+  const double w0 = toy_reference_w0(p);
+  Eigen::VectorXd v;
+  toy_inner(p, w0, &v);
+  CHECK(t[0].w[0] == Approx(w0).margin(1e-8));
+  for (int j = 0; j < p.N0; ++j) CHECK(t[0].u(0, j) == Approx(v[j]).margin(1e-8));
+}
+
+TEST_CASE("two-phase problem with static parameters reaches the known optimum", "[ddp]") {
+  for (double c : {0.0, 0.8}) {
+    TwoPhaseToy p;
+    p.c = c;
+    Options o;
+    o.trust_region_initial = 1.0;
+    o.trust_region_max = 100.0;
+    o.penalty = {10.0};
+    o.feasibility_tolerance = 1e-10;
+    o.optimality_tolerance = 1e-13;
+    o.max_iterations = 300;
+    Trajectory t = toy_guess(p);
+    Solver s(p, o);
+    const Summary sum = s.solve(t);
+    INFO("c = " << c << ": " << sum.brief_report());
+    REQUIRE(sum.converged());
+    const double w0 = toy_reference_w0(p);
+    Eigen::VectorXd v;
+    const double jref = toy_inner(p, w0, &v);
+    // Golden section to 200 iterations pins w0 to ~1e-12; the DDP optimum must
+    // agree to the accuracy its tolerances allow (1e-7 on the parameter).
+    CHECK(t[0].w[0] == Approx(w0).margin(1e-7));
+    CHECK(sum.objective == Approx(jref).epsilon(1e-8));
+    for (int j = 0; j < p.N0; ++j) CHECK(t[0].u(0, j) == Approx(v[j]).margin(1e-6));
+    CHECK(t[1].w[0] == Approx(v[p.N0]).margin(1e-6));
+    CHECK(t[1].w[1] == Approx(v[p.N0 + 1]).margin(1e-6));
+    for (int j = 0; j < p.N1; ++j) CHECK(t[1].u(0, j) == Approx(v[p.N0 + 2 + j]).margin(1e-6));
+  }
+}
+
+TEST_CASE("control bounds are honoured in the backward sweep and the forward pass", "[ddp]") {
+  // Same toy, but |u| <= umax small enough to be active: the solution must
+  // respect it at every stage and still be feasible.
+  TwoPhaseToy p;
+  p.two_phases = false;
+  p.k = 1e3;
+  p.a = 0.0;
+  p.N0 = 10;
+  struct BoundedToy final : public Problem {
+    TwoPhaseToy inner;
+    double umax = 0.0;
+    int num_phases() const override { return inner.num_phases(); }
+    PhaseDims dims(int i) const override { return inner.dims(i); }
+    void initial_state(int i, const VectorXd& w, VectorExpansion& o, bool d) const override { inner.initial_state(i, w, o, d); }
+    void transition(int i, int k, const VectorXd& x, const VectorXd& u, const VectorXd& w, Eigen::Ref<VectorXd> xn) const override { inner.transition(i, k, x, u, w, xn); }
+    void transition_derivatives(int i, int k, const VectorXd& x, const VectorXd& u, const VectorXd& w, TransitionOut& o) const override { inner.transition_derivatives(i, k, x, u, w, o); }
+    bool has_stage_cost(int i) const override { return true; }
+    void stage_cost(int i, int k, const VectorXd& x, const VectorXd& u, const VectorXd& w, ScalarExpansion& o, bool d) const override { inner.stage_cost(i, k, x, u, w, o, d); }
+    void phase_objective(int i, const VectorXd& y, ScalarExpansion& o, bool d) const override { inner.phase_objective(i, y, o, d); }
+    void phase_constraints(int i, const VectorXd& y, VectorExpansion& o, bool d) const override { inner.phase_constraints(i, y, o, d); }
+    void control_bounds(int, int, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override { lo[0] = -umax; hi[0] = umax; }
+  };
+  BoundedToy b;
+  b.inner = p;
+  // Bound at 80 % of the unbounded optimum's largest control, so that it binds.
+  {
+    Eigen::VectorXd v;
+    toy_inner(p, toy_reference_w0(p), &v);
+    b.umax = 0.8 * v.cwiseAbs().maxCoeff();
+  }
+  Options o;
+  o.trust_region_initial = 1.0;
+  o.penalty = {10.0};
+  o.feasibility_tolerance = 1e-9;
+  o.optimality_tolerance = 1e-12;
+  o.max_iterations = 500;
+  std::vector<VectorXd> u{VectorXd::Zero(1)}, w{VectorXd::Zero(1)};
+  Trajectory t = make_trajectory(b, u, w);
+  Solver s(b, o);
+  const Summary sum = s.solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  CHECK(t[0].u.cwiseAbs().maxCoeff() <= b.umax + 1e-12);
+  CHECK(t[0].u.cwiseAbs().maxCoeff() == Approx(b.umax).margin(1e-9));  // the bound is active
+}
