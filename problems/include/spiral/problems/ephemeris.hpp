@@ -1,0 +1,60 @@
+// Epochs, time scales and analytic ephemerides through ERFA.
+// All states are heliocentric, ecliptic and mean equinox of J2000, in km and km/s. The
+// ecliptic is JPL's (DE/Horizons): the ICRS rotated about x by the IAU 1976 obliquity
+// 84381.448", which is also the obliquity eraPlan94 uses internally.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <stdexcept>
+
+namespace spiral::problems {
+
+using Vec3 = Eigen::Vector3d;
+
+// A TDB epoch as a two-part Julian date (jd1 + jd2), jd1 holding the integral day part.
+struct Epoch {
+  double jd1 = 2451545.0;
+  double jd2 = 0.0;
+  [[nodiscard]] double jd() const { return jd1 + jd2; }
+  [[nodiscard]] double days_since_j2000() const { return (jd1 - 2451545.0) + jd2; }
+  [[nodiscard]] Epoch plus_days(double d) const { return Epoch{jd1, jd2 + d}; }
+};
+
+// Thrown for a malformed date, an unknown time scale or body, or an epoch outside
+// the range the ephemeris supports. The message names the offending text.
+struct EphemerisError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Parses "YYYY-MM-DD", "YYYY-MM-DDThh:mm", "YYYY-MM-DDThh:mm:ss[.fff]" (also with a space
+// for 'T') in the time scale `scale` ("TDB", "TT", "TAI" or "UTC") and returns TDB.
+Epoch parse_epoch(const std::string& text, const std::string& scale = "TDB");
+// ISO 8601 TDB string, milliseconds, e.g. "2007-04-10T12:00:00.000".
+std::string format_epoch_tdb(const Epoch& e);
+
+// Bodies: "mercury", "venus", "earth", "emb" (Earth-Moon barycentre), "mars", "jupiter",
+// "saturn", "uranus", "neptune" (case-insensitive).
+bool is_known_body(const std::string& name);
+// First and last epoch for which body_state accepts the body (ERFA's stated validity):
+// earth and emb J1900.0-J2100.0 TDB (eraEpv00), the others J1000.0-J3000.0 TDB (eraPlan94).
+Epoch ephemeris_first_epoch(const std::string& body);
+Epoch ephemeris_last_epoch(const std::string& body);
+
+struct BodyState {
+  Vec3 r_km;
+  Vec3 v_kms;
+  Vec3 a_kms2;  // acceleration, d v / dt of the same ephemeris (for time derivatives)
+};
+// Heliocentric ecliptic J2000 state. Throws EphemerisError outside the valid range or for
+// an unknown body. r, v, a are mutually consistent (v = dr/dt, a = dv/dt to ~1e-7):
+// earth from eraEpv00, emb = earth + moon (eraMoon98) / (1 + 81.30056), the others from
+// eraPlan94 positions with v and a by finite differences (eraPlan94's own velocity is a
+// two-body approximation, not the derivative of its position).
+BodyState body_state(const std::string& body, const Epoch& t);
+
+// Synodic period of two bodies from their mean motions at `t`, in days
+// (Earth-Mars about 779.9 days).
+double synodic_period_days(const std::string& body_a, const std::string& body_b, const Epoch& t);
+
+}  // namespace spiral::problems
