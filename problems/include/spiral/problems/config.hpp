@@ -1,0 +1,226 @@
+// TOML configuration files: a strict reader (every key typed, checked and accounted
+// for) and the schema of a heliocentric rendezvous problem (thesis sec. 3.9).
+//
+// Every error is a ConfigError whose message names the full dotted key and the value
+// as written in the file, e.g.
+//   config error: spacecraft.mass_kg = -5: must be positive
+//   config error: spacecraft.thrust_n: missing (required)
+//   config error: spacecraft.thrust: unknown key (did you mean 'thrust_n'?)
+//   config error: transfer.stages = "forty": expected an integer
+//   config error: earth_mars.toml:3:12: Error while parsing value: ...
+// The command-line program maps ConfigError to exit status 2.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <initializer_list>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <toml++/toml.h>
+
+#include "spiral/ddp/options.hpp"
+#include "spiral/problems/ephemeris.hpp"
+
+namespace spiral::problems {
+
+struct ConfigError : std::runtime_error {
+  // Message: "config error: <key>[ = <value>]: <reason>"; with an empty key (errors of
+  // the file as a whole) "config error: <source>[:<line>:<column>]: <reason>".
+  ConfigError(std::string key, std::string value, std::string reason, std::string source = {},
+              int line = 0, int column = 0);
+
+  std::string key;     // full dotted key, e.g. "spacecraft.mass_kg"; "" for file errors
+  std::string value;   // the value as written in the file; "" when absent
+  std::string reason;  // e.g. "must be positive"
+  std::string source;  // file (or source name) and 1-based position, when known
+  int line = 0;
+  int column = 0;
+};
+
+// A closed, open or half-open interval a number must lie in (after its type check).
+struct Bounds {
+  double lo = -std::numeric_limits<double>::infinity();
+  double hi = std::numeric_limits<double>::infinity();
+  bool lo_open = false;
+  bool hi_open = false;
+
+  static Bounds any() { return {}; }
+  static Bounds positive() { return {0.0, std::numeric_limits<double>::infinity(), true, false}; }
+  static Bounds non_negative() { return {0.0, std::numeric_limits<double>::infinity()}; }
+  static Bounds at_least(double lo) { return {lo, std::numeric_limits<double>::infinity()}; }
+  static Bounds closed(double lo, double hi) { return {lo, hi}; }
+  [[nodiscard]] bool contains(double v) const;
+  // "must be positive", "must be non-negative", "must be at least 1", "must be in [0, 1]".
+  [[nodiscard]] std::string describe() const;
+};
+
+// Reads one table of a parsed document and records which keys were asked for, so that
+// reject_unknown() can refuse anything else (typos included). Readers of nested tables
+// share the record with the reader they came from. Integers are accepted where numbers
+// are expected, never the reverse; nan and inf are refused for every numeric key.
+// Getters throw ConfigError; "_or" getters return the fallback when the key is absent.
+class ConfigReader {
+ public:
+  static constexpr std::size_t any_length = static_cast<std::size_t>(-1);
+
+  // `text` is the document's source text, used to quote values as written (without it,
+  // values are re-formatted); it and `root` must outlive the reader and its children.
+  ConfigReader(const toml::table& root, std::string source_name, std::string_view text = {});
+
+  [[nodiscard]] const std::string& path() const { return path_; }  // "" at the root
+  [[nodiscard]] std::string key_path(std::string_view key) const;  // "<path>.<key>"
+  [[nodiscard]] const std::string& source_name() const;
+  [[nodiscard]] const toml::table& table_node() const { return *table_; }
+
+  // Marks `key` as known and tells whether it is present.
+  bool contains(std::string_view key) const;
+  // Marks `key` as known; nullptr when absent.
+  const toml::node* node(std::string_view key) const;
+
+  double number(std::string_view key, Bounds b = {}) const;
+  double number_or(std::string_view key, double fallback, Bounds b = {}) const;
+  std::optional<double> optional_number(std::string_view key, Bounds b = {}) const;
+
+  // 32-bit integers (the range of int is checked), and 64-bit ones.
+  int integer(std::string_view key, Bounds b = {}) const;
+  int integer_or(std::string_view key, int fallback, Bounds b = {}) const;
+  std::int64_t integer64(std::string_view key, Bounds b = {}) const;
+  std::int64_t integer64_or(std::string_view key, std::int64_t fallback, Bounds b = {}) const;
+
+  std::string string(std::string_view key) const;
+  std::string string_or(std::string_view key, std::string fallback) const;
+  std::optional<std::string> optional_string(std::string_view key) const;
+  // A string that must equal one of `choices` (exactly, case-sensitive).
+  std::string one_of(std::string_view key, std::initializer_list<std::string_view> choices) const;
+  std::string one_of_or(std::string_view key, std::string fallback,
+                        std::initializer_list<std::string_view> choices) const;
+
+  bool boolean(std::string_view key) const;
+  bool boolean_or(std::string_view key, bool fallback) const;
+
+  // An array of numbers, of exactly `length` entries unless any_length; each in `b`.
+  std::vector<double> numbers(std::string_view key, std::size_t length = any_length,
+                              Bounds b = {}) const;
+  std::optional<std::vector<double>> optional_numbers(std::string_view key,
+                                                      std::size_t length = any_length,
+                                                      Bounds b = {}) const;
+  // A single number (returned as one entry) or an array of numbers; nullopt when absent.
+  std::optional<std::vector<double>> optional_number_or_numbers(std::string_view key,
+                                                                Bounds b = {}) const;
+
+  // Nested tables (`[a.b]` or inline `b = { ... }`).
+  ConfigReader table(std::string_view key) const;
+  std::optional<ConfigReader> optional_table(std::string_view key) const;
+
+  // The value of `key` as written in the file ("" when absent).
+  std::string written(std::string_view key) const;
+  // Throw a ConfigError on `key`, quoting its value as written.
+  [[noreturn]] void fail(std::string_view key, std::string_view reason) const;
+  // Throw "<key>: missing (<why>)", unless an unknown key close to `key` is present in
+  // this table, in which case that one is reported with `key` as the suggestion.
+  [[noreturn]] void fail_missing(std::string_view key, std::string_view why = "required") const;
+
+  // Throws for the first key, at any depth below this table, that was never asked for
+  // (or, for a key read as a table, not asked for inside it); suggests the closest
+  // known key of the same table when it is close.
+  void reject_unknown() const;
+
+ private:
+  struct State;
+  ConfigReader(std::shared_ptr<State> state, const toml::table* table, std::string path);
+  const toml::node* require(std::string_view key) const;
+  [[noreturn]] void type_error(std::string_view key, std::string_view expected) const;
+  double to_number(std::string_view key, const toml::node& n, Bounds b) const;
+  std::int64_t to_integer(std::string_view key, const toml::node& n, Bounds b) const;
+  std::vector<double> to_numbers(std::string_view key, const toml::node& n, std::size_t length,
+                                 Bounds b) const;
+  std::string to_string(std::string_view key, const toml::node& n) const;
+  void check_choice(std::string_view key, const std::string& v,
+                    std::initializer_list<std::string_view> choices) const;
+
+  std::shared_ptr<State> state_;
+  const toml::table* table_ = nullptr;
+  std::string path_;
+};
+
+// The closest of `candidates` to `word` by edit distance (case-insensitive, transpositions
+// counting one) or by prefix, when close enough to be a likely typo; "" otherwise.
+std::string closest_key(std::string_view word, const std::vector<std::string>& candidates);
+
+// Whole contents of a file; ConfigError (key "") when it cannot be read.
+std::string read_config_file(const std::string& path);
+// Parses TOML text; syntax errors become ConfigError with source, line and column.
+toml::table parse_toml(std::string_view text, const std::string& source_name);
+
+// Reads a [solver] table into ddp::Options (every field by the same name; `penalty` a
+// number or an array of numbers), then Options::validate(), whose message becomes a
+// ConfigError on "solver.<option>". `defaults` supplies the fields that are absent.
+ddp::Options read_solver_options(const ConfigReader& solver, const ddp::Options& defaults = {});
+
+// ---------------------------------------------------------------------------------------
+// Rendezvous problem (kind = "rendezvous"): from a departure state to a target state
+// after a fixed time of flight, maximizing final mass (thesis eq. 3.47).
+
+struct SpacecraftConfig {
+  double mass_kg = 0.0;   // initial mass
+  double thrust_n = 0.0;  // maximum thrust
+  double isp_s = 0.0;     // specific impulse (g0 = 9.80665 m/s^2)
+};
+
+struct TransferConfig {
+  std::string departure_epoch;   // as written (a TOML local date or date-time is also accepted)
+  std::string time_scale = "TDB";  // of departure_epoch: TDB, TT, TAI or UTC
+  Epoch departure;               // departure_epoch converted to TDB
+  double tof_days = 0.0;
+  int stages = 0;
+  int steps_per_stage = 2;       // fixed integration steps per stage
+  double mu_sun_km3s2 = 1.32712440018e11;
+  [[nodiscard]] Epoch arrival() const { return departure.plus_days(tof_days); }
+};
+
+// A boundary of the transfer: a body of the ephemeris and/or an explicit state
+// (heliocentric ecliptic J2000, km and km/s). The explicit state, when given, is what
+// the dynamics use; the body is then a label. With a body only, the epoch is checked to
+// lie within the body's ephemeris range.
+struct BoundaryConfig {
+  std::string body;                   // lower case; "" when not given
+  std::optional<Vec3> position_km;    // given together with velocity_kms, or neither
+  std::optional<Vec3> velocity_kms;
+  Epoch epoch;                        // departure, or departure + tof_days (TDB)
+  [[nodiscard]] bool has_state() const { return position_km.has_value(); }
+};
+
+struct InitialGuessConfig {
+  double throttle = 0.0;   // in [0, 1]
+  double yaw_deg = 0.0;
+  double pitch_deg = 0.0;
+  // JSON solution to start from; "" when none. A relative path in the file is resolved
+  // against the directory of the config's source name; the file must exist.
+  std::string file;
+};
+
+struct RendezvousConfig {
+  std::string source;  // path (or source name) the config came from
+  std::string text;    // the file contents, kept for provenance
+  std::string kind = "rendezvous";
+  std::string name;    // [problem] name, "" when absent
+  SpacecraftConfig spacecraft;
+  TransferConfig transfer;
+  BoundaryConfig departure;
+  BoundaryConfig arrival;
+  InitialGuessConfig initial_guess;
+  ddp::Options solver;  // [solver], validated
+};
+
+// Parse and validate; throw ConfigError. `source_name` is used in messages and to
+// resolve relative paths inside the config.
+RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name);
+RendezvousConfig load_rendezvous_config(const std::string& path);
+
+}  // namespace spiral::problems
