@@ -215,6 +215,34 @@ TEST_CASE("trqp: singular Hessian with zero rows (zero throttle)", "[trqp]") {
     CHECK((VectorXd(r.step).tail(2) - sub).norm() <= 1e-14 * sub.norm());
     CHECK(r.min_eig == 0.0);
   }
+  SECTION("zero rows inside a larger coupled matrix stay exactly zero") {
+    // Rows/columns 1 and 4 of a random 6x6 matrix are zeroed, as are g1, g4:
+    // those components are decoupled and must get exactly s_i = 0 whether the
+    // rest is definite (interior) or indefinite (boundary).
+    std::mt19937 rng(42);
+    std::normal_distribution<double> N;
+    for (int rep = 0; rep < 20; ++rep) {
+      MatrixXd M(6, 6);
+      VectorXd g6(6), d6(6);
+      for (int i = 0; i < 6; ++i) {
+        g6(i) = 0.1 * N(rng);
+        d6(i) = std::exp(0.5 * N(rng));
+        for (int j = 0; j < 6; ++j) M(i, j) = N(rng);
+      }
+      MatrixXd H6 = rep % 2 == 0 ? MatrixXd(M.transpose() * M + MatrixXd::Identity(6, 6)) : MatrixXd(M + M.transpose());
+      for (int z : {1, 4}) {
+        H6.row(z).setZero();
+        H6.col(z).setZero();
+        g6(z) = 0.0;
+      }
+      const auto r = solve_trqp(g6, H6, d6, 0.5);
+      INFO("rep=" << rep);
+      CHECK(r.step(1) == 0.0);
+      CHECK(r.step(4) == 0.0);
+      CHECK(r.min_eig <= 0.0);
+      check_kkt(g6, H6, d6, 0.5, r, 1e-12);
+    }
+  }
   SECTION("gradient in the null space: boundary, against bisection") {
     VectorXd h(2), g2(2), d2 = VectorXd::Ones(2);
     h << 2.0, 0.0;
@@ -490,8 +518,8 @@ TEST_CASE("trqp: random 2-D and 3-D problems vs. brute-force sampling", "[trqp]"
     }
   }
   // The sample really exercised indefinite and hard cases.
-  CHECK(hard_seen >= 10);
-  CHECK(indefinite_seen >= 30);
+  CHECK(hard_seen >= 10);        // observed 19 of 76
+  CHECK(indefinite_seen >= 30);  // observed 69 of 76
 }
 
 TEST_CASE("trqp: accepts inputs up to kTrqpMaxDim", "[trqp]") {
@@ -781,8 +809,8 @@ TEST_CASE("bounded trqp: random convex problems vs. brute-force sampling", "[trq
       CHECK(r.model <= sampled_min(g, H, d, delta, &lo, &up) + 1e-12 * scale);
     }
   }
-  CHECK(active_seen >= 40);
-  CHECK(released_seen >= 1);
+  CHECK(active_seen >= 40);  // observed 65 of 72
+  CHECK(released_seen >= 5);  // observed 19
 }
 
 TEST_CASE("bounded trqp: random indefinite problems stay feasible and terminate", "[trqp][bounds]") {
@@ -832,6 +860,6 @@ TEST_CASE("bounded trqp: random indefinite problems stay feasible and terminate"
       }
     }
   }
-  // Most runs end at a KKT point (observed: see report); require a majority.
-  CHECK(converged >= total / 2);
+  // Almost all runs end at a KKT point (observed 99 of 100); require 90%.
+  CHECK(10 * converged >= 9 * total);
 }

@@ -647,7 +647,10 @@ struct Solver::Impl {
         // the predicted changes (see Reduction); rounding noise in J is
         // tolerated when every predicted change is at that level.
         const double noise = 1e-13 * std::max(1.0, std::abs(cur.cost));
-        accept = std::abs(dj - er.value) <= opt.trust_region_epsilon * er.scale + noise;
+        // A sweep whose predicted changes dwarf the cost itself has a broken
+        // model (cancelling huge terms) and is rejected whatever dJ is.
+        const bool sane = er.scale <= 1e3 * std::max(1.0, std::abs(cur.cost));
+        accept = sane && std::abs(dj - er.value) <= opt.trust_region_epsilon * er.scale + noise;
       }
       info.ratio = rho;
       info.accepted = accept;

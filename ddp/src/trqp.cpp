@@ -8,9 +8,10 @@
 // explicit: with gamma = Q^T gh,
 //   y(nu) = -sum_i gamma_i / (lambda_i + nu) q_i,
 // and the boundary multiplier is the root nu > max(0, -lambda_1) of the
-// secular equation psi(nu) = 1/||y(nu)|| - 1/Delta = 0 (CGT eq. 7.3.10).
-// psi is concave and increasing there (CGT lemma 7.3.1), so Newton's method
-// started left of the root converges monotonically without safeguards.
+// secular equation psi(nu) = 1/||y(nu)|| - 1/Delta = 0 (CGT sec. 7.3).
+// psi is concave and increasing there (Moré & Sorensen 1983; CGT sec. 7.3),
+// so Newton's method started left of the root converges monotonically
+// without further safeguards.
 //
 // No heap allocation: every vector/matrix has kTrqpMaxDim maximum size, and
 // Eigen's SelfAdjointEigenSolver on such types keeps its workspace inline.
@@ -149,9 +150,9 @@ void solve_scaled(const SmallMat& A, const SmallVec& b, double delta, CoreOut& o
       // gamma in its range; then s is the minimum-norm global solution).
       out.interior = true;
     } else {
-      // Hard case (CGT sec. 7.3.1.3): nu = -lambda_1 and the boundary is
-      // reached along the lowest eigenvector, which adds nothing to the
-      // linear term and lambda_1 tau^2/2 to the curvature term.
+      // Hard case (Moré & Sorensen 1983; CGT sec. 7.3): nu = -lambda_1, and
+      // the boundary is reached along the lowest eigenvector, which adds
+      // nothing to the linear term and lambda_1 tau^2/2 to the curvature.
       out.hard_case = true;
       out.boundary = true;
     }
@@ -164,7 +165,8 @@ void solve_scaled(const SmallMat& A, const SmallVec& b, double delta, CoreOut& o
       norms(mu, p2, w2);
       const double p = std::sqrt(p2);
       if (std::abs(p - delta) <= kSecularTol * delta || !(w2 > 0.0)) break;
-      // Newton on psi(nu) = 1/||y|| - 1/Delta (CGT alg. 7.3.4 in closed form).
+      // Newton on psi(nu) = 1/||y|| - 1/Delta, with psi' = ||w||^2/||y||^3
+      // evaluated in closed form from the eigendecomposition.
       const double mu_next = mu + (p2 / w2) * (p - delta) / delta;
       ++out.iterations;
       // Iterates increase monotonically to the root; a non-increase means

@@ -1,0 +1,70 @@
+// Heliocentric low-thrust rendezvous (thesis sec. 3.9): from a departure state
+// to a target's state after the time of flight, maximizing final mass,
+//   phi = -m_f,   psi = [r_f - r_T; v_f - v_T]                     (eq. 3.47)
+// with two-body dynamics and RSW spherical thrust control (eq. 2.3, 2.10-2.11),
+// N equal-time stages integrated by fixed-step RK8 (sec. 3.9).
+#pragma once
+
+#include <spiral/ddp/problem.hpp>
+#include <spiral/problems/config.hpp>
+#include <spiral/problems/heliocentric.hpp>
+#include <spiral/problems/units.hpp>
+
+#include <Eigen/Core>
+
+namespace spiral::problems {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+
+// Everything needed to rebuild the problem without the config, in SI-like units.
+struct RendezvousSpec {
+  double mass_kg = 1000.0;
+  double thrust_n = 0.5;
+  double isp_s = 2000.0;
+  double mu_sun_km3s2 = 1.32712440018e11;
+  Epoch departure;                 // TDB
+  double tof_days = 0.0;
+  int stages = 40;
+  int steps_per_stage = 2;
+  Vec6 departure_state_km;         // [r km, v km/s], heliocentric ecliptic J2000
+  Vec6 arrival_state_km;
+  std::string departure_body, arrival_body;  // labels
+};
+
+// Resolves the config's boundaries (explicit states, else ERFA ephemerides).
+RendezvousSpec make_rendezvous_spec(const RendezvousConfig& cfg);
+
+class RendezvousProblem final : public ddp::Problem {
+ public:
+  static constexpr int nx = 7, nu = 3, nc = 6;
+
+  explicit RendezvousProblem(const RendezvousSpec& spec);
+
+  [[nodiscard]] const RendezvousSpec& spec() const { return spec_; }
+  [[nodiscard]] const Units& units() const { return units_; }
+  [[nodiscard]] const HeliocentricThrust& model() const { return model_; }
+  [[nodiscard]] double stage_duration_nd() const { return h_; }
+  [[nodiscard]] double stage_start_nd(int k) const { return k * h_; }  // t = 0 at departure
+  [[nodiscard]] const Vec6& departure_nd() const { return x0_; }
+  [[nodiscard]] const Vec6& arrival_nd() const { return xf_; }
+
+  int num_phases() const override { return 1; }
+  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, spec_.stages}; }
+  void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
+  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                  Eigen::Ref<ddp::VectorXd> x_next) const override;
+  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                              ddp::TransitionOut& out) const override;
+  void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
+  void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
+  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
+
+ private:
+  RendezvousSpec spec_;
+  Units units_;
+  HeliocentricThrust model_;
+  double h_ = 0.0;  // stage duration, TU
+  Vec6 x0_, xf_;    // nondimensional boundary states
+};
+
+}  // namespace spiral::problems

@@ -1,0 +1,49 @@
+// Self-contained JSON solution files: everything needed to re-propagate a
+// rendezvous solution without the config (units, frame, constants, epochs as
+// TDB Julian dates and ISO strings, states and controls at every stage).
+#pragma once
+
+#include <spiral/ddp/options.hpp>
+#include <spiral/ddp/solver.hpp>
+#include <spiral/problems/rendezvous.hpp>
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+
+namespace spiral::problems {
+
+// Malformed or inconsistent solution file; the message names the file and field.
+struct SolutionError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+nlohmann::json solution_to_json(const RendezvousProblem& problem, const ddp::PhaseTrajectory& traj,
+                                const ddp::Summary& summary, const std::string& config_text);
+
+// Writes atomically (temporary file, then rename): a failed run leaves no file.
+void write_json_file(const std::string& path, const nlohmann::json& j);
+nlohmann::json read_json_file(const std::string& path);
+
+// The problem a solution file describes.
+RendezvousSpec spec_from_json(const nlohmann::json& j, const std::string& source);
+
+// Controls and multipliers of a solution as an initial guess for `problem`;
+// controls are resampled (piecewise constant in time) when the stage counts differ.
+ddp::PhaseTrajectory guess_from_json(const nlohmann::json& j, const std::string& source,
+                                     const RendezvousProblem& problem);
+
+struct VerifyReport {
+  double position_miss_km = 0.0;
+  double velocity_miss_kms = 0.0;
+  double final_mass_kg = 0.0;
+  double claimed_final_mass_kg = 0.0;
+  long steps = 0;
+  double rtol = 0.0;
+};
+// Re-propagates the solution's controls from its departure state with the
+// adaptive RK8(7) at `rtol`, independent of the fixed-step transition used in
+// the solve, and returns the true terminal miss from the target state.
+VerifyReport verify_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-12);
+
+}  // namespace spiral::problems

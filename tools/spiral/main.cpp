@@ -1,0 +1,151 @@
+// The `spiral` program: wires configs, problems and the DDP solver together.
+//   spiral solve CONFIG [--stages N] [--initial-guess FILE.json] [--output FILE.json] [--quiet]
+//   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V]
+// Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
+// verification miss too large), 2 bad input (config, arguments, files), 3 internal error.
+#include <spiral/ddp/solver.hpp>
+#include <spiral/problems/config.hpp>
+#include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/rendezvous.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <CLI/CLI.hpp>
+#include <fmt/core.h>
+
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+
+namespace sp = spiral::problems;
+namespace dd = spiral::ddp;
+
+namespace {
+
+constexpr int kExitFailed = 1;
+constexpr int kExitBadInput = 2;
+constexpr int kExitInternal = 3;
+
+struct BadInput : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+int run_solve(const std::string& config_path, std::optional<int> stages, const std::string& guess_path,
+              const std::string& output_path, bool quiet) {
+  sp::RendezvousConfig cfg = sp::load_rendezvous_config(config_path);
+  if (stages) {
+    if (*stages < 1) throw BadInput(fmt::format("--stages = {}: must be at least 1", *stages));
+    cfg.transfer.stages = *stages;
+  }
+  const std::filesystem::path out_dir = std::filesystem::absolute(output_path).parent_path();
+  if (!std::filesystem::is_directory(out_dir))
+    throw BadInput(fmt::format("--output = {}: directory {} does not exist", output_path, out_dir.string()));
+
+  const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
+  const sp::RendezvousProblem problem(spec);
+
+  dd::PhaseTrajectory guess;
+  const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
+  if (!gfile.empty()) {
+    guess = sp::guess_from_json(sp::read_json_file(gfile), gfile, problem);
+  } else {
+    guess.u.resize(3, spec.stages);
+    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
+    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
+    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
+    guess.w.resize(0);
+    guess.lambda.setZero(6);
+  }
+  dd::Trajectory traj{guess};
+
+  if (!quiet) {
+    fmt::print("Spiral solve: {}\n", config_path);
+    fmt::print("  {} -> {}, departure {} TDB, {:.2f} days, {} stages x {} RK8 steps\n",
+               spec.departure_body.empty() ? "departure state" : spec.departure_body,
+               spec.arrival_body.empty() ? "target state" : spec.arrival_body, sp::format_epoch_tdb(spec.departure),
+               spec.tof_days, spec.stages, spec.steps_per_stage);
+    fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s\n", spec.mass_kg, spec.thrust_n, spec.isp_s);
+  }
+  dd::Solver solver(problem, cfg.solver);
+  if (!quiet) fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
+  dd::TablePrinter printer(std::cout);
+  const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
+
+  const auto j = sp::solution_to_json(problem, traj[0], sum, cfg.text);
+  sp::write_json_file(output_path, j);
+  fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {} iterations, {:.3f} s -> {}\n",
+             j["final_mass_kg"].get<double>(), sum.constraint_norm, j["miss_position_km"].get<double>(),
+             j["miss_velocity_kms"].get<double>(), sum.iterations, sum.total_seconds, output_path);
+  if (!sum.converged()) {
+    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    return kExitFailed;
+  }
+  return 0;
+}
+
+int run_verify(const std::string& path, double rtol, double max_km, double max_mms) {
+  if (!(rtol > 0 && rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", rtol));
+  const auto j = sp::read_json_file(path);
+  const sp::VerifyReport r = sp::verify_solution(j, path, rtol);
+  fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
+  fmt::print("  terminal miss: position {:.4f} km, velocity {:.4f} mm/s\n", r.position_miss_km,
+             r.velocity_miss_kms * 1e6);
+  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg)\n", r.final_mass_kg, r.claimed_final_mass_kg);
+  const bool ok = r.position_miss_km < max_km && r.velocity_miss_kms * 1e6 < max_mms;
+  fmt::print("  {} (limits {} km, {} mm/s)\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_km, max_mms);
+  return ok ? 0 : kExitFailed;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Spiral: low-thrust trajectory optimization by differential dynamic programming"};
+  app.require_subcommand(1);
+
+  auto* solve = app.add_subcommand("solve", "Run one DDP solve of a config and write the solution as JSON");
+  std::string config_path, guess_path, output_path = "solution.json";
+  std::optional<int> stages;
+  bool quiet = false;
+  solve->add_option("config", config_path, "TOML config")->required();
+  solve->add_option("--stages", stages, "Override the number of stages");
+  solve->add_option("--initial-guess", guess_path, "Start from the controls and multipliers of a JSON solution");
+  solve->add_option("--output,-o", output_path, "Solution file to write (default solution.json)");
+  solve->add_flag("--quiet,-q", quiet, "No iteration table");
+
+  auto* verify = app.add_subcommand("verify", "Re-propagate a solution with an adaptive integrator");
+  std::string verify_path;
+  double rtol = 1e-12, max_km = 10.0, max_mms = 1.0;
+  verify->add_option("solution", verify_path, "JSON solution")->required();
+  verify->add_option("--rtol", rtol, "Relative tolerance (default 1e-12)");
+  verify->add_option("--max-position-km", max_km, "Feasibility limit on the position miss (default 10 km)");
+  verify->add_option("--max-velocity-mms", max_mms, "Feasibility limit on the velocity miss (default 1 mm/s)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return kExitBadInput;
+  }
+  try {
+    if (*solve) return run_solve(config_path, stages, guess_path, output_path, quiet);
+    if (*verify) return run_verify(verify_path, rtol, max_km, max_mms);
+  } catch (const sp::ConfigError& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitBadInput;
+  } catch (const sp::SolutionError& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitBadInput;
+  } catch (const sp::EphemerisError& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitBadInput;
+  } catch (const BadInput& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "spiral: internal error: {}\n", e.what());
+    return kExitInternal;
+  }
+  return kExitInternal;
+}
