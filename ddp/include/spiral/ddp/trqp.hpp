@@ -40,6 +40,7 @@ struct TrqpResult {
   double scaled_norm = 0.0;    // ||D s||
   double min_eig = 0.0;        // smallest eigenvalue of D^-1 H D^-1 (after symmetrization)
   int newton_iterations = 0;   // iterations on the secular equation
+  // Exactly one of interior / boundary is set.
   bool interior = false;       // nu = 0: the (minimum-norm) unconstrained minimizer is inside
   bool boundary = false;       // ||D s|| = Delta with nu from the secular equation or hard case
   bool hard_case = false;      // g has no component on the lowest eigenspace; nu = -min_eig and
