@@ -85,6 +85,7 @@ if(SPIRAL_BENCH)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE spiral_problems fmt::fmt)
+    target_compile_definitions(${name} PRIVATE SPIRAL_SOURCE_DIR_BENCH="${CMAKE_SOURCE_DIR}")
   endforeach()
 endif()
 

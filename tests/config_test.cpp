@@ -137,9 +137,13 @@ TEST_CASE("config: shipped earth_mars_2007.toml has the thesis' sec. 3.9 case", 
   CHECK(c.initial_guess.yaw_deg == 0.0);
   CHECK(c.initial_guess.pitch_deg == 0.0);
   CHECK(c.initial_guess.file.empty());
+  // The shipped [solver] table: Sigma = 10 I (eq. 3.8), the tuning that reaches the
+  // thesis' optimum (Table 3.1/3.2) from a coast; the rest are defaults.
   const spiral::ddp::Options defaults;
-  CHECK(c.solver.max_iterations == defaults.max_iterations);
-  CHECK(c.solver.penalty == defaults.penalty);
+  CHECK(c.solver.max_iterations == 1000);
+  CHECK(c.solver.penalty == std::vector<double>{10.0});
+  CHECK(c.solver.trust_region_initial == 0.1);
+  CHECK(c.solver.feasibility_tolerance == defaults.feasibility_tolerance);
 }
 
 TEST_CASE("config: shipped earth_mars_2007_erfa.toml uses bodies only", "[config]") {

@@ -1,0 +1,113 @@
+// The spiral program's handling of bad input: one clear message naming the
+// key and value, exit code 2, and no output file written.
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Run {
+  int code = -1;
+  std::string err;
+};
+Run run(const std::string& args, const fs::path& dir) {
+  const fs::path errf = dir / "stderr.txt";
+  const std::string cmd = "cd '" + dir.string() + "' && '" + SPIRAL_BINARY + "' " + args + " >/dev/null 2>'" +
+                          errf.string() + "'";
+  const int st = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  std::ifstream is(errf);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  r.err = ss.str();
+  return r;
+}
+std::string base_config() {
+  std::ifstream is(std::string(SPIRAL_SOURCE_DIR) + "/configs/earth_mars_2007.toml");
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto pos = s.find(from);
+  REQUIRE(pos != std::string::npos);
+  return s.replace(pos, from.size(), to);
+}
+}  // namespace
+
+TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing", "[cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string cfg = base_config();
+  struct Case {
+    std::string name, text, must_mention;
+  };
+  const std::vector<Case> cases = {
+      {"unknown key", replace(cfg, "isp_s = 2000.0", "isp_s = 2000.0\nisp = 3"), "spacecraft.isp"},
+      {"missing field", replace(cfg, "thrust_n = 0.5\n", ""), "spacecraft.thrust_n"},
+      {"wrong type", replace(cfg, "stages = 40 ", "stages = \"forty\" "), "transfer.stages"},
+      {"negative mass", replace(cfg, "mass_kg = 1000.0", "mass_kg = -1000.0"), "-1000"},
+      {"zero thrust", replace(cfg, "thrust_n = 0.5", "thrust_n = 0.0"), "spacecraft.thrust_n"},
+      {"zero stages", replace(cfg, "stages = 40 ", "stages = 0 "), "transfer.stages"},
+      {"epoch outside ephemeris",
+       replace(replace(replace(cfg, "2007-04-10T12:00:00", "2150-04-10T12:00:00"), "position_km = [-140699693.0", "#"),
+               "velocity_kms = [9.774596", "#"),
+       "2150"},
+  };
+  for (const auto& c : cases) {
+    INFO(c.name);
+    const fs::path cp = dir / "bad.toml";
+    std::ofstream(cp) << c.text;
+    fs::remove(dir / "out.json");
+    const Run r = run("solve bad.toml -o out.json --quiet", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find(c.must_mention) != std::string::npos);
+    CHECK(r.err.find("config error") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "out.json"));
+  }
+  SECTION("malformed JSON initial guess") {
+    std::ofstream(dir / "good.toml") << cfg;
+    std::ofstream(dir / "guess.json") << "{ not json";
+    fs::remove(dir / "out.json");
+    const Run r = run("solve good.toml --initial-guess guess.json -o out.json --quiet", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("guess.json") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "out.json"));
+  }
+  SECTION("--stages 0") {
+    std::ofstream(dir / "good.toml") << cfg;
+    const Run r = run("solve good.toml --stages 0 -o out.json --quiet", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("--stages") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "out.json"));
+  }
+  SECTION("verify of a file that is not a solution") {
+    std::ofstream(dir / "other.json") << "{\"format\": \"something else\"}";
+    const Run r = run("verify other.json", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("other.json") != std::string::npos);
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral solve then verify round trip", "[cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_rt_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "em.toml") << base_config();
+  const Run s = run("solve em.toml -o em.json --quiet", dir);
+  INFO(s.err);
+  REQUIRE(s.code == 0);
+  REQUIRE(fs::exists(dir / "em.json"));
+  const Run v = run("verify em.json", dir);
+  CHECK(v.code == 0);
+  fs::remove_all(dir);
+}
