@@ -301,153 +301,157 @@ namespace jet {
 template <int N>
 struct SymJet2 {
   static constexpr int NT = N * (N + 1) / 2;
-  // Packed index of (i, j), i <= j: column-major upper triangle.
+  static constexpr int NA = N + NT + 1;
+  // Packed index of (i, j): column-major upper triangle.
   static constexpr int index(int i, int j) { return i <= j ? j * (j + 1) / 2 + i : i * (i + 1) / 2 + j; }
 
-  double v;
-  double g[N];
-  double h[NT];
+  // [gradient (N) | packed Hessian (NT) | value] in one aligned array, so that
+  // linear operations are one vectorized loop over all NA values (separate
+  // members cost ~7 % more instructions in rk8_propagate_stt).
+  alignas(16) double d[NA];
 
-  SymJet2() : v(0.0) { clear(); }
-  SymJet2(double value) : v(value) { clear(); }  // NOLINT: implicit constants, as Dual2
-  static SymJet2 variable(double value, int i) {
-    SymJet2 d(value);
-    d.g[i] = 1.0;
-    return d;
+  double* g() { return d; }
+  const double* g() const { return d; }
+  double* h() { return d + N; }
+  const double* h() const { return d + N; }
+  double& val() { return d[N + NT]; }
+  [[nodiscard]] double val() const { return d[N + NT]; }
+  [[nodiscard]] double grad(int i) const { return d[i]; }
+  [[nodiscard]] double hess(int i, int j) const { return d[N + index(i, j)]; }
+
+  SymJet2() : SymJet2(0.0) {}
+  SymJet2(double value) {  // NOLINT: implicit constants, as Dual2
+    for (int e = 0; e < NA - 1; ++e) d[e] = 0.0;
+    val() = value;
   }
-  [[nodiscard]] double hess(int i, int j) const { return h[index(i, j)]; }
+  static SymJet2 variable(double value, int i) {
+    SymJet2 r(value);
+    r.d[i] = 1.0;
+    return r;
+  }
 
   SymJet2& operator+=(const SymJet2& b) {
-    v += b.v;
-    for (int i = 0; i < N; ++i) g[i] += b.g[i];
-    for (int e = 0; e < NT; ++e) h[e] += b.h[e];
+    for (int e = 0; e < NA; ++e) d[e] += b.d[e];
     return *this;
   }
   SymJet2& operator-=(const SymJet2& b) {
-    v -= b.v;
-    for (int i = 0; i < N; ++i) g[i] -= b.g[i];
-    for (int e = 0; e < NT; ++e) h[e] -= b.h[e];
+    for (int e = 0; e < NA; ++e) d[e] -= b.d[e];
     return *this;
   }
   SymJet2& operator*=(double s) {
-    v *= s;
-    for (int i = 0; i < N; ++i) g[i] *= s;
-    for (int e = 0; e < NT; ++e) h[e] *= s;
+    for (int e = 0; e < NA; ++e) d[e] *= s;
     return *this;
   }
   SymJet2& operator/=(double s) { return *this *= (1.0 / s); }
-  SymJet2& operator+=(double s) { v += s; return *this; }
-  SymJet2& operator-=(double s) { v -= s; return *this; }
+  SymJet2& operator+=(double s) { val() += s; return *this; }
+  SymJet2& operator-=(double s) { val() -= s; return *this; }
   SymJet2& operator*=(const SymJet2& b) { return *this = *this * b; }
   SymJet2& operator/=(const SymJet2& b) { return *this = *this / b; }
 
   friend SymJet2 operator+(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
-    r.v = a.v + b.v;
-    for (int i = 0; i < N; ++i) r.g[i] = a.g[i] + b.g[i];
-    for (int e = 0; e < NT; ++e) r.h[e] = a.h[e] + b.h[e];
+    for (int e = 0; e < NA; ++e) r.d[e] = a.d[e] + b.d[e];
     return r;
   }
   friend SymJet2 operator-(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
-    r.v = a.v - b.v;
-    for (int i = 0; i < N; ++i) r.g[i] = a.g[i] - b.g[i];
-    for (int e = 0; e < NT; ++e) r.h[e] = a.h[e] - b.h[e];
+    for (int e = 0; e < NA; ++e) r.d[e] = a.d[e] - b.d[e];
     return r;
   }
   friend SymJet2 operator*(double s, const SymJet2& a) {
     SymJet2 r(Raw{});
-    r.v = s * a.v;
-    for (int i = 0; i < N; ++i) r.g[i] = s * a.g[i];
-    for (int e = 0; e < NT; ++e) r.h[e] = s * a.h[e];
+    for (int e = 0; e < NA; ++e) r.d[e] = s * a.d[e];
     return r;
   }
   friend SymJet2 operator*(const SymJet2& a, double s) { return s * a; }
   friend SymJet2 operator/(const SymJet2& a, double s) { return (1.0 / s) * a; }
-  friend SymJet2 operator+(SymJet2 a, double s) { a.v += s; return a; }
-  friend SymJet2 operator+(double s, SymJet2 a) { a.v += s; return a; }
-  friend SymJet2 operator-(SymJet2 a, double s) { a.v -= s; return a; }
-  friend SymJet2 operator-(double s, const SymJet2& a) { SymJet2 r = (-1.0) * a; r.v += s; return r; }
+  friend SymJet2 operator+(SymJet2 a, double s) { a.val() += s; return a; }
+  friend SymJet2 operator+(double s, SymJet2 a) { a.val() += s; return a; }
+  friend SymJet2 operator-(SymJet2 a, double s) { a.val() -= s; return a; }
+  friend SymJet2 operator-(double s, const SymJet2& a) { SymJet2 r = (-1.0) * a; r.val() += s; return r; }
   friend SymJet2 operator-(const SymJet2& a) { return (-1.0) * a; }
 
   // (ab)'' = a b'' + b a'' + a' b'^T + b' a'^T
   friend SymJet2 operator*(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
-    r.v = a.v * b.v;
-    for (int i = 0; i < N; ++i) r.g[i] = a.v * b.g[i] + b.v * a.g[i];
+    const double av = a.val(), bv = b.val();
+    const double *ag = a.g(), *bg = b.g(), *ah = a.h(), *bh = b.h();
+    double* __restrict rh = r.h();
+    for (int i = 0; i < N; ++i) r.d[i] = av * bg[i] + bv * ag[i];
     rk8_detail::for_columns<N>([&](auto jc) {
       constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double agj = a.g[j], bgj = b.g[j];
-      for (int i = 0; i <= j; ++i)
-        r.h[off + i] = a.v * b.h[off + i] + b.v * a.h[off + i] + a.g[i] * bgj + b.g[i] * agj;
+      const double agj = ag[j], bgj = bg[j];
+      for (int i = 0; i <= j; ++i) rh[off + i] = av * bh[off + i] + bv * ah[off + i] + ag[i] * bgj + bg[i] * agj;
     });
+    r.val() = av * bv;
     return r;
   }
   // q = a/b from a = q b: q'' = (a'' - q b'' - q' b'^T - b' q'^T) / b
   friend SymJet2 operator/(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
-    const double ib = 1.0 / b.v;
-    r.v = a.v * ib;
-    for (int i = 0; i < N; ++i) r.g[i] = (a.g[i] - r.v * b.g[i]) * ib;
+    const double ib = 1.0 / b.val(), q = a.val() * ib;
+    const double *ag = a.g(), *bg = b.g(), *ah = a.h(), *bh = b.h();
+    double* __restrict rg = r.g();
+    double* __restrict rh = r.h();
+    for (int i = 0; i < N; ++i) rg[i] = (ag[i] - q * bg[i]) * ib;
     rk8_detail::for_columns<N>([&](auto jc) {
       constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double qj = r.g[j], bj = b.g[j];
-      for (int i = 0; i <= j; ++i)
-        r.h[off + i] = (a.h[off + i] - r.v * b.h[off + i] - r.g[i] * bj - b.g[i] * qj) * ib;
+      const double qj = rg[j], bj = bg[j];
+      for (int i = 0; i <= j; ++i) rh[off + i] = (ah[off + i] - q * bh[off + i] - rg[i] * bj - bg[i] * qj) * ib;
     });
+    r.val() = q;
     return r;
   }
-  // f(a) from f, f', f'' at a.v.
+  // f(a) from f, f', f'' at a's value.
   static SymJet2 chain(const SymJet2& a, double f, double df, double d2f) {
     SymJet2 r(Raw{});
-    r.v = f;
-    for (int i = 0; i < N; ++i) r.g[i] = df * a.g[i];
+    const double *ag = a.g(), *ah = a.h();
+    double* __restrict rh = r.h();
+    for (int i = 0; i < N; ++i) r.d[i] = df * ag[i];
     rk8_detail::for_columns<N>([&](auto jc) {
       constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double t = d2f * a.g[j];
-      for (int i = 0; i <= j; ++i) r.h[off + i] = df * a.h[off + i] + t * a.g[i];
+      const double t = d2f * ag[j];
+      for (int i = 0; i <= j; ++i) rh[off + i] = df * ah[off + i] + t * ag[i];
     });
+    r.val() = f;
     return r;
   }
   friend SymJet2 operator/(double s, const SymJet2& b) {
-    const double i = 1.0 / b.v;
+    const double i = 1.0 / b.val();
     return chain(b, s * i, -s * i * i, 2.0 * s * i * i * i);
   }
   friend SymJet2 reciprocal(const SymJet2& b) { return 1.0 / b; }
 
  private:
   struct Raw {};
-  explicit SymJet2(Raw) {}  // uninitialized; every member is written by the caller
-  void clear() {
-    for (int i = 0; i < N; ++i) g[i] = 0.0;
-    for (int e = 0; e < NT; ++e) h[e] = 0.0;
-  }
+  explicit SymJet2(Raw) {}  // uninitialized; every value is written by the caller
 };
 
 template <int N> SymJet2<N> sqrt(const SymJet2<N>& a) {
-  const double s = std::sqrt(a.v);
-  return SymJet2<N>::chain(a, s, 0.5 / s, -0.25 / (s * a.v));
+  const double x = a.val(), s = std::sqrt(x);
+  return SymJet2<N>::chain(a, s, 0.5 / s, -0.25 / (s * x));
 }
 template <int N> SymJet2<N> pow(const SymJet2<N>& a, double p) {
-  const double f = std::pow(a.v, p);
-  return SymJet2<N>::chain(a, f, p * f / a.v, p * (p - 1.0) * f / (a.v * a.v));
+  const double x = a.val(), f = std::pow(x, p);
+  return SymJet2<N>::chain(a, f, p * f / x, p * (p - 1.0) * f / (x * x));
 }
 template <int N> SymJet2<N> sin(const SymJet2<N>& a) {
-  const double s = std::sin(a.v), c = std::cos(a.v);
+  const double s = std::sin(a.val()), c = std::cos(a.val());
   return SymJet2<N>::chain(a, s, c, -s);
 }
 template <int N> SymJet2<N> cos(const SymJet2<N>& a) {
-  const double s = std::sin(a.v), c = std::cos(a.v);
+  const double s = std::sin(a.val()), c = std::cos(a.val());
   return SymJet2<N>::chain(a, c, -s, -c);
 }
 template <int N> SymJet2<N> exp(const SymJet2<N>& a) {
-  const double e = std::exp(a.v);
+  const double e = std::exp(a.val());
   return SymJet2<N>::chain(a, e, e, e);
 }
 template <int N> SymJet2<N> log(const SymJet2<N>& a) {
-  return SymJet2<N>::chain(a, std::log(a.v), 1.0 / a.v, -1.0 / (a.v * a.v));
+  const double x = a.val();
+  return SymJet2<N>::chain(a, std::log(x), 1.0 / x, -1.0 / (x * x));
 }
-template <int N> double value(const SymJet2<N>& a) { return a.v; }
+template <int N> double value(const SymJet2<N>& a) { return a.val(); }
 
 }  // namespace jet
 
@@ -455,13 +459,14 @@ namespace rk8_detail {
 
 template <int N>
 inline bool hessian_full(const jet::SymJet2<N>& d, Eigen::Matrix<double, N, N>& H) {
+  const double* h = d.h();
   int e = 0;  // exits at the first nonzero: a dense Hessian costs one test
-  while (e < jet::SymJet2<N>::NT && d.h[e] == 0.0) ++e;
+  while (e < jet::SymJet2<N>::NT && h[e] == 0.0) ++e;
   if (e == jet::SymJet2<N>::NT) return false;
   for_columns<N>([&](auto jc) {
     constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-    H.col(j).template head<j + 1>() = Eigen::Map<const Eigen::Matrix<double, j + 1, 1>>(d.h + off);
-    for (int i = 0; i < j; ++i) H(j, i) = d.h[off + i];
+    H.col(j).template head<j + 1>() = Eigen::Map<const Eigen::Matrix<double, j + 1, 1>>(h + off);
+    for (int i = 0; i < j; ++i) H(j, i) = h[off + i];
   });
   return true;
 }
@@ -487,10 +492,127 @@ inline void seeded_jets(const M& model, const Arr<M::nx>& x, const Arr<M::np>& p
   model.rhs(xd, pd, tau, fd);
 }
 
+// A jet from value, gradient (n values) and packed Hessian, and back.
+template <int N>
+inline void load_jet(jet::SymJet2<N>& d, double v, const double* g, const double* hp) {
+  for (int i = 0; i < N; ++i) d.g()[i] = g[i];
+  for (int e = 0; e < jet::SymJet2<N>::NT; ++e) d.h()[e] = hp[e];
+  d.val() = v;
+}
+template <int N>
+inline void store_jet(const jet::SymJet2<N>& d, double* g, double* hp) {
+  for (int i = 0; i < N; ++i) g[i] = d.g()[i];
+  for (int e = 0; e < jet::SymJet2<N>::NT; ++e) hp[e] = d.h()[e];
+}
+template <class D> inline double jet_grad(const D& d, int i) { return d.g[i]; }
+template <int N> inline double jet_grad(const jet::SymJet2<N>& d, int i) { return d.grad(i); }
+template <int N>
+inline void load_jet(ad::Dual2<N>& d, double v, const double* g, const double* hp) {
+  d.v = v;
+  for (int i = 0; i < N; ++i) d.g[i] = g[i];
+  for_columns<N>([&](auto jc) {
+    constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
+    for (int i = 0; i <= j; ++i) d.h(i, j) = d.h(j, i) = hp[off + i];
+  });
+}
+template <int N>
+inline void store_jet(const ad::Dual2<N>& d, double* g, double* hp) {
+  for (int i = 0; i < N; ++i) g[i] = d.g[i];
+  for_columns<N>([&](auto jc) {
+    constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
+    for (int i = 0; i <= j; ++i) hp[off + i] = d.h(i, j);
+  });
+}
+
+template <int nx, int nz, class Packed>
+inline void unpack_stt(const Packed& S, std::array<Eigen::Matrix<double, nz, nz>, nx>& stt) {
+  for (int c = 0; c < nx; ++c)
+    for_columns<nz>([&](auto jc) {
+      constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
+      for (int i = 0; i <= j; ++i) stt[c](i, j) = stt[c](j, i) = S(off + i, c);
+    });
+}
+
 }  // namespace rk8_detail
 
-// Integrates x together with the variational equations eq. 3.22a-b with the
-// same tableau, A and H being evaluated at the RK stage points of the state.
+// State, STM and STT of one stage; see rk8_propagate_stt_variational for the
+// equations and why they are exact for the discrete map. This is the same
+// computation with the chain rule of eq. 3.22 applied inside the jets:
+// at stage point i the jets enter f carrying
+//   value X_i, gradient dX_i/dz0, Hessian d2X_i/dz0^2   (x inputs)
+//   value p,   gradient e_a,      Hessian 0             (p inputs: rows [0 I])
+// and leave it carrying dk_i = A [dX_i; E] and
+// d2k_i = A_x d2X_i + [dX_i; E]^T H [dX_i; E], with A and H those of f at
+// X_i -- the right-hand sides of eq. 3.22a-b at the stage point, which the
+// tableau then combines exactly as the explicit form does.
+// Why not form A and H first: a dense jet costs the same per operation
+// whether its inputs are unit seeds or full derivatives, so evaluating f on
+// seeds and then contracting Psi^T H Psi and A_x d2X (explicit form) spends
+// the contraction on top of the same AD work. Measured on the heliocentric
+// model (nz = 10, 1 step, callgrind): 416k instructions per stage here
+// against 563k for the optimized explicit form, the results agreeing to
+// ~1e-15.
+template <StageModel M>
+void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
+                       const typename ModelTypes<M>::Inputs& p, double tau0, double tau1, int steps,
+                       StageDerivatives<M>& out) {
+  using namespace rk8_detail;
+  constexpr int nx = M::nx, np = M::np, nz = nx + np;
+  constexpr int nt = nz * (nz + 1) / 2;
+  using JacT = Eigen::Matrix<double, nz, nx>;    // column c: d(.)^c/dz (transposed STM rows)
+  using Packed = Eigen::Matrix<double, nt, nx>;  // column c: packed d2(.)^c/dz dz
+  using D = JetOf<M>;
+  if (steps < 1) throw std::invalid_argument("rk8_propagate_stt: steps must be >= 1");
+
+  auto x = to_array<nx>(x0);
+  const auto pa = to_array<np>(p);
+  const double h = (tau1 - tau0) / steps;
+
+  JacT Phi = JacT::Zero();  // x-rows of the augmented STM, transposed
+  Phi.template topRows<nx>().setIdentity();
+  Packed S = Packed::Zero();
+
+  std::array<Arr<nx>, kStages> k;
+  std::array<JacT, kStages> K1;
+  std::array<Packed, kStages> K2;
+  Arr<nx> X;
+  JacT X1;
+  Packed X2;
+  std::array<D, nx> xd, fd;
+  const auto pd = [&]<std::size_t... j>(std::index_sequence<j...>) {
+    return std::array<D, np>{D::variable(pa[j], nx + static_cast<int>(j))...};
+  }(std::make_index_sequence<np>{});
+
+  for (int s = 0; s < steps; ++s) {
+    const double tau = tau0 + s * h;
+    auto stage = [&](auto ic) {
+      constexpr int I = decltype(ic)::value;
+      const auto coefA = [](int j) { return kA[I][j]; };
+      stage_point<nx>(x, h, k, I, X);
+      fused_combination<RowNz<I>>(X1, Phi, K1, h, coefA);
+      fused_combination<RowNz<I>>(X2, S, K2, h, coefA);
+      const double taui = tau + kC[I] * h;
+      model.rhs(X, pa, taui, k[I]);  // the slopes of rk8_propagate, bit for bit
+      for (int c = 0; c < nx; ++c) load_jet(xd[c], X[c], X1.col(c).data(), X2.col(c).data());
+      model.rhs(xd, pd, taui, fd);
+      for (int c = 0; c < nx; ++c) store_jet(fd[c], K1[I].col(c).data(), K2[I].col(c).data());
+    };
+    for_columns<kStages>(stage);
+    weighted_update<nx>(x, h, k, kB);
+    const auto coefB = [](int j) { return kB[j]; };
+    fused_accumulate<WeightNz>(Phi, K1, h, coefB);
+    fused_accumulate<WeightNz>(S, K2, h, coefB);
+  }
+
+  for (int i = 0; i < nx; ++i) out.x1[i] = x[i];
+  out.stm = Phi.transpose();
+  unpack_stt<nx, nz>(S, out.stt);
+}
+
+// Explicit form, the reference rk8_propagate_stt is tested against: integrates
+// x together with the variational equations eq. 3.22a-b with the same
+// tableau, A and H being evaluated (seeded jets, eq. 3.23) at the RK stage
+// points of the state, then contracted.
 //
 // Why this is EXACTLY the derivative of the discrete map rk8_propagate
 // computes: one RK step is a finite composition of the stage maps
@@ -507,7 +629,7 @@ inline void seeded_jets(const M& model, const Arr<M::nx>& x, const Arr<M::np>& p
 // pass. The state itself goes through the same double-precision code as
 // rk8_propagate, so x1 is bitwise that map's value.
 //
-// Cost (this is the hot loop):
+// Cost (optimized, though rk8_propagate_stt is cheaper still):
 //  - second-order quantities are packed (upper triangle of each symmetric
 //    nz x nz block, nz(nz+1)/2 values): every STT operation costs ~55 %;
 //  - Psi = [dX; 0 I] (the p-rows of the augmented STM), so
@@ -520,16 +642,16 @@ inline void seeded_jets(const M& model, const Arr<M::nx>& x, const Arr<M::np>& p
 //    sum_j a_ij K_j is one fused pass over the nonzero a_ij only;
 //  - all storage is fixed-size on the stack (~60 kB for nz = 10).
 template <StageModel M>
-void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
-                       const typename ModelTypes<M>::Inputs& p, double tau0, double tau1, int steps,
-                       StageDerivatives<M>& out) {
+void rk8_propagate_stt_variational(const M& model, const typename ModelTypes<M>::State& x0,
+                                   const typename ModelTypes<M>::Inputs& p, double tau0,
+                                   double tau1, int steps, StageDerivatives<M>& out) {
   using namespace rk8_detail;
   constexpr int nx = M::nx, np = M::np, nz = nx + np;
   constexpr int nt = nz * (nz + 1) / 2;
   using Jac = Eigen::Matrix<double, nx, nz>;
   using Packed = Eigen::Matrix<double, nt, nx>;  // column c: packed d2(.)^c/dz dz
   using D = JetOf<M>;
-  if (steps < 1) throw std::invalid_argument("rk8_propagate_stt: steps must be >= 1");
+  if (steps < 1) throw std::invalid_argument("rk8_propagate_stt_variational: steps must be >= 1");
 
   auto x = to_array<nx>(x0);
   const auto pa = to_array<np>(p);
@@ -567,7 +689,7 @@ void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
 
       // dk = A_x dX + A_p E (eq. 3.22a at the stage point)
       for (int c = 0; c < nx; ++c)
-        for (int a = 0; a < nx; ++a) Ax(c, a) = fd[c].g[a];
+        for (int a = 0; a < nx; ++a) Ax(c, a) = jet_grad(fd[c], a);
       Jac& k1 = K1[I];
       if (fresh)
         k1.template leftCols<nx>() = Ax;
@@ -576,7 +698,7 @@ void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
       for (int c = 0; c < nx; ++c)
         for (int b = 0; b < np; ++b) {
           if (fresh) k1(c, nx + b) = 0.0;
-          k1(c, nx + b) += fd[c].g[nx + b];
+          k1(c, nx + b) += jet_grad(fd[c], nx + b);
         }
 
       // d2k^c = A_x^{c,g} d2X^g + Psi^T H^c Psi (eq. 3.22b at the stage point)
@@ -638,11 +760,7 @@ void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
 
   for (int i = 0; i < nx; ++i) out.x1[i] = x[i];
   out.stm = Phi;
-  for (int c = 0; c < nx; ++c)
-    for_columns<nz>([&](auto jc) {
-      constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      for (int i = 0; i <= j; ++i) out.stt[c](i, j) = out.stt[c](j, i) = S(off + i, c);
-    });
+  unpack_stt<nx, nz>(S, out.stt);
 }
 
 // ---------------------------------------------------------------------------
@@ -782,5 +900,5 @@ AdaptiveStats rk87_adaptive(const M& model, const typename ModelTypes<M>::State&
 // when this header is included first.
 namespace spiral::ad {
 template <int N>
-double value(const spiral::problems::jet::SymJet2<N>& a) { return a.v; }
+double value(const spiral::problems::jet::SymJet2<N>& a) { return a.val(); }
 }  // namespace spiral::ad

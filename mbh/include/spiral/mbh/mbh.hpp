@@ -1,0 +1,167 @@
+// Monotonic basin hopping (thesis sec. 3.9.2, Algorithm 1), generic over a
+// user-supplied local solver. Knows nothing about astrodynamics or DDP.
+//
+// Determinism: every random number is drawn on the coordinating thread (the
+// thread calling run()) from one boost::random::mt19937_64 seeded by
+// Options::seed. With concurrency == 1 a run is exactly reproducible (given a
+// deterministic local solver and no wall-time stop). With concurrency K > 1,
+// K candidates are drawn from the same incumbent and solved concurrently, and
+// their results are processed in hop order; the outcome then depends on timing
+// only through the wall-time stop criterion (max_seconds).
+#pragma once
+
+#include "spiral/mbh/distributions.hpp"
+
+#include <Eigen/Dense>
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace spiral::mbh {
+
+// Start point of a local solve: decision vector plus an opaque payload (e.g.
+// controls and multipliers carried through a hop, sec. 3.9.2).
+struct Candidate {
+  Eigen::VectorXd x;
+  std::shared_ptr<const void> payload;
+};
+
+struct LocalResult {
+  Eigen::VectorXd x;
+  double objective = std::numeric_limits<double>::infinity();
+  double constraint_norm = std::numeric_limits<double>::infinity();  // ||psi||
+  bool feasible = false;
+  std::shared_ptr<const void> payload;
+  int iterations = 0;
+  double seconds = 0.0;
+};
+
+// Must be thread-safe when Options::concurrency > 1. An exception thrown by
+// the solver is caught and the hop is recorded as infeasible.
+using LocalSolve = std::function<LocalResult(const Candidate& start)>;
+
+// Initial: first solve done. HopResult: every hop, in hop order, exactly once.
+// Improvement: a feasible point became x_current (Algorithm 1 "save x* to
+// archive"; without restarts this is exactly a new best). Restart: a random
+// restart point was drawn (its solve follows as a HopResult with restart set).
+// Status: every status_every_hops hops and once at the end (with stop_reason).
+enum class EventKind { Initial, HopResult, Improvement, Restart, Status };
+enum class StopReason { None, MaxHops, MaxSeconds, MaxHopsWithoutImprovement };
+
+struct Event {
+  EventKind kind = EventKind::Status;
+  int hop = 0;                 // 0 = initial solve, hops are numbered 1, 2, ...
+  Candidate start;             // start point of the solve (Initial/HopResult/Restart)
+  LocalResult result;          // sanitized result (Initial/HopResult/Improvement)
+  bool accepted = false;       // became x_current (HopResult)
+  bool time_hopped = false;    // at least one time variable shifted (HopResult)
+  bool restart = false;        // this hop started from a random restart point
+  bool have_feasible = false;  // a feasible point is known
+  double best_objective = std::numeric_limits<double>::infinity();
+  double elapsed_seconds = 0.0;
+  StopReason stop_reason = StopReason::None;  // final Status event
+  std::string message;
+};
+
+struct Options {
+  // Bounds per variable (size n; +/-infinity allowed unless restarts are on).
+  Eigen::VectorXd lower, upper;
+  // Which variables are perturbed (size n, or empty = all).
+  std::vector<bool> perturb_mask;
+  // Per-variable step scale (size n, or empty = all ones).
+  Eigen::VectorXd step_scale;
+  StepDistribution distribution = StepDistribution::Pareto;
+  double pareto_alpha = 1.5;
+  bool random_sign = true;   // otherwise steps are always in the + direction
+  bool clip_to_bounds = true;
+
+  // Time hop (Algorithm 1 inner for-loop): each listed time variable is shifted
+  // by +/- time_hop_period (equal probability) with probability rho_time_hop,
+  // applied after the random perturbation and before clipping. When
+  // time_hop_together is set, one draw decides for all time variables and they
+  // share the same shift (keeps times of flight fixed).
+  std::vector<int> time_indices;
+  double rho_time_hop = 0.2;
+  double time_hop_period = 0.0;
+  bool time_hop_together = false;
+
+  // Stop criteria, checked between batches of `concurrency` hops: a batch in
+  // flight is always finished and fully processed, so with K > 1 the wall-time
+  // and no-improvement criteria may overshoot by up to K - 1 hops (and one
+  // solve time). max_hops is exact (the last batch is shortened).
+  int max_hops = 100;                       // < 0: unlimited
+  double max_seconds = std::numeric_limits<double>::infinity();
+  // < 0: disabled. Counts consecutive hops without an Algorithm-1 acceptance
+  // (feasible J decrease, or ||psi|| decrease while infeasible).
+  int max_hops_without_improvement = -1;
+
+  // Restart from a uniform random point in the bounds after this many
+  // consecutive non-accepted hops (<= 0: disabled). The restart result becomes
+  // x_current unconditionally; the best feasible point is kept.
+  int restart_after_failures = 0;
+
+  std::uint64_t seed = 0;
+  // K solves at once (tbb::task_arena with K slots). Actual parallelism is also
+  // limited by TBB's global worker pool (by default hardware threads).
+  int concurrency = 1;
+
+  int status_every_hops = 0;  // > 0: Status event every N hops (always a final one)
+  // Called only from the coordinating thread (the caller of run()).
+  std::function<void(const Event&)> on_event;
+};
+
+struct HopRecord {
+  int hop = 0;
+  bool restart = false;
+  bool time_hopped = false;
+  Eigen::VectorXd start;
+  Eigen::VectorXd x;
+  double objective = 0.0;
+  double constraint_norm = 0.0;
+  bool feasible = false;
+  bool accepted = false;
+  bool improved_best = false;
+  int iterations = 0;
+  double seconds = 0.0;
+};
+
+struct Result {
+  bool found_feasible = false;
+  LocalResult best;      // best feasible point (meaningful iff found_feasible)
+  LocalResult current;   // final x_current
+  std::vector<HopRecord> history;  // initial solve (hop 0) followed by hops
+  int hops = 0;
+  int restarts = 0;
+  StopReason stop_reason = StopReason::None;
+  double elapsed_seconds = 0.0;
+};
+
+// One perturbation of x (Algorithm 1: perturb, then time hop, then clip).
+struct Perturbation {
+  Eigen::VectorXd x;          // final start point (clipped if enabled)
+  Eigen::VectorXd unclipped;  // x_current + step + time_shift
+  Eigen::VectorXd step;       // random step (zero on masked-out variables)
+  Eigen::VectorXd time_shift; // 0 or +/- period on time variables, else 0
+  bool time_hopped = false;
+};
+
+// Throws std::invalid_argument on inconsistent options for dimension n.
+void validate(const Options& opt, Eigen::Index n);
+
+// Draw order (fixed): for each perturbed variable i ascending: magnitude, then
+// sign (if random_sign); then for each time variable (or once if together):
+// uniform for the hop decision, then a sign if hopping.
+Perturbation perturb(const Eigen::VectorXd& x, const Options& opt, Rng& rng);
+
+// Non-finite objective / constraint norm / x => infeasible (norm -> +inf when
+// non-finite).
+LocalResult sanitize(LocalResult r);
+
+// Run Algorithm 1 from `initial`.
+Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt);
+
+}  // namespace spiral::mbh

@@ -1,0 +1,303 @@
+// Monotonic basin hopping, thesis sec. 3.9.2, Algorithm 1.
+#include "spiral/mbh/mbh.hpp"
+
+#include <tbb/task_arena.h>
+#include <tbb/task_group.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <utility>
+
+namespace spiral::mbh {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Calls the user solver; never throws (a throwing solve is an infeasible hop).
+LocalResult solve_safe(const LocalSolve& solve, const Candidate& c) {
+  const auto t0 = Clock::now();
+  LocalResult r;
+  bool ok = true;
+  try {
+    r = solve(c);
+  } catch (...) {
+    ok = false;
+  }
+  if (!ok || r.x.size() != c.x.size()) {
+    r = LocalResult{};
+    r.x = c.x;
+    r.feasible = false;
+  }
+  if (r.seconds <= 0.0) r.seconds = since(t0);
+  return sanitize(std::move(r));
+}
+
+HopRecord make_record(int hop, bool restart, bool time_hopped, const Candidate& start,
+                      const LocalResult& r) {
+  HopRecord h;
+  h.hop = hop;
+  h.restart = restart;
+  h.time_hopped = time_hopped;
+  h.start = start.x;
+  h.x = r.x;
+  h.objective = r.objective;
+  h.constraint_norm = r.constraint_norm;
+  h.feasible = r.feasible;
+  h.iterations = r.iterations;
+  h.seconds = r.seconds;
+  return h;
+}
+
+Event make_event(EventKind kind, int hop, const Candidate& start, const LocalResult& r,
+                 bool accepted, bool time_hopped, bool restart) {
+  Event e;
+  e.kind = kind;
+  e.hop = hop;
+  e.start = start;
+  e.result = r;
+  e.accepted = accepted;
+  e.time_hopped = time_hopped;
+  e.restart = restart;
+  return e;
+}
+
+}  // namespace
+
+void validate(const Options& opt, Eigen::Index n) {
+  auto fail = [](const char* m) { throw std::invalid_argument(std::string("mbh: ") + m); };
+  if (n <= 0) fail("empty decision vector");
+  if (opt.lower.size() != n || opt.upper.size() != n) fail("bounds must have size n");
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (std::isnan(opt.lower[i]) || std::isnan(opt.upper[i]) || opt.lower[i] > opt.upper[i])
+      fail("invalid bounds");
+    if (opt.restart_after_failures > 0 &&
+        (!std::isfinite(opt.lower[i]) || !std::isfinite(opt.upper[i])))
+      fail("restarts need finite bounds");
+  }
+  if (!opt.perturb_mask.empty() && static_cast<Eigen::Index>(opt.perturb_mask.size()) != n)
+    fail("perturb_mask must be empty or size n");
+  if (opt.step_scale.size() != 0 && opt.step_scale.size() != n)
+    fail("step_scale must be empty or size n");
+  if (opt.distribution == StepDistribution::Pareto &&
+      (!(opt.pareto_alpha > 0.0) || !std::isfinite(opt.pareto_alpha)))
+    fail("pareto_alpha must be > 0");
+  for (int t : opt.time_indices)
+    if (t < 0 || t >= n) fail("time index out of range");
+  if (!(opt.rho_time_hop >= 0.0 && opt.rho_time_hop <= 1.0)) fail("rho_time_hop not in [0,1]");
+  if (!std::isfinite(opt.time_hop_period)) fail("time_hop_period not finite");
+  if (opt.concurrency < 1) fail("concurrency must be >= 1");
+}
+
+LocalResult sanitize(LocalResult r) {
+  const bool finite_x = r.x.allFinite();
+  if (!std::isfinite(r.constraint_norm)) {
+    r.constraint_norm = std::numeric_limits<double>::infinity();
+    r.feasible = false;
+  }
+  if (!std::isfinite(r.objective) || !finite_x) r.feasible = false;
+  return r;
+}
+
+Perturbation perturb(const Eigen::VectorXd& x, const Options& opt, Rng& rng) {
+  const Eigen::Index n = x.size();
+  Perturbation p;
+  p.step = Eigen::VectorXd::Zero(n);
+  p.time_shift = Eigen::VectorXd::Zero(n);
+  // "generate x' by randomly perturbing x_current" (Algorithm 1).
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (!opt.perturb_mask.empty() && !opt.perturb_mask[i]) continue;
+    const double scale = opt.step_scale.size() ? opt.step_scale[i] : 1.0;
+    const double m = sample_step_magnitude(rng, opt.distribution, opt.pareto_alpha);
+    const double s = opt.random_sign ? random_sign(rng) : 1.0;
+    p.step[i] = scale * s * m;
+  }
+  // "for each time of flight variable t_i: if rand(0,1) < rho_time_hop, shift
+  // t_i forward or backward one time period" (Algorithm 1).
+  if (opt.time_hop_together) {
+    if (!opt.time_indices.empty() && uniform01(rng) < opt.rho_time_hop) {
+      const double shift = random_sign(rng) * opt.time_hop_period;
+      for (int t : opt.time_indices) p.time_shift[t] = shift;
+      p.time_hopped = true;
+    }
+  } else {
+    for (int t : opt.time_indices) {
+      if (uniform01(rng) < opt.rho_time_hop) {
+        p.time_shift[t] += random_sign(rng) * opt.time_hop_period;
+        p.time_hopped = true;
+      }
+    }
+  }
+  p.unclipped = x + p.step + p.time_shift;
+  p.x = p.unclipped;
+  if (opt.clip_to_bounds)
+    for (Eigen::Index i = 0; i < n; ++i) p.x[i] = clip(p.x[i], opt.lower[i], opt.upper[i]);
+  return p;
+}
+
+Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt) {
+  const Eigen::Index n = initial.x.size();
+  validate(opt, n);
+  if (!solve) throw std::invalid_argument("mbh: empty LocalSolve");
+
+  const auto t0 = Clock::now();
+  Rng rng(opt.seed);
+  const int K = opt.concurrency;
+  tbb::task_arena arena(K);
+
+  Result res;
+  auto emit = [&](Event e) {
+    if (!opt.on_event) return;
+    e.have_feasible = res.found_feasible;
+    e.best_objective = res.found_feasible ? res.best.objective
+                                          : std::numeric_limits<double>::infinity();
+    e.elapsed_seconds = since(t0);
+    opt.on_event(e);
+  };
+
+  // "run NLP solver from the initial guess; x_current = x*; if feasible save".
+  LocalResult current = solve_safe(solve, initial);
+  {
+    HopRecord h = make_record(0, false, false, initial, current);
+    h.accepted = true;
+    h.improved_best = current.feasible;
+    res.history.push_back(std::move(h));
+  }
+  if (current.feasible) {
+    res.found_feasible = true;
+    res.best = current;
+  }
+  emit(make_event(EventKind::Initial, 0, initial, current, true, false, false));
+  if (current.feasible)
+    emit(make_event(EventKind::Improvement, 0, initial, current, true, false, false));
+
+  int hop = 0;
+  int failures = 0;  // consecutive non-accepted hops (for restarts)
+  int stall = 0;     // consecutive hops without an Algorithm-1 acceptance
+  struct Job {
+    Candidate start;
+    bool time_hopped = false;
+    bool restart = false;
+  };
+  std::vector<Job> batch;
+  std::vector<LocalResult> results;
+
+  while (true) {
+    // Stop criteria, checked between batches (a batch in flight is completed
+    // and every one of its hops is processed, so no hop is lost).
+    if (opt.max_hops >= 0 && hop >= opt.max_hops) {
+      res.stop_reason = StopReason::MaxHops;
+      break;
+    }
+    if (since(t0) >= opt.max_seconds) {
+      res.stop_reason = StopReason::MaxSeconds;
+      break;
+    }
+    if (opt.max_hops_without_improvement >= 0 && stall >= opt.max_hops_without_improvement) {
+      res.stop_reason = StopReason::MaxHopsWithoutImprovement;
+      break;
+    }
+
+    batch.clear();
+    if (opt.restart_after_failures > 0 && failures >= opt.restart_after_failures) {
+      // Optional restart: a single solve from a uniform random point in the bounds.
+      Job j;
+      j.restart = true;
+      j.start.x.resize(n);
+      for (Eigen::Index i = 0; i < n; ++i)
+        j.start.x[i] = opt.lower[i] + uniform01(rng) * (opt.upper[i] - opt.lower[i]);
+      emit(make_event(EventKind::Restart, hop + 1, j.start, LocalResult{}, false, false, true));
+      batch.push_back(std::move(j));
+      failures = 0;
+      ++res.restarts;
+    } else {
+      int count = K;
+      if (opt.max_hops >= 0) count = std::min(count, opt.max_hops - hop);
+      for (int k = 0; k < count; ++k) {
+        // All K candidates perturb the same incumbent; the payload (e.g. controls
+        // and multipliers) is carried through the hop (sec. 3.9.2).
+        Perturbation p = perturb(current.x, opt, rng);
+        Job j;
+        j.start.x = std::move(p.x);
+        j.start.payload = current.payload;
+        j.time_hopped = p.time_hopped;
+        batch.push_back(std::move(j));
+      }
+    }
+
+    // Solve the batch concurrently in an arena of K threads.
+    results.assign(batch.size(), LocalResult{});
+    if (batch.size() == 1) {
+      results[0] = solve_safe(solve, batch[0].start);
+    } else {
+      arena.execute([&] {
+        tbb::task_group tg;
+        for (std::size_t k = 0; k < batch.size(); ++k)
+          tg.run([&, k] { results[k] = solve_safe(solve, batch[k].start); });
+        tg.wait();
+      });
+    }
+
+    // Process results in hop order on this (coordinating) thread.
+    for (std::size_t k = 0; k < batch.size(); ++k) {
+      ++hop;
+      LocalResult& r = results[k];
+      const Job& j = batch[k];
+      bool accepted = false;
+      bool improvement = false;  // Algorithm-1 acceptance
+      if (j.restart) {
+        accepted = true;  // restart point replaces x_current unconditionally
+        improvement = r.feasible && (!current.feasible || r.objective < current.objective);
+      } else if (r.feasible && (!current.feasible || r.objective < current.objective)) {
+        accepted = improvement = true;  // feasible and J decreased
+      } else if (!r.feasible && !current.feasible &&
+                 r.constraint_norm < current.constraint_norm) {
+        accepted = improvement = true;  // infeasible, ||psi|| decreased
+      }
+      const bool improved_best =
+          r.feasible && (!res.found_feasible || r.objective < res.best.objective);
+
+      HopRecord h = make_record(hop, j.restart, j.time_hopped, j.start, r);
+      h.accepted = accepted;
+      h.improved_best = improved_best;
+      res.history.push_back(std::move(h));
+
+      if (improved_best) {
+        res.found_feasible = true;
+        res.best = r;
+      }
+      if (accepted) current = r;
+      failures = accepted && !j.restart ? 0 : failures + (accepted ? 0 : 1);
+      stall = improvement ? 0 : stall + 1;
+
+      emit(make_event(EventKind::HopResult, hop, j.start, r, accepted, j.time_hopped, j.restart));
+      if (accepted && r.feasible)  // Algorithm 1: "save x* to archive"
+        emit(make_event(EventKind::Improvement, hop, j.start, r, true, j.time_hopped, j.restart));
+      if (opt.status_every_hops > 0 && hop % opt.status_every_hops == 0) {
+        Event s;
+        s.kind = EventKind::Status;
+        s.hop = hop;
+        emit(std::move(s));
+      }
+    }
+  }
+
+  res.hops = hop;
+  res.current = std::move(current);
+  res.elapsed_seconds = since(t0);
+  Event s;
+  s.kind = EventKind::Status;
+  s.hop = hop;
+  s.stop_reason = res.stop_reason;
+  s.message = "finished";
+  emit(std::move(s));
+  return res;
+}
+
+}  // namespace spiral::mbh
