@@ -167,7 +167,7 @@ TEST_CASE("config: shipped earth_mars_2007_erfa.toml uses bodies only", "[config
 TEST_CASE("config: the base text is valid, with defaults for optional keys", "[config]") {
   const RendezvousConfig c = parse_rendezvous_config(kBase, "test.toml");
   CHECK(c.transfer.time_scale == "TDB");
-  CHECK(c.transfer.steps_per_stage == 1);
+  CHECK(c.transfer.steps_per_stage == 2);
   CHECK(c.transfer.mu_sun_km3s2 == 1.32712440018e11);
   CHECK(c.initial_guess.throttle == 0.0);
   CHECK(c.solver.trust_region_initial == spiral::ddp::Options{}.trust_region_initial);
