@@ -40,13 +40,27 @@ struct Sweep {
   std::vector<typename ModelTypes<M>::State> x1;
   std::vector<double> tau0, tau1;
 
-  // Serial or parallel STM+STT sweep; returns a checksum so nothing is optimized away.
-  double stt(int steps, int threads) {
+  // STM+STT sweep: serial (no OpenMP region at all), or OpenMP with `threads`.
+  // Returns a checksum so that nothing is optimized away.
+  double stt_serial(int steps, bool variational = false) {
+    const int n = static_cast<int>(x.size());
+    for (int k = 0; k < n; ++k) {
+      if (variational)
+        rk8_propagate_stt_variational(model, x[k], p[k], tau0[k], tau1[k], steps, out[k]);
+      else
+        rk8_propagate_stt(model, x[k], p[k], tau0[k], tau1[k], steps, out[k]);
+    }
+    return checksum();
+  }
+  double stt_omp(int steps, int threads) {
     const int n = static_cast<int>(x.size());
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (int k = 0; k < n; ++k) rk8_propagate_stt(model, x[k], p[k], tau0[k], tau1[k], steps, out[k]);
+    return checksum();
+  }
+  double checksum() const {
     double s = 0.0;
-    for (const auto& o : out) s += o.stt[3](0, 7) + o.stm(0, 0);
+    for (const auto& o : out) s += o.stt[3](0, M::nx) + o.stm(0, 0);
     return s;
   }
   double forward(int steps) {
@@ -65,11 +79,17 @@ void report(const char* name, Sweep<M>& sw, int repeats) {
   std::printf("%s (nx=%d, np=%d, nz=%d), %zu stages, best of %d\n", name, M::nx, M::np,
               M::nx + M::np, sw.x.size(), repeats);
   for (int steps : {1, 2}) {
-    const double t1 = best_seconds(repeats, [&] { sink = sink + sw.stt(steps, 1); });
-    const double t2 = best_seconds(repeats, [&] { sink = sink + sw.stt(steps, 2); });
-    std::printf("  STM+STT, %d RK step/stage: serial %8.2f us/stage | OpenMP 1 thread %8.2f us/stage,"
-                " 2 threads %8.2f us/stage wall, speed-up %.2f\n",
-                steps, 1e6 * t1 / n, 1e6 * t1 / n, 1e6 * t2 / n, t1 / t2);
+    const double ts = best_seconds(repeats, [&] { sink = sink + sw.stt_serial(steps); });
+    const double t1 = best_seconds(repeats, [&] { sink = sink + sw.stt_omp(steps, 1); });
+    const double t2 = best_seconds(repeats, [&] { sink = sink + sw.stt_omp(steps, 2); });
+    std::printf("  STM+STT, %d RK step(s)/stage: serial %7.2f us/stage | OpenMP 1 thread %7.2f,"
+                " 2 threads %7.2f us/stage (wall), speed-up %.2f\n",
+                steps, 1e6 * ts / n, 1e6 * t1 / n, 1e6 * t2 / n, t1 / t2);
+  }
+  {
+    const double tv = best_seconds(repeats, [&] { sink = sink + sw.stt_serial(1, true); });
+    std::printf("  reference explicit form (rk8_propagate_stt_variational), 1 step: serial %7.2f us/stage\n",
+                1e6 * tv / n);
   }
   for (int steps : {1, 2}) {
     const double tf = best_seconds(repeats, [&] { sink = sink + sw.forward(steps); });
@@ -117,7 +137,7 @@ int main(int argc, char** argv) {
   }
   sw.out.resize(sw.x.size());
   sw.x1.resize(sw.x.size());
-  std::printf("stage length %.6f TU (%.4f days), final mass of the arc %.4f\n", dt,
+  std::printf("stage length %.6f TU (%.4f days), mass at the 40th stage of the arc %.4f\n", dt,
               units.time_days(dt), sw.x[kLeg - 1][6]);
   report("HeliocentricThrust", sw, repeats);
 

@@ -97,19 +97,22 @@ struct HeliocentricThrust {
 //   dx/ds = (tf - t0)/N * f(x, p_inner),   t(s) = t0 + s (tf - t0)/N,
 // and appends (t0, tf) to the inputs: p = [p_inner, t0, tf].
 //
-// Why this is equivalent to eq. 3.49: the substitution t = t(s) maps the
-// stage exactly onto [t_k, t_{k+1}], so in exact arithmetic the stage map is
-// the same x_{k+1}(x_k, u_k, t0, tf). For an autonomous model it depends on
-// (t0, tf) only through the stage duration Delta = (tf - t0)/N, with
-// d Delta/d t0 = -1/N and d Delta/d tf = 1/N, the differences of eq. 3.48
-// between the stage ends. The chain rule then gives the first- and
-// second-order sensitivities of eq. 3.49 (dx_{k+1}/dDelta = x', d2/dDelta2 =
-// x'', d2/dx dDelta = Phi_x', each times those mesh factors). Here t0 and tf
-// are ordinary static inputs with zero dynamics, so those same terms fall out
-// of the augmented STM/STT of eq. 3.22, and they are the exact derivatives of
-// the discrete RK map rather than of the continuous flow. The dependence of
-// x_k itself on (t0, tf) arrives through the upstream stages in the backward
-// sweep, as for any parameter.
+// Why this is equivalent to eq. 3.49: the substitution t = t(s) maps stage k
+// exactly onto [t_k, t_{k+1}] of the mesh, so in exact arithmetic the stage
+// map x_{k+1}(x_k, u_k, t0, tf) is the physical-time one. Eq. 3.49 obtains
+// its (t0, tf) sensitivities by chaining x', x'' and Phi_x' with the mesh
+// derivatives of eq. 3.48. Here, for an autonomous model, the stage depends
+// on (t0, tf) only through Delta = (tf - t0)/N, with dDelta/dt0 = -1/N =
+// dt_{k+1}/dt0 - dt_k/dt0 and dDelta/dtf = 1/N; since t0 and tf are inputs
+// with zero dynamics, the augmented STM/STT of eq. 3.22 integrate exactly
+// those chained terms (dx_{k+1}/dDelta = x'_{k+1}, d2/dDelta2 = x''_{k+1},
+// d2/dx_k dDelta = Phi_x'), and as exact derivatives of the discrete RK map.
+// The terms of eq. 3.49 carried by dt_k/dt0 (the motion of the stage's start
+// node) reach x_{k+1} through x_k's own dependence on (t0, tf), which the
+// DDP chain rule over the upstream stages supplies: for the autonomous flow
+// Phi_x x'_k = x'_{k+1}, so the chained totals are dx_{k+1}/dtf =
+// x'_{k+1} (k+1)/N and d2x_{k+1}/dtf2 = x''_{k+1} ((k+1)/N)^2, the forms of
+// eq. 3.49d-e (checked in tests/dynamics_test.cpp).
 template <class Inner>
 struct TimeScaledStage {
   static_assert(Inner::autonomous,

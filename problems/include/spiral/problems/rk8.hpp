@@ -13,8 +13,14 @@
 //     static constexpr bool autonomous; // rhs ignores tau (needed by TimeScaledStage)
 //     template <class T> void rhs(const std::array<T, nx>& x, const std::array<T, np>& p,
 //                                 double tau, std::array<T, nx>& dxdtau) const;
+//     static constexpr bool generic_scalar;  // optional, see jet::SymJet2 below
 //   };
-// with T = double or spiral::ad::Dual2<nx + np>.
+// with T = double or spiral::ad::Dual2<nx + np> (or jet::SymJet2<nx + np>
+// when generic_scalar is true).
+//
+// API: evaluate_derivatives (A, H of eq. 3.23), rk8_propagate (forward pass),
+// rk8_propagate_stt (state + STM + STT of a stage, the hot loop),
+// rk8_propagate_stt_variational (its explicit reference form), rk87_adaptive.
 #pragma once
 
 #include <Eigen/Core>
@@ -151,8 +157,7 @@ inline Arr<n> to_array(const V& v) {
 }
 
 // Seeded Dual2 evaluation: gradient and Hessian of every rhs component with
-// respect to z = [x, p] at once (eq. 3.23). Outputs stay inside the Dual2s so
-// the hot loop can read them without copies.
+// respect to z = [x, p] at once (eq. 3.23).
 template <class M>
 inline void seeded_rhs(const M& model, const Arr<M::nx>& x, const Arr<M::np>& p, double tau,
                        std::array<ad::Dual2<M::nx + M::np>, M::nx>& fd) {
@@ -289,9 +294,10 @@ inline bool hessian_full(const ad::Dual2<N>& d, Eigen::Matrix<double, N, N>& H) 
 // SymJet2<N>: the same second-order forward AD as spiral::ad::Dual2<N>, but
 // storing only the upper triangle of the symmetric Hessian (N(N+1)/2 values)
 // and written as fused loops without Eigen temporaries. Profiling
-// rk8_propagate_stt (callgrind) showed the seeded Dual2 evaluations at 60 % of
-// the time, split between outer products and copies; this type needs about
-// half the instructions. The STT packs Hessians in the same layout.
+// rk8_propagate_stt (callgrind) showed the Dual2 evaluations at 60 % of the
+// time, in Eigen's outer products and in copies; with this type a stage of
+// the heliocentric model takes 382k instructions instead of 761k (explicit
+// form: 557k instead of 932k). The STT packs Hessians in the same layout.
 // A model opts in with `static constexpr bool generic_scalar = true;`,
 // promising its rhs is a template that only uses arithmetic with doubles,
 // sqrt, pow(x, double), sin, cos, exp, log (found by ADL after
@@ -375,13 +381,12 @@ struct SymJet2 {
   friend SymJet2 operator*(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
     const double av = a.val(), bv = b.val();
-    const double *ag = a.g(), *bg = b.g(), *ah = a.h(), *bh = b.h();
-    double* __restrict rh = r.h();
-    for (int i = 0; i < N; ++i) r.d[i] = av * bg[i] + bv * ag[i];
+    for (int i = 0; i < N; ++i) r.d[i] = av * b.d[i] + bv * a.d[i];
     rk8_detail::for_columns<N>([&](auto jc) {
-      constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double agj = ag[j], bgj = bg[j];
-      for (int i = 0; i <= j; ++i) rh[off + i] = av * bh[off + i] + bv * ah[off + i] + ag[i] * bgj + bg[i] * agj;
+      constexpr int j = decltype(jc)::value, off = N + j * (j + 1) / 2;
+      const double agj = a.d[j], bgj = b.d[j];
+      for (int i = 0; i <= j; ++i)
+        r.d[off + i] = av * b.d[off + i] + bv * a.d[off + i] + a.d[i] * bgj + b.d[i] * agj;
     });
     r.val() = av * bv;
     return r;
@@ -390,14 +395,12 @@ struct SymJet2 {
   friend SymJet2 operator/(const SymJet2& a, const SymJet2& b) {
     SymJet2 r(Raw{});
     const double ib = 1.0 / b.val(), q = a.val() * ib;
-    const double *ag = a.g(), *bg = b.g(), *ah = a.h(), *bh = b.h();
-    double* __restrict rg = r.g();
-    double* __restrict rh = r.h();
-    for (int i = 0; i < N; ++i) rg[i] = (ag[i] - q * bg[i]) * ib;
+    for (int i = 0; i < N; ++i) r.d[i] = (a.d[i] - q * b.d[i]) * ib;
     rk8_detail::for_columns<N>([&](auto jc) {
-      constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double qj = rg[j], bj = bg[j];
-      for (int i = 0; i <= j; ++i) rh[off + i] = (ah[off + i] - q * bh[off + i] - rg[i] * bj - bg[i] * qj) * ib;
+      constexpr int j = decltype(jc)::value, off = N + j * (j + 1) / 2;
+      const double qj = r.d[j], bj = b.d[j];
+      for (int i = 0; i <= j; ++i)
+        r.d[off + i] = (a.d[off + i] - q * b.d[off + i] - r.d[i] * bj - b.d[i] * qj) * ib;
     });
     r.val() = q;
     return r;
@@ -405,13 +408,11 @@ struct SymJet2 {
   // f(a) from f, f', f'' at a's value.
   static SymJet2 chain(const SymJet2& a, double f, double df, double d2f) {
     SymJet2 r(Raw{});
-    const double *ag = a.g(), *ah = a.h();
-    double* __restrict rh = r.h();
-    for (int i = 0; i < N; ++i) r.d[i] = df * ag[i];
+    for (int i = 0; i < N; ++i) r.d[i] = df * a.d[i];
     rk8_detail::for_columns<N>([&](auto jc) {
-      constexpr int j = decltype(jc)::value, off = j * (j + 1) / 2;
-      const double t = d2f * ag[j];
-      for (int i = 0; i <= j; ++i) rh[off + i] = df * ah[off + i] + t * ag[i];
+      constexpr int j = decltype(jc)::value, off = N + j * (j + 1) / 2;
+      const double t = d2f * a.d[j];
+      for (int i = 0; i <= j; ++i) r.d[off + i] = df * a.d[off + i] + t * a.d[i];
     });
     r.val() = f;
     return r;
@@ -549,9 +550,10 @@ inline void unpack_stt(const Packed& S, std::array<Eigen::Matrix<double, nz, nz>
 // whether its inputs are unit seeds or full derivatives, so evaluating f on
 // seeds and then contracting Psi^T H Psi and A_x d2X (explicit form) spends
 // the contraction on top of the same AD work. Measured on the heliocentric
-// model (nz = 10, 1 step, callgrind): 416k instructions per stage here
-// against 563k for the optimized explicit form, the results agreeing to
-// ~1e-15.
+// model (nz = 10, 1 step, callgrind): 382k instructions per stage here
+// against 557k for the optimized explicit form, the results agreeing to
+// ~1e-15 (tests/dynamics_test.cpp). Fixed-size storage only, ~75 kB of stack
+// for nz = 10 (13 stage slopes of the packed STT dominate); thread-safe.
 template <StageModel M>
 void rk8_propagate_stt(const M& model, const typename ModelTypes<M>::State& x0,
                        const typename ModelTypes<M>::Inputs& p, double tau0, double tau1, int steps,
@@ -779,7 +781,9 @@ struct AdaptiveStats {
 // accept when err <= 1, h <- h min(5, max(0.2, 0.9 err^(-1/8))) (the error
 // estimate is O(h^8): order 7 + 1), growth frozen right after a rejection.
 // Propagates the 8th-order solution. Throws std::runtime_error when the step
-// underflows or the state becomes non-finite.
+// underflows (below 16 eps |tau|), the state or its derivative becomes
+// non-finite, or after 1e7 attempted steps. A non-finite trial step is
+// rejected and retried 10x shorter, so a singularity ends in underflow.
 template <StageModel M>
 AdaptiveStats rk87_adaptive(const M& model, const typename ModelTypes<M>::State& x0,
                             const typename ModelTypes<M>::Inputs& p, double tau0, double tau1,
@@ -834,7 +838,10 @@ AdaptiveStats rk87_adaptive(const M& model, const typename ModelTypes<M>::State&
   Arr<nx> X, x8, x7;
   double tau = tau0;
   bool last_rejected = false;
+  constexpr long kMaxAttempts = 10'000'000;  // ~1.3e8 rhs calls: a stuck integration
   while (dir * (tau1 - tau) > 0.0) {
+    if (st.accepted + st.rejected >= kMaxAttempts)
+      throw std::runtime_error("rk87_adaptive: too many steps at tau = " + std::to_string(tau));
     const double eps_t = 16.0 * std::numeric_limits<double>::epsilon() * std::max(std::fabs(tau), std::fabs(tau1));
     if (habs < eps_t)
       throw std::runtime_error("rk87_adaptive: step size underflow at tau = " + std::to_string(tau));
