@@ -82,8 +82,16 @@ struct BlockElimination {
 // region ||b|| <= delta and the box lower <= b <= upper; writes the gains and the
 // model over r alone (eq. 3.27, 3.35, 3.37) and adds the expected reduction
 // of the step (eq. 3.27a, 3.35a, 3.37a). Returns false on numerical failure.
+// Scratch storage of eliminate_block, sized on first use and reused: the
+// backward sweep performs no heap allocation per stage once warm.
+struct EliminationWorkspace {
+  SmallVec gs, d, lo, hi, HbbA, HsA;
+  SmallMat Hbs, Hs, S;
+  MatrixXd R, Kf, HsK;
+};
+
 bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
-                     double delta, BlockElimination& out, Quadratic& rest, Reduction& er) {
+                     double delta, BlockElimination& out, Quadratic& rest, Reduction& er, EliminationWorkspace& ws) {
   const int n = static_cast<int>(in.g.size());
   const int nr = n - nb;
   if (nb == 0) {
@@ -95,13 +103,14 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   const auto gb = in.g.head(nb);
   const auto Hbb = in.H.topLeftCorner(nb, nb);
   const auto Hbr = in.H.topRightCorner(nb, nr);
-  const VectorXd d = VectorXd::Ones(nb);
-  VectorXd lo(nb), hi(nb);
-  if (lower) lo = *lower; else lo.setConstant(-std::numeric_limits<double>::infinity());
-  if (upper) hi = *upper; else hi.setConstant(std::numeric_limits<double>::infinity());
   if (!gb.allFinite() || !Hbb.allFinite()) return false;
+  ws.gs = sgn * gb;
+  ws.Hbs = sgn * Hbb;
+  ws.d.setOnes(nb);
+  if (lower) ws.lo = *lower; else ws.lo.setConstant(nb, -std::numeric_limits<double>::infinity());
+  if (upper) ws.hi = *upper; else ws.hi.setConstant(nb, std::numeric_limits<double>::infinity());
 
-  const BoundedTrqpResult tr = solve_bounded_trqp(sgn * gb, sgn * Hbb, d, delta, lo, hi);
+  const BoundedTrqpResult tr = solve_bounded_trqp(ws.gs, ws.Hbs, ws.d, delta, ws.lo, ws.hi);
   out.A = tr.step.head(nb);
   if (!out.A.allFinite()) return false;
 
@@ -112,22 +121,22 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   for (int i = 0; i < nb; ++i)
     if (tr.is_free(i)) free_idx[static_cast<std::size_t>(nf++)] = i;
   if (nf > 0 && nr > 0) {
-    SmallMat S(nf, nf);
-    MatrixXd R(nf, nr);
+    ws.S.resize(nf, nf);
+    ws.R.resize(nf, nr);
     for (int a = 0; a < nf; ++a) {
-      for (int b = 0; b < nf; ++b) S(a, b) = sgn * Hbb(free_idx[a], free_idx[b]);
-      S(a, a) += tr.nu;
-      R.row(a) = -sgn * Hbr.row(free_idx[a]);
+      for (int b = 0; b < nf; ++b) ws.S(a, b) = ws.Hbs(free_idx[a], free_idx[b]);
+      ws.S(a, a) += tr.nu;
+      ws.R.row(a) = -sgn * Hbr.row(free_idx[a]);
     }
-    MatrixXd Kf(nf, nr);
+    ws.Kf.resize(nf, nr);
     // Curvature below |g_f| / Delta is raised to it for the gains: a direction
     // flatter than that would have been cut by the trust region had the
     // gradient pointed along it, and unbounded feedback along nearly singular
     // directions (steering at low throttle) makes the cost-to-go explode.
     double gf2 = 0.0;
     for (int a = 0; a < nf; ++a) gf2 += gb[free_idx[a]] * gb[free_idx[a]];
-    solve_gains(S, R, std::sqrt(gf2) / delta, Kf);
-    for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = Kf.row(a);
+    solve_gains(ws.S, ws.R, std::sqrt(gf2) / delta, ws.Kf);
+    for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = ws.Kf.row(a);
   }
 
   // Substitute b = A + K r into the model (eq. 3.27b-j in block form). The
@@ -138,19 +147,25 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   // upstream. The expected reduction uses the plain H (eq. 3.27a).
   const auto gr = in.g.tail(nr);
   const auto Hrr = in.H.bottomRightCorner(nr, nr);
-  MatrixXd Hs = Hbb;
-  for (int a = 0; a < nf; ++a) Hs(free_idx[a], free_idx[a]) += sgn * tr.nu;
-  const VectorXd HbbA = Hbb * out.A;
-  const VectorXd HsA = Hs * out.A;
+  ws.Hs = Hbb;
+  for (int a = 0; a < nf; ++a) ws.Hs(free_idx[a], free_idx[a]) += sgn * tr.nu;
+  ws.HbbA.noalias() = Hbb * out.A;
+  ws.HsA.noalias() = ws.Hs * out.A;
+  ws.HsA += gb;
   rest.g.resize(nr);
-  rest.g.noalias() = gr + out.K.transpose() * (gb + HsA) + Hbr.transpose() * out.A;
-  const MatrixXd HbbK = Hs * out.K;
+  rest.g = gr;
+  rest.g.noalias() += out.K.transpose() * ws.HsA;
+  rest.g.noalias() += Hbr.transpose() * out.A;
+  ws.HsK.resize(nb, nr);
+  ws.HsK.noalias() = ws.Hs * out.K;
   rest.H.resize(nr, nr);
-  rest.H.noalias() = Hrr + out.K.transpose() * HbbK;
+  rest.H = Hrr;
+  rest.H.noalias() += out.K.transpose() * ws.HsK;
   rest.H.noalias() += out.K.transpose() * Hbr;
   rest.H.noalias() += Hbr.transpose() * out.K;
-  rest.H = 0.5 * (rest.H + rest.H.transpose()).eval();
-  er.add(gb.dot(out.A) + 0.5 * out.A.dot(HbbA));
+  for (int i = 0; i < nr; ++i)
+    for (int j = i + 1; j < nr; ++j) rest.H(i, j) = rest.H(j, i) = 0.5 * (rest.H(i, j) + rest.H(j, i));
+  er.add(gb.dot(out.A) + 0.5 * out.A.dot(ws.HbbA));
   return rest.g.allFinite() && rest.H.allFinite();
 }
 
@@ -233,6 +248,8 @@ struct Solver::Impl {
   ScalarExpansion scratch_phi;
   VectorExpansion scratch_psi;
   Quadratic V, Q, tmpq;
+  EliminationWorkspace ews;
+  std::vector<std::pair<int, int>> jobs;  // (phase, stage) of every stage, for the parallel sweep
   MatrixXd G, VG;
 
   Impl(const Problem& p, Options o) : prob(p), opt(std::move(o)) {
@@ -353,9 +370,9 @@ struct Solver::Impl {
 
   // STMs and STTs of every stage at the nominal, in parallel (sec. 4.2.4).
   bool stm_sweep(const Trajectory& t) {
-    std::vector<std::pair<int, int>> jobs;
-    for (int i = 0; i < M; ++i)
-      for (int k = 0; k < ph[static_cast<std::size_t>(i)].d.stages; ++k) jobs.emplace_back(i, k);
+    if (jobs.empty())
+      for (int i = 0; i < M; ++i)
+        for (int k = 0; k < ph[static_cast<std::size_t>(i)].d.stages; ++k) jobs.emplace_back(i, k);
     const int n = static_cast<int>(jobs.size());
     const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
     bool ok = true;
@@ -439,7 +456,7 @@ struct Solver::Impl {
         hi = P.uhi.col(k) - a.u.col(k);
         lo = lo.cwiseMin(0.0);
         hi = hi.cwiseMax(0.0);
-        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, el, V, er)) return false;
+        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, el, V, er, ews)) return false;
         P.ff.col(k) = el.A;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
       }
@@ -486,7 +503,7 @@ struct Solver::Impl {
       // Multiplier update as a maximizer (eq. 3.33-3.35).
       Quadratic R1;
       if (opt.update_multipliers && nc > 0) {
-        if (!eliminate_block(S, nc, true, nullptr, nullptr, delta, P.lam, R1, er)) return false;
+        if (!eliminate_block(S, nc, true, nullptr, nullptr, delta, P.lam, R1, er, ews)) return false;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -495,7 +512,7 @@ struct Solver::Impl {
       }
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
-      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, P.par, V, er)) return false;
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, P.par, V, er, ews)) return false;
       if (nw == 0) {
         P.par.A.resize(0);
         P.par.K.resize(0, nprev);
