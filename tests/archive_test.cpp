@@ -634,9 +634,12 @@ TEST_CASE("archive: a second process opens and writes while another writes", "[a
     try {
       auto a = Archive::open(path, OpenMode::open_existing);
       const std::int64_t run = a.begin_run(make_run("child"));
+      // Signal only after the first row is in, so that the interleaving the
+      // test checks does not depend on how the two processes are scheduled.
+      a.insert_solution(make_record(run, 0));
       if (!write_full(started[1], &run, sizeof run)) _exit(3);
       fcntl(stop[0], F_SETFL, O_NONBLOCK);
-      std::int64_t n = 0;
+      std::int64_t n = 1;
       for (bool stopping = false;;) {
         char c;
         stopping = stopping || read(stop[0], &c, 1) == 1;

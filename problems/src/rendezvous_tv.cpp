@@ -1,0 +1,217 @@
+// Variable-date heliocentric rendezvous (thesis sec. 3.9.1, eq. 3.47-3.50).
+#include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/problems/rk8.hpp>
+
+#include <cctype>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace spiral::problems {
+
+namespace {
+
+// Steps of the jerk's 5-point central difference of body_state's acceleration,
+// days, by body. Measured at 2007-04 (EMB) and 2008-03 (Mars) over h = 0.002-2 d:
+// - Earth/EMB (a from eraEpv00 + eraMoon98 velocities): h = 0.5 d is off by
+//   1.2e-6 relative (short-period terms the stencil does not resolve); h = 0.05-0.2 d
+//   agree to ~1e-8; below 0.02 d the rounding of a shows. Hence 0.1 d.
+// - eraPlan94 bodies (a from 5-point position differences): h = 0.25-2 d agree to
+//   <= 1e-8 for Mars; below 0.1 d the rounding of a grows (4e-7 at 0.1 d). Hence
+//   0.5 d; truncation ~(3 n h)^4/30 is ~4e-6 at worst (Mercury).
+// The stencil spans +-2h, inside the validity margin checked in the constructor.
+constexpr double kJerkStepEarthDays = 0.1;
+constexpr double kJerkStepPlan94Days = 0.5;
+constexpr double kJerkMarginDays = 2.0 * kJerkStepPlan94Days;
+
+double jerk_step_days(const std::string& body) {
+  std::string b = body;
+  for (char& c : b) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return (b == "earth" || b == "emb") ? kJerkStepEarthDays : kJerkStepPlan94Days;
+}
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Difference of two epochs in days, part by part to keep the precision of the
+// two-part Julian dates.
+double days_between(const Epoch& from, const Epoch& to) { return (to.jd1 - from.jd1) + (to.jd2 - from.jd2); }
+
+bool finite_epoch(const Epoch& e) { return std::isfinite(e.jd1) && std::isfinite(e.jd2); }
+
+// Nondimensional ephemeris state of a body at TU time t and its first two time
+// derivatives (TU): r' = v, r'' = v' = a, v'' = jerk.
+struct BodyJet {
+  Vec3 r, v, a, j;
+};
+
+BodyJet body_jet(const Units& un, const std::string& body, const Epoch& e, bool with_jerk) {
+  const BodyState s = body_state(body, e);
+  BodyJet b;
+  const double acc_unit = un.au_km_s2();                   // km/s^2 per DU/TU^2
+  const double jerk_unit = acc_unit / un.tu_s;             // km/s^3 per DU/TU^3
+  b.r = s.r_km / un.du_km;
+  b.v = s.v_kms / un.vu_km_s();
+  b.a = s.a_kms2 / acc_unit;
+  b.j.setZero();
+  if (with_jerk) {
+    // Five-point central difference of a (truncation O(h^4), see jerk_step_days).
+    const double h = jerk_step_days(body);
+    const Vec3 am2 = body_state(body, e.plus_days(-2.0 * h)).a_kms2;
+    const Vec3 am1 = body_state(body, e.plus_days(-h)).a_kms2;
+    const Vec3 ap1 = body_state(body, e.plus_days(h)).a_kms2;
+    const Vec3 ap2 = body_state(body, e.plus_days(2.0 * h)).a_kms2;
+    const Vec3 jerk = (am2 - 8.0 * am1 + 8.0 * ap1 - ap2) / (12.0 * h * kDay_s);
+    b.j = jerk / jerk_unit;
+  }
+  return b;
+}
+
+}  // namespace
+
+VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeSpec& spec) : spec_(spec) {
+  const auto bad = [](const std::string& m) { throw std::invalid_argument("VariableTimeRendezvousProblem: " + m); };
+  if (!(spec.mass_kg > 0) || !(spec.thrust_n > 0) || !(spec.isp_s > 0) || !(spec.mu_sun_km3s2 > 0))
+    bad("mass, thrust, Isp and mu must be positive");
+  if (!std::isfinite(spec.mass_kg) || !std::isfinite(spec.thrust_n) || !std::isfinite(spec.isp_s) ||
+      !std::isfinite(spec.mu_sun_km3s2))
+    bad("mass, thrust, Isp and mu must be finite");
+  if (spec.stages < 1 || spec.steps_per_stage < 1) bad("stages and steps_per_stage must be >= 1");
+  if (!is_known_body(spec.departure_body)) bad("unknown departure body '" + spec.departure_body + "'");
+  if (!is_known_body(spec.arrival_body)) bad("unknown arrival body '" + spec.arrival_body + "'");
+  for (const Epoch* e : {&spec.reference, &spec.t0_min, &spec.t0_max, &spec.tf_min, &spec.tf_max})
+    if (!finite_epoch(*e)) bad("epochs must be finite");
+  if (days_between(spec.t0_min, spec.t0_max) < 0) bad("t0_min is after t0_max");
+  if (days_between(spec.tf_min, spec.tf_max) < 0) bad("tf_min is after tf_max");
+  if (!(spec.tof_min_days > 0) || !(spec.tof_max_days >= spec.tof_min_days))
+    bad("need 0 < tof_min_days <= tof_max_days");
+  if (!(days_between(spec.t0_min, spec.tf_max) > 0)) bad("the arrival window ends before the departure window opens");
+  // The boundary functions (with the jerk stencil) must stay inside the ephemeris.
+  // body_state range-checks only the requested epoch, so the margin is the jerk stencil's.
+  const double margin = kJerkMarginDays;
+  const auto check_range = [&](const std::string& body, const Epoch& lo, const Epoch& hi, const char* what) {
+    if (days_between(ephemeris_first_epoch(body), lo) < margin || days_between(hi, ephemeris_last_epoch(body)) < margin)
+      bad(std::string(what) + " window is outside the ephemeris range of '" + body + "'");
+  };
+  check_range(spec.departure_body, spec.t0_min, spec.t0_max, "departure");
+  check_range(spec.arrival_body, spec.tf_min, spec.tf_max, "arrival");
+
+  units_ = Units::heliocentric(spec.mu_sun_km3s2, spec.mass_kg);
+  model_.inner = HeliocentricThrust::from_si(units_, spec.mu_sun_km3s2, spec.thrust_n, spec.isp_s);
+  model_.stages = spec.stages;
+}
+
+double VariableTimeRendezvousProblem::time_nd(const Epoch& e) const {
+  return units_.days_nd(days_between(spec_.reference, e));
+}
+
+Epoch VariableTimeRendezvousProblem::epoch_of(double t_nd) const {
+  return Epoch{spec_.reference.jd1, spec_.reference.jd2 + units_.time_days(t_nd)};
+}
+
+// Gamma(w) = [r_dep(t0), v_dep(t0), 1] (eq. 3.6); dGamma/dt0 = [v, a],
+// d2Gamma/dt0^2 = [a, jerk]; nothing depends on tf.
+void VariableTimeRendezvousProblem::initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out,
+                                                  bool derivs) const {
+  out.resize(nx, nw);
+  const BodyJet b = body_jet(units_, spec_.departure_body, epoch_of(w[0]), derivs);
+  out.value << b.r, b.v, 1.0;  // m0 = 1 MU
+  if (!derivs) return;
+  out.jac.col(0) << b.v, b.a, 0.0;
+  for (int i = 0; i < 3; ++i) {
+    out.hess[static_cast<std::size_t>(i)](0, 0) = b.a[i];
+    out.hess[static_cast<std::size_t>(i + 3)](0, 0) = b.j[i];
+  }
+}
+
+// Stage k of the accordion mesh (eq. 3.48): s in [k, k+1], p = [u, t0, tf].
+void VariableTimeRendezvousProblem::transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
+                                               const ddp::VectorXd& w, Eigen::Ref<ddp::VectorXd> x_next) const {
+  using Types = ModelTypes<TimeScaledStage<HeliocentricThrust>>;
+  const Types::State x0 = x;
+  Types::Inputs p;
+  p << u, w;
+  Types::State x1;
+  rk8_propagate(model_, x0, p, static_cast<double>(k), static_cast<double>(k + 1), spec_.steps_per_stage, x1);
+  x_next = x1;
+}
+
+// STM/STT over z = [x, u, w] = the model's [x, p] (eq. 3.21); the (t0, tf)
+// columns carry the chained mesh terms of eq. 3.49 (see heliocentric.hpp).
+void VariableTimeRendezvousProblem::transition_derivatives(int, int k, const ddp::VectorXd& x,
+                                                           const ddp::VectorXd& u, const ddp::VectorXd& w,
+                                                           ddp::TransitionOut& out) const {
+  using M = TimeScaledStage<HeliocentricThrust>;
+  using Types = ModelTypes<M>;
+  const Types::State x0 = x;
+  Types::Inputs p;
+  p << u, w;
+  StageDerivatives<M> d;
+  rk8_propagate_stt(model_, x0, p, static_cast<double>(k), static_cast<double>(k + 1), spec_.steps_per_stage, d);
+  constexpr int nz = nx + nu + nw;
+  out.x_next = d.x1;
+  out.stm = d.stm;
+  for (int i = 0; i < nx; ++i) out.stt.middleCols(i * nz, nz) = d.stt[static_cast<std::size_t>(i)];
+}
+
+void VariableTimeRendezvousProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out,
+                                                    bool derivs) const {
+  out.resize(static_cast<int>(y.size()));
+  out.value = -y[6];  // eq. 3.47: maximize final mass
+  if (derivs) out.grad[6] = -1.0;
+}
+
+// psi = [r_N - r_arr(tf); v_N - v_arr(tf)] (eq. 3.47) over y = [x_N, t0, tf]:
+// dpsi/dtf = -[v_arr, a_arr], d2psi/dtf2 = -[a_arr, jerk_arr].
+void VariableTimeRendezvousProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out,
+                                                      bool derivs) const {
+  const int ny = static_cast<int>(y.size());
+  out.resize(nc, ny);
+  const int itf = nx + 1;
+  const BodyJet b = body_jet(units_, spec_.arrival_body, epoch_of(y[itf]), derivs);
+  out.value.head(3) = y.head(3) - b.r;
+  out.value.tail(3) = y.segment(3, 3) - b.v;
+  if (!derivs) return;
+  out.jac.leftCols(6).setIdentity();
+  out.jac.col(itf) << -b.v, -b.a;
+  for (int i = 0; i < 3; ++i) {
+    out.hess[static_cast<std::size_t>(i)](itf, itf) = -b.a[i];
+    out.hess[static_cast<std::size_t>(i + 3)](itf, itf) = -b.j[i];
+  }
+}
+
+void VariableTimeRendezvousProblem::control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo,
+                                                   Eigen::Ref<ddp::VectorXd> hi) const {
+  // Throttle in [0, 1] (sec. 2.1); the RSW angles are free (sec. 2.1.2).
+  lo << 0.0, -kInf, -kInf;
+  hi << 1.0, kInf, kInf;
+}
+
+void VariableTimeRendezvousProblem::parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo,
+                                                     Eigen::Ref<ddp::VectorXd> hi) const {
+  lo << time_nd(spec_.t0_min), time_nd(spec_.tf_min);
+  hi << time_nd(spec_.t0_max), time_nd(spec_.tf_max);
+}
+
+RendezvousSpec VariableTimeRendezvousProblem::fixed_spec(const ddp::VectorXd& w) const {
+  if (w.size() != nw || !std::isfinite(w[0]) || !std::isfinite(w[1]) || !(w[1] > w[0]))
+    throw std::invalid_argument("VariableTimeRendezvousProblem::fixed_spec: need finite w = [t0, tf] with tf > t0");
+  RendezvousSpec s;
+  s.mass_kg = spec_.mass_kg;
+  s.thrust_n = spec_.thrust_n;
+  s.isp_s = spec_.isp_s;
+  s.mu_sun_km3s2 = spec_.mu_sun_km3s2;
+  s.departure = epoch_of(w[0]);
+  s.tof_days = units_.time_days(w[1] - w[0]);
+  s.stages = spec_.stages;
+  s.steps_per_stage = spec_.steps_per_stage;
+  const Epoch arr = epoch_of(w[1]);  // the epoch psi uses (= departure + tof up to rounding)
+  const BodyState d = body_state(spec_.departure_body, s.departure);
+  const BodyState a = body_state(spec_.arrival_body, arr);
+  s.departure_state_km << d.r_km, d.v_kms;
+  s.arrival_state_km << a.r_km, a.v_kms;
+  s.departure_body = spec_.departure_body;
+  s.arrival_body = spec_.arrival_body;
+  return s;
+}
+
+}  // namespace spiral::problems
