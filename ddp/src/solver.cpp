@@ -91,7 +91,8 @@ struct EliminationWorkspace {
 };
 
 bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
-                     double delta, BlockElimination& out, Quadratic& rest, Reduction& er, EliminationWorkspace& ws) {
+                     double delta, double max_gain, BlockElimination& out, Quadratic& rest, Reduction& er,
+                     EliminationWorkspace& ws) {
   const int n = static_cast<int>(in.g.size());
   const int nr = n - nb;
   if (nb == 0) {
@@ -133,9 +134,13 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
     // flatter than that would have been cut by the trust region had the
     // gradient pointed along it, and unbounded feedback along nearly singular
     // directions (steering at low throttle) makes the cost-to-go explode.
+    // Curvature below ||J_ur|| / max_gain is raised likewise, which bounds
+    // every gain by max_gain (Options::max_feedback_gain).
     double gf2 = 0.0;
     for (int a = 0; a < nf; ++a) gf2 += gb[free_idx[a]] * gb[free_idx[a]];
-    solve_gains(ws.S, ws.R, std::sqrt(gf2) / delta, ws.Kf);
+    double min_curvature = std::sqrt(gf2) / delta;
+    if (max_gain > 0.0) min_curvature = std::max(min_curvature, ws.R.norm() / max_gain);
+    solve_gains(ws.S, ws.R, min_curvature, ws.Kf);
     for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = ws.Kf.row(a);
   }
 
@@ -456,7 +461,7 @@ struct Solver::Impl {
         hi = P.uhi.col(k) - a.u.col(k);
         lo = lo.cwiseMin(0.0);
         hi = hi.cwiseMax(0.0);
-        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, el, V, er, ews)) return false;
+        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, opt.max_feedback_gain, el, V, er, ews)) return false;
         P.ff.col(k) = el.A;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
       }
@@ -503,7 +508,7 @@ struct Solver::Impl {
       // Multiplier update as a maximizer (eq. 3.33-3.35).
       Quadratic R1;
       if (opt.update_multipliers && nc > 0) {
-        if (!eliminate_block(S, nc, true, nullptr, nullptr, delta, P.lam, R1, er, ews)) return false;
+        if (!eliminate_block(S, nc, true, nullptr, nullptr, delta, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -512,7 +517,7 @@ struct Solver::Impl {
       }
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
-      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, P.par, V, er, ews)) return false;
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, opt.max_feedback_gain, P.par, V, er, ews)) return false;
       if (nw == 0) {
         P.par.A.resize(0);
         P.par.K.resize(0, nprev);

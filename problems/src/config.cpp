@@ -519,6 +519,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.threads = s.integer_or("threads", o.threads);
   o.update_multipliers = s.boolean_or("update_multipliers", o.update_multipliers);
   o.max_stall_iterations = s.integer_or("max_stall_iterations", o.max_stall_iterations);
+  o.max_feedback_gain = s.number_or("max_feedback_gain", o.max_feedback_gain);
   s.reject_unknown();
 
   // Semantic checks live in Options::validate(), whose messages read

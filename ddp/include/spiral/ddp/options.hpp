@@ -25,6 +25,12 @@ struct Options {
   int threads = 0;                        // OpenMP threads for the STM sweep; 0: all
   bool update_multipliers = true;         // eq. 3.33
   int max_stall_iterations = 50;          // consecutive rejected iterations at the minimum radius
+  // Bound on the feedback gains (eq. 3.15 B, C, D; 3.33 C; 3.36 B-D) in
+  // nondimensional units: curvature of a gain's Hessian is floored at
+  // ||J_ur|| / max_feedback_gain. Unbounded gains along directions with little
+  // curvature but strong coupling (steering on thrust arcs) make the cost-to-go
+  // Hessian grow geometrically upstream; 0 disables the bound.
+  double max_feedback_gain = 100.0;
 
   // Empty when valid; otherwise a message naming the option and its value.
   [[nodiscard]] std::string validate() const;
