@@ -1,8 +1,13 @@
 // The `spiral` program: wires configs, problems and the DDP solver together.
 //   spiral solve CONFIG [--stages N] [--initial-guess FILE.json] [--output FILE.json] [--quiet]
 //   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V]
+//   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet]
+//   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
 // verification miss too large), 2 bad input (config, arguments, files), 3 internal error.
+#include "search.hpp"
+
+#include <spiral/archive/archive.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/ephemeris.hpp>
@@ -120,6 +125,42 @@ int main(int argc, char** argv) {
   verify->add_option("--max-position-km", max_km, "Feasibility limit on the position miss (default 10 km)");
   verify->add_option("--max-velocity-mms", max_mms, "Feasibility limit on the velocity miss (default 1 mm/s)");
 
+  auto* search = app.add_subcommand("search", "Monotonic basin hopping over departure and arrival dates");
+  spiral::tool::SearchArgs sargs;
+  search->add_option("config", sargs.config, "TOML search config (kind = \"search\")")->required();
+  search->add_option("--minutes", sargs.minutes, "Wall-time limit in minutes (overrides search.minutes)");
+  search->add_option("--hops", sargs.hops, "Number of hops (overrides search.max_hops)");
+  search->add_option("--seed", sargs.seed, "Random seed (overrides search.seed)");
+  search->add_option("--archive", sargs.archive, "Archive file (overrides search.archive)");
+  search->add_flag("--resume", sargs.resume, "Start from the archive's best solution");
+  search->add_flag("--quiet,-q", sargs.quiet, "No progress lines");
+
+  auto* arch = app.add_subcommand("archive", "Query a search archive");
+  spiral::tool::ArchiveArgs aargs;
+  arch->require_subcommand(1);
+  auto add_common = [&](CLI::App* c) {
+    c->add_option("--archive", aargs.archive, "Archive file (default spiral.db)");
+  };
+  auto add_filters = [&](CLI::App* c) {
+    c->add_option("--run", aargs.run, "Only solutions of this run id");
+    c->add_option("--departure-from", aargs.departure_from, "Earliest departure (ISO date, TDB)");
+    c->add_option("--departure-to", aargs.departure_to, "Latest departure (ISO date, TDB)");
+    c->add_option("--tof-min", aargs.tof_min, "Shortest time of flight, days");
+    c->add_option("--tof-max", aargs.tof_max, "Longest time of flight, days");
+    c->add_option("--min-mass", aargs.min_mass, "Lowest final mass, kg");
+    c->add_option("--limit", aargs.limit, "At most this many rows");
+  };
+  auto* a_best = arch->add_subcommand("best", "The best solution (highest final mass) matching the filters");
+  auto* a_list = arch->add_subcommand("list", "Solutions matching the filters, best first");
+  auto* a_show = arch->add_subcommand("show", "One solution's record and run");
+  auto* a_export = arch->add_subcommand("export", "Write a solution's JSON (for spiral verify / solve --initial-guess)");
+  for (auto* c : {a_best, a_list, a_show, a_export}) add_common(c);
+  add_filters(a_best);
+  add_filters(a_list);
+  a_show->add_option("id", aargs.id, "Solution id")->required();
+  a_export->add_option("id", aargs.id, "Solution id")->required();
+  a_export->add_option("--output,-o", aargs.output, "File to write (default: standard output)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -131,6 +172,22 @@ int main(int argc, char** argv) {
   try {
     if (*solve) return run_solve(config_path, stages, guess_path, output_path, quiet);
     if (*verify) return run_verify(verify_path, rtol, max_km, max_mms);
+    if (*search) return spiral::tool::run_search(sargs);
+    if (*arch) {
+      for (auto* c : {a_best, a_list, a_show, a_export})
+        if (*c) aargs.action = c->get_name();
+      return spiral::tool::run_archive(aargs);
+    }
+  } catch (const spiral::tool::ToolBadInput& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitBadInput;
+  } catch (const spiral::archive::ArchiveError& e) {
+    using K = spiral::archive::ArchiveError::Kind;
+    const K k = e.kind();
+    const bool bad = k == K::not_an_archive || k == K::incompatible_version || k == K::not_found ||
+                     k == K::already_exists || k == K::read_only;
+    fmt::print(stderr, "spiral: archive error: {}\n", e.what());
+    return bad ? kExitBadInput : kExitInternal;
   } catch (const sp::ConfigError& e) {
     fmt::print(stderr, "spiral: {}\n", e.what());
     return kExitBadInput;

@@ -1,0 +1,84 @@
+// TOML schema of a global search (kind = "search"): monotonic basin hopping
+// (thesis sec. 3.9.2, Algorithm 1) over the departure and arrival dates of a
+// heliocentric rendezvous with variable times (sec. 3.9.1). Same strict reader and
+// error style as config.hpp: unknown keys, missing keys, wrong types and impossible
+// values are ConfigError (exit status 2 in the CLI).
+//
+// All dates are TDB ("YYYY-MM-DD[Thh:mm[:ss]]", strings or TOML local dates).
+#pragma once
+
+#include "spiral/ddp/options.hpp"
+#include "spiral/problems/config.hpp"
+#include "spiral/problems/ephemeris.hpp"
+#include "spiral/problems/rendezvous_tv.hpp"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace spiral::problems {
+
+struct SearchWindowConfig {
+  std::string departure_min_text, departure_max_text;  // as written
+  Epoch departure_min, departure_max;                  // TDB
+  double tof_min_days = 0.0, tof_max_days = 0.0;
+};
+
+struct SearchGuessConfig {
+  // Dates of the first solve; with `file` they default to the file's dates.
+  std::optional<std::string> departure_epoch_text;
+  std::optional<Epoch> departure;
+  std::optional<double> tof_days;
+  double throttle = 0.0;
+  double yaw_deg = 0.0;
+  double pitch_deg = 0.0;
+  std::string file;  // solution JSON (controls, multipliers, dates); "" when none
+};
+
+struct SearchOptionsConfig {
+  std::uint64_t seed = 0;
+  int max_hops = -1;                      // -1: unlimited (absent)
+  double minutes = 0.0;                   // 0: unlimited (absent)
+  int max_hops_without_improvement = -1;  // -1: disabled (absent)
+  std::string distribution = "pareto";    // pareto | cauchy | uniform
+  double pareto_alpha = 1.5;
+  std::vector<double> step_days = {30.0, 30.0};  // per time variable [t0, tf]
+  double rho_time_hop = 0.2;
+  double synodic_period_days = 0.0;       // given, or computed from the bodies
+  bool synodic_period_given = false;
+  bool time_hop_together = true;          // t0 and tf shift together (keeps the TOF)
+  int concurrency = 1;                    // K solves at once
+  bool concurrency_given = false;
+  int threads_per_solve = 1;              // OpenMP threads of one solve
+  int restart_after_failures = 0;         // 0: off
+  std::string archive = "spiral.db";      // relative to the working directory
+  double status_seconds = 5.0;
+};
+
+struct SearchConfig {
+  std::string source;  // path (or source name)
+  std::string text;    // file contents, kept for provenance
+  std::string kind = "search";
+  std::string name;
+  SpacecraftConfig spacecraft;
+  int stages = 40;
+  int steps_per_stage = 1;
+  double mu_sun_km3s2 = 1.32712440018e11;
+  SearchWindowConfig window;
+  std::string departure_body, arrival_body;
+  SearchGuessConfig initial_guess;
+  ddp::Options solver;  // [solver], validated; threads = search.threads_per_solve
+  SearchOptionsConfig search;
+};
+
+SearchConfig parse_search_config(std::string_view text, std::string source_name);
+SearchConfig load_search_config(const std::string& path);
+
+// The variable-time problem of a search config: reference epoch (t = 0) is the start
+// of the departure window; t0 in [departure_min, departure_max], tf in
+// [departure_min + tof_min, departure_max + tof_max].
+VariableTimeSpec make_variable_time_spec(const SearchConfig& cfg);
+
+}  // namespace spiral::problems

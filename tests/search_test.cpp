@@ -1,0 +1,367 @@
+// `spiral search` and `spiral archive` end to end (through the binary): a short
+// basin-hopping search archives verified solutions, is reproducible with a seed
+// and K = 1, loses no hop with K = 2, survives SIGKILL (archive consistent,
+// --resume continues), stops cleanly on SIGINT, and refuses bad input with exit 2.
+#include <catch2/catch.hpp>
+
+#include <spiral/archive/archive.hpp>
+#include <spiral/problems/config.hpp>
+#include <spiral/problems/search_config.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
+#include <fcntl.h>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+namespace fs = std::filesystem;
+namespace ar = spiral::archive;
+namespace sp = spiral::problems;
+
+namespace {
+
+struct Run {
+  int code = -1;
+  std::string err;
+};
+
+Run run_spiral(const std::string& args, const fs::path& dir) {
+  const fs::path errf = dir / "stderr.txt";
+  const std::string cmd = "cd '" + dir.string() + "' && '" + SPIRAL_BINARY + "' " + args + " >/dev/null 2>'" +
+                          errf.string() + "'";
+  const int st = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  std::ifstream is(errf);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  r.err = ss.str();
+  return r;
+}
+
+std::string read_text(const fs::path& p) {
+  std::ifstream is(p, std::ios::binary);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto pos = s.find(from);
+  REQUIRE(pos != std::string::npos);
+  return s.replace(pos, from.size(), to);
+}
+
+// The shipped search config made quick: 20 stages (2 RK8 steps each, so that the
+// 10 km verification passes up to 600-day flights), K = 1, no wall-time stop.
+std::string quick_config(int hops, int concurrency) {
+  std::string s = read_text(fs::path(SPIRAL_SOURCE_DIR) / "configs/earth_mars_search.toml");
+  s = replace(s, "stages = 40", "stages = 20");
+  s = replace(s, "steps_per_stage = 1", "steps_per_stage = 2");
+  s = replace(s, "max_hops = 1000", "max_hops = " + std::to_string(hops));
+  s = replace(s, "minutes = 60.0\n", "");
+  s = replace(s, "# concurrency = 2", "concurrency = " + std::to_string(concurrency));
+  return s;
+}
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("spiral_search_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void write_text(const fs::path& p, const std::string& s) {
+  std::ofstream os(p, std::ios::binary);
+  os << s;
+}
+
+std::vector<std::pair<std::int64_t, double>> hop_masses(const fs::path& db) {
+  const auto a = ar::Archive::open(db, ar::OpenMode::read_only);
+  ar::Filter f;
+  f.order = ar::Order::id;
+  f.with_solution_json = false;
+  std::vector<std::pair<std::int64_t, double>> out;
+  for (const auto& r : a.query(f)) out.emplace_back(r.hop, r.final_mass_kg);
+  return out;
+}
+
+// Starts `spiral search` in the background (stdout/stderr to files in dir).
+pid_t spawn_search(const fs::path& dir, const std::vector<std::string>& args) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    if (::chdir(dir.c_str()) != 0) ::_exit(127);
+    const int fd = ::open("bg.out", O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+    }
+    std::vector<char*> argv;
+    std::string bin = SPIRAL_BINARY;
+    argv.push_back(bin.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(bin.c_str(), argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+// Waits until the archive holds at least one solution (or 60 s pass).
+bool wait_for_solution(const fs::path& db) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    std::error_code ec;
+    if (fs::exists(db, ec)) {
+      try {
+        const auto a = ar::Archive::open(db, ar::OpenMode::read_only);
+        if (a.count() >= 1) return true;
+      } catch (const std::exception&) {
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST_CASE("search config: defaults and the synodic period", "[search]") {
+  const std::string text = quick_config(8, 1);
+  const sp::SearchConfig c = sp::parse_search_config(text, "quick.toml");
+  CHECK(c.kind == "search");
+  CHECK(c.stages == 20);
+  CHECK(c.search.max_hops == 8);
+  CHECK(c.search.minutes == 0.0);
+  CHECK(c.search.concurrency == 1);
+  CHECK(c.search.threads_per_solve == 1);
+  CHECK(c.solver.threads == 1);
+  CHECK(c.solver.max_iterations == 600);
+  CHECK(c.search.synodic_period_days == Approx(779.9).margin(2.0));
+  CHECK(c.window.tof_min_days == 150.0);
+  CHECK(c.search.step_days == std::vector<double>{30.0, 30.0});
+  const auto spec = sp::make_variable_time_spec(c);
+  CHECK(spec.tf_max.jd() == Approx(c.window.departure_max.jd() + 600.0));
+}
+
+TEST_CASE("spiral search archives verified solutions, reproducibly with K = 1", "[search]") {
+  const fs::path dir = temp_dir("short");
+  write_text(dir / "s.toml", quick_config(6, 1));
+  const Run r1 = run_spiral("search s.toml --archive a.db --quiet", dir);
+  INFO(r1.err);
+  REQUIRE(r1.code == 0);
+
+  {
+    const auto a = ar::Archive::open(dir / "a.db", ar::OpenMode::read_only);
+    REQUIRE(a.integrity_check());
+    const auto runs = a.runs();
+    REQUIRE(runs.size() == 1);
+    CHECK(runs[0].status == ar::RunStatus::finished);
+    CHECK(runs[0].seed == 1);
+    CHECK(runs[0].program_version == "0.1.0");
+    CHECK(runs[0].config_text.find("kind = \"search\"") != std::string::npos);
+    const auto recs = a.query();
+    REQUIRE(recs.size() >= 1);
+    std::set<std::int64_t> hops;
+    for (const auto& rec : recs) {
+      CHECK(hops.insert(rec.hop).second);
+      CHECK(rec.hop >= 0);
+      CHECK(rec.hop <= 6);
+      CHECK(rec.tof_days >= 150.0 - 1e-6);
+      CHECK(rec.tof_days <= 600.0 + 1e-6);
+      CHECK(rec.tf_jd - rec.t0_jd == Approx(rec.tof_days).margin(1e-6));
+      const auto j = nlohmann::json::parse(rec.solution_json);
+      const sp::VerifyReport v = sp::verify_solution(j, "archived", 1e-12);
+      CHECK(v.position_miss_km < 10.0);
+      CHECK(v.velocity_miss_kms * 1e6 < 1.0);
+      CHECK(v.final_mass_kg == Approx(rec.final_mass_kg).epsilon(1e-6));
+      CHECK(rec.final_mass_kg > 600.0);
+      CHECK(rec.final_mass_kg < 1000.0);
+      if (rec.hop == 0) {
+        CHECK(rec.perturbation == "initial");
+      } else {
+        CHECK(rec.perturbation == "pareto");
+      }
+    }
+  }
+
+  // `spiral archive export` writes a file that `spiral verify` accepts.
+  {
+    const auto a = ar::Archive::open(dir / "a.db", ar::OpenMode::read_only);
+    const auto best = a.best();
+    REQUIRE(best);
+    const Run ex = run_spiral("archive export " + std::to_string(best->id) + " --archive a.db -o best.json", dir);
+    REQUIRE(ex.code == 0);
+    CHECK(run_spiral("verify best.json", dir).code == 0);
+    CHECK(run_spiral("archive best --archive a.db", dir).code == 0);
+    CHECK(run_spiral("archive list --archive a.db --tof-min 100 --limit 3", dir).code == 0);
+    CHECK(run_spiral("archive show " + std::to_string(best->id) + " --archive a.db", dir).code == 0);
+    CHECK(run_spiral("archive show 999999 --archive a.db", dir).code == 2);
+  }
+
+  // Same seed, K = 1: the same archived hops and masses.
+  const Run r2 = run_spiral("search s.toml --archive b.db --quiet", dir);
+  REQUIRE(r2.code == 0);
+  CHECK(hop_masses(dir / "a.db") == hop_masses(dir / "b.db"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral search with K = 2 loses and duplicates no hop", "[search]") {
+  const fs::path dir = temp_dir("k2");
+  write_text(dir / "s.toml", quick_config(6, 2));
+  const Run r = run_spiral("search s.toml --archive k2.db --quiet", dir);
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto a = ar::Archive::open(dir / "k2.db", ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  const auto recs = a.query();
+  REQUIRE(!recs.empty());
+  std::set<std::int64_t> hops;
+  for (const auto& rec : recs) {
+    CHECK(hops.insert(rec.hop).second);
+    CHECK(rec.hop <= 6);
+    if (rec.parent_id) CHECK(a.get(*rec.parent_id).has_value());
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a search killed by SIGKILL leaves a consistent archive; --resume continues", "[search]") {
+  const fs::path dir = temp_dir("kill");
+  write_text(dir / "s.toml", quick_config(500, 1));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "k.db", "--quiet"});
+  const bool got = wait_for_solution(dir / "k.db");
+  ::kill(pid, SIGKILL);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  REQUIRE(got);
+  CHECK(WIFSIGNALED(st));
+  {
+    const auto a = ar::Archive::open(dir / "k.db", ar::OpenMode::read_only);
+    CHECK(a.integrity_check());
+    CHECK(a.count() >= 1);
+  }
+  const Run r = run_spiral("search s.toml --archive k.db --resume --hops 2 --quiet", dir);
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto a = ar::Archive::open(dir / "k.db", ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  const auto runs = a.runs();
+  REQUIRE(runs.size() == 2);
+  CHECK(runs[0].status == ar::RunStatus::interrupted);
+  CHECK(runs[1].status == ar::RunStatus::finished);
+  ar::Filter f;
+  f.run_id = runs[1].id;
+  f.order = ar::Order::id;
+  const auto resumed = a.query(f);
+  REQUIRE(!resumed.empty());
+  CHECK(resumed[0].hop == 0);
+  REQUIRE(resumed[0].parent_id.has_value());
+  CHECK(a.get(*resumed[0].parent_id)->run_id == runs[0].id);  // resumed from run 1's best
+  fs::remove_all(dir);
+}
+
+TEST_CASE("SIGINT stops a search cleanly and marks the run interrupted", "[search]") {
+  const fs::path dir = temp_dir("int");
+  write_text(dir / "s.toml", quick_config(500, 1));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "i.db", "--quiet"});
+  const bool got = wait_for_solution(dir / "i.db");
+  ::kill(pid, SIGINT);
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  REQUIRE(got);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 130);
+  const auto a = ar::Archive::open(dir / "i.db", ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  const auto runs = a.runs();
+  REQUIRE(runs.size() == 1);
+  CHECK(runs[0].status == ar::RunStatus::interrupted);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral search refuses bad configs with exit code 2 and creates no archive", "[search]") {
+  const fs::path dir = temp_dir("bad");
+  const std::string cfg = quick_config(4, 1);
+  struct Case {
+    std::string name, text, must_mention;
+  };
+  const std::vector<Case> cases = {
+      {"unknown key", replace(cfg, "seed = 1\n", "seed = 1\nsede = 2\n"), "search.sede"},
+      {"tof_min > tof_max", replace(cfg, "tof_min_days = 150.0", "tof_min_days = 700.0"), "window.tof_min_days"},
+      {"negative seed", replace(cfg, "seed = 1\n", "seed = -1\n"), "search.seed"},
+      {"bad distribution", replace(cfg, "distribution = \"pareto\"", "distribution = \"gauss\""),
+       "search.distribution"},
+      {"wrong type", replace(cfg, "step_days = [30.0, 30.0]", "step_days = \"thirty\""), "search.step_days"},
+      {"short step_days", replace(cfg, "step_days = [30.0, 30.0]", "step_days = [30.0]"), "search.step_days"},
+      {"missing window end", replace(cfg, "departure_max = \"2010-12-31\"\n", ""), "window.departure_max"},
+      {"window reversed", replace(cfg, "departure_max = \"2010-12-31\"", "departure_max = \"2006-12-31\""),
+       "window.departure_max"},
+      {"rho out of range", replace(cfg, "rho_time_hop = 0.2", "rho_time_hop = 1.5"), "search.rho_time_hop"},
+      {"zero concurrency", replace(cfg, "concurrency = 1", "concurrency = 0"), "search.concurrency"},
+      {"wrong kind", replace(cfg, "kind = \"search\"", "kind = \"rendezvous\""), "problem.kind"},
+      {"missing guess file", replace(cfg, "throttle = 0.0", "throttle = 0.0\nfile = \"missing.json\""),
+       "initial_guess.file"},
+      {"guess outside window", replace(cfg, "tof_days = 348.79", "tof_days = 100.0"), "initial_guess.tof_days"},
+  };
+  for (const auto& c : cases) {
+    SECTION(c.name) {
+      write_text(dir / "bad.toml", c.text);
+      const Run r = run_spiral("search bad.toml --archive bad.db", dir);
+      INFO(r.err);
+      CHECK(r.code == 2);
+      CHECK(r.err.find(c.must_mention) != std::string::npos);
+      CHECK(!fs::exists(dir / "bad.db"));
+    }
+  }
+  SECTION("malformed initial-guess file") {
+    write_text(dir / "garbage.json", "{not json");
+    write_text(dir / "bad.toml", replace(cfg, "throttle = 0.0", "throttle = 0.0\nfile = \"garbage.json\""));
+    const Run r = run_spiral("search bad.toml --archive bad.db", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("garbage.json") != std::string::npos);
+    CHECK(!fs::exists(dir / "bad.db"));
+  }
+  SECTION("negative --seed") {
+    write_text(dir / "ok.toml", cfg);
+    const Run r = run_spiral("search ok.toml --archive bad.db --seed -3", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("--seed") != std::string::npos);
+    CHECK(!fs::exists(dir / "bad.db"));
+  }
+  SECTION("--resume without an archive") {
+    write_text(dir / "ok.toml", cfg);
+    const Run r = run_spiral("search ok.toml --archive bad.db --resume", dir);
+    CHECK(r.code == 2);
+    CHECK(!fs::exists(dir / "bad.db"));
+  }
+}
+
+TEST_CASE("spiral archive refuses a missing or foreign file and leaves it untouched", "[search]") {
+  const fs::path dir = temp_dir("foreign");
+  const std::string text = "not an archive\nat all\n";
+  write_text(dir / "notes.txt", text);
+  for (const std::string cmd : {"best", "list", "show 1", "export 1 -o out.json"}) {
+    const Run r = run_spiral("archive " + cmd + " --archive notes.txt", dir);
+    CHECK(r.code == 2);
+    CHECK(!r.err.empty());
+    CHECK(read_text(dir / "notes.txt") == text);
+  }
+  CHECK(!fs::exists(dir / "out.json"));
+  const Run m = run_spiral("archive best --archive missing.db", dir);
+  CHECK(m.code == 2);
+  CHECK(m.err.find("missing.db") != std::string::npos);
+  CHECK(!fs::exists(dir / "missing.db"));
+  fs::remove_all(dir);
+}

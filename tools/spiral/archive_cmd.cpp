@@ -1,0 +1,95 @@
+// `spiral archive best|list|show ID|export ID [-o FILE]`: read-only queries of a
+// search archive. The archive is opened read-only, so a missing file or a file that
+// is not a Spiral archive is refused (exit 2) and never modified.
+#include "search.hpp"
+
+#include <spiral/archive/archive.hpp>
+#include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+namespace spiral::tool {
+namespace {
+
+namespace ar = spiral::archive;
+namespace sp = spiral::problems;
+using json = nlohmann::json;
+
+ar::Filter make_filter(const ArchiveArgs& a) {
+  ar::Filter f;
+  f.run_id = a.run;
+  if (!a.departure_from.empty()) f.t0_jd.min = sp::parse_epoch(a.departure_from, "TDB").jd();
+  if (!a.departure_to.empty()) f.t0_jd.max = sp::parse_epoch(a.departure_to, "TDB").jd();
+  if (a.tof_min && a.tof_max && *a.tof_min > *a.tof_max)
+    throw ToolBadInput(fmt::format("--tof-min = {} exceeds --tof-max = {}", *a.tof_min, *a.tof_max));
+  f.tof_days.min = a.tof_min;
+  f.tof_days.max = a.tof_max;
+  f.min_mass_kg = a.min_mass;
+  f.limit = a.limit;
+  f.order = ar::Order::objective;
+  return f;
+}
+
+}  // namespace
+
+int run_archive(const ArchiveArgs& a) {
+  std::error_code ec;
+  if (!std::filesystem::exists(a.archive, ec))
+    throw ToolBadInput(fmt::format("--archive = {}: no such file", a.archive));
+  const ar::Archive archive = ar::Archive::open(a.archive, ar::OpenMode::read_only);
+
+  if (a.action == "best" || a.action == "list") {
+    ar::Filter f = make_filter(a);
+    std::vector<ar::SolutionRecord> recs;
+    f.with_solution_json = false;
+    if (a.action == "best") {
+      if (auto b = archive.best(f)) recs.push_back(*b);
+    } else {
+      recs = archive.query(f);
+    }
+    if (recs.empty()) {
+      fmt::print("no matching solutions in {} ({} in all)\n", a.archive, archive.count());
+      return 1;
+    }
+    std::cout << ar::format_table(recs);
+    if (a.action == "list") fmt::print("{} of {} matching solution(s)\n", recs.size(), archive.count(f));
+    return 0;
+  }
+
+  const auto rec = archive.get(a.id);
+  if (!rec) throw ToolBadInput(fmt::format("archive {}: no solution with id {}", a.archive, a.id));
+  if (a.action == "show") {
+    std::cout << ar::format_table({*rec});
+    fmt::print("objective {:.10g}, ||psi|| {:.3e}, {} DDP iterations in {:.3f} s\n", rec->objective,
+               rec->constraint_norm, rec->ddp_iterations, rec->solve_time_s);
+    fmt::print("departure JD {:.6f} TDB, arrival JD {:.6f} TDB, perturbation '{}'{}, parent {}\n", rec->t0_jd,
+               rec->tf_jd, rec->perturbation, rec->synodic_hop ? " with synodic hop" : "",
+               rec->parent_id ? std::to_string(*rec->parent_id) : std::string("none"));
+    if (const auto run = archive.get_run(rec->run_id))
+      fmt::print("run {}: seed {}, version {}, {} on {} (pid {}), started {}, ended {}{}\n", run->id, run->seed,
+                 run->program_version, ar::to_string(run->status), run->hostname, run->pid, run->started_at,
+                 run->ended_at.value_or("-"), run->notes.empty() ? "" : ", " + run->notes);
+    fmt::print("created {}\n", rec->created_at);
+    return 0;
+  }
+  // export: the solution JSON that `spiral verify` and `spiral solve --initial-guess` take.
+  const json j = json::parse(rec->solution_json);
+  if (a.output.empty()) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
+    if (!std::filesystem::is_directory(dir))
+      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
+    sp::write_json_file(a.output, j);
+    fmt::print("solution {} ({:.3f} kg) -> {}\n", rec->id, rec->final_mass_kg, a.output);
+  }
+  return 0;
+}
+
+}  // namespace spiral::tool

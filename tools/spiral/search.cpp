@@ -1,0 +1,473 @@
+// `spiral search`: monotonic basin hopping (thesis sec. 3.9.2, Algorithm 1) over the
+// departure and arrival dates w = [t0, tf] of the variable-time rendezvous (sec. 3.9.1).
+//
+// - MBH's decision vector is w in days since the start of the departure window; the
+//   payload carries the DDP trajectory (controls and multipliers) through each hop.
+// - A hop is feasible when the DDP solve converged, ||psi|| <= the solver's
+//   feasibility tolerance, the time of flight lies in the window's bounds and the
+//   independent re-propagation (verify_solution at rtol 1e-12) of the equivalent
+//   fixed-date solution misses the target by < 10 km and < 1 mm/s.
+// - The DDP box bounds t0 and tf separately, not the time of flight: when a
+//   solve ends outside [tof_min, tof_max], it is solved again from there in a box of
+//   +/- 1 day around its t0 whose every point has an admissible time of flight.
+// - Every feasible hop result (the initial solve included, not only improvements) is
+//   archived from the coordinating thread, with its parent (the incumbent it was
+//   perturbed from) when that one is archived too.
+// - A start whose time of flight is outside [tof_min, tof_max] (after the perturbation
+//   or a restart) is repaired by moving tf, before the solve.
+// - SIGINT: the solves in flight finish, the next batch is cancelled, the run is
+//   marked 'interrupted' (exit 130). A second SIGINT kills the process.
+// - --resume starts from the best solution of the whole archive (any run).
+// - SPIRAL_SEARCH_TRACE=1 in the environment prints every solve and verification.
+#include "search.hpp"
+
+#include <spiral/archive/archive.hpp>
+#include <spiral/ddp/solver.hpp>
+#include <spiral/mbh/mbh.hpp>
+#include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/rendezvous.hpp>
+#include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/problems/search_config.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+namespace spiral::tool {
+namespace {
+
+namespace sp = spiral::problems;
+namespace dd = spiral::ddp;
+namespace ar = spiral::archive;
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_sigint(int) { g_stop.store(true); }
+
+struct Interrupted {};
+
+// What a hop carries: the trajectory, and for feasible results the archive record.
+struct Payload {
+  dd::Trajectory traj;
+  bool feasible = false;
+  double final_mass_kg = 0.0, t0_jd = 0.0, tf_jd = 0.0, tof_days = 0.0;
+  std::string solution_json;
+  mutable std::int64_t archive_id = 0;  // set and read on the coordinating thread only
+};
+
+struct Context {
+  const sp::VariableTimeRendezvousProblem* problem = nullptr;
+  dd::Options solver;
+  std::string config_text;
+  double tof_min = 0.0, tof_max = 0.0;
+  double span = 0.0;  // departure window length, days
+  std::shared_ptr<const Payload> fallback;  // for starts without a payload (restarts)
+};
+
+double days_between(const sp::Epoch& a, const sp::Epoch& b) { return (b.jd1 - a.jd1) + (b.jd2 - a.jd2); }
+
+std::string iso_date(const sp::Epoch& e) {
+  try {
+    return sp::format_epoch_tdb(e).substr(0, 10);
+  } catch (const std::exception&) {
+    return "?";
+  }
+}
+
+Eigen::VectorXd w_of_days(const sp::VariableTimeRendezvousProblem& p, const Eigen::VectorXd& x) {
+  Eigen::VectorXd w(2);
+  for (int i = 0; i < 2; ++i) w[i] = p.time_nd(p.spec().reference.plus_days(x[i]));
+  return w;
+}
+Eigen::VectorXd days_of_w(const sp::VariableTimeRendezvousProblem& p, const Eigen::VectorXd& w) {
+  Eigen::VectorXd x(2);
+  for (int i = 0; i < 2; ++i) x[i] = days_between(p.spec().reference, p.epoch_of(w[i]));
+  return x;
+}
+
+mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
+  mbh::LocalResult r;
+  r.x = c.x;
+  if (g_stop.load()) {
+    r.iterations = -1;  // cancelled: recognized by the event handler
+    return r;
+  }
+  const auto* in = c.payload ? static_cast<const Payload*>(c.payload.get()) : ctx.fallback.get();
+  const auto& p = *ctx.problem;
+  Eigen::VectorXd x = c.x;
+  const double tof = x[1] - x[0];
+  if (!(tof >= ctx.tof_min)) x[1] = x[0] + ctx.tof_min;
+  else if (tof > ctx.tof_max) x[1] = x[0] + ctx.tof_max;
+
+  auto out = std::make_shared<Payload>();
+  out->traj = in->traj;
+  out->traj[0].w = w_of_days(p, x);
+  dd::Summary s;
+  {
+    dd::Solver solver(p, ctx.solver);
+    s = solver.solve(out->traj);
+  }
+  // The DDP box bounds t0 and tf separately; when the solve (converged or not) ended with a time of flight outside
+  // [tof_min, tof_max], solve again from there in a small box around its t0 in which every
+  // point has an admissible time of flight (the TOF bound becomes active).
+  {
+    const Eigen::VectorXd xr = days_of_w(p, out->traj[0].w);
+    const double tof_r = xr[1] - xr[0];
+    if (xr.allFinite() && out->traj[0].u.allFinite() && (tof_r < ctx.tof_min || tof_r > ctx.tof_max)) {
+      const double a = std::min(1.0, 0.25 * (ctx.tof_max - ctx.tof_min));
+      const double t0_lo = std::max(0.0, xr[0] - a), t0_hi = std::min(ctx.span, xr[0] + a);
+      const double tf_lo = t0_hi + ctx.tof_min, tf_hi = t0_lo + ctx.tof_max;
+      sp::VariableTimeSpec sub = p.spec();
+      sub.t0_min = sub.reference.plus_days(t0_lo);
+      sub.t0_max = sub.reference.plus_days(t0_hi);
+      sub.tf_min = sub.reference.plus_days(tf_lo);
+      sub.tf_max = sub.reference.plus_days(tf_hi);
+      const sp::VariableTimeRendezvousProblem boxed(sub);
+      Eigen::VectorXd xs(2);
+      xs[0] = std::clamp(xr[0], t0_lo, t0_hi);
+      xs[1] = std::clamp(xr[1], tf_lo, tf_hi);
+      out->traj[0].w = w_of_days(p, xs);
+      dd::Solver solver(boxed, ctx.solver);
+      dd::Summary s2 = solver.solve(out->traj);
+      s2.iterations += s.iterations;
+      s2.total_seconds += s.total_seconds;
+      s = std::move(s2);
+    }
+  }
+  const dd::PhaseTrajectory& t = out->traj[0];
+  r.x = days_of_w(p, t.w);
+  r.objective = s.objective;
+  r.constraint_norm = s.constraint_norm;
+  r.iterations = s.iterations;
+  r.seconds = s.total_seconds;
+  const double tof_days = r.x[1] - r.x[0];
+  bool ok = s.converged() && std::isfinite(s.objective) && std::isfinite(s.constraint_norm) &&
+            s.constraint_norm <= ctx.solver.feasibility_tolerance && t.x.allFinite() && t.u.allFinite() &&
+            t.w.allFinite() && tof_days >= ctx.tof_min - 1e-9 && tof_days <= ctx.tof_max + 1e-9;
+  if (ok) {
+    try {
+      const sp::RendezvousProblem fixed(p.fixed_spec(t.w));
+      json j = sp::solution_to_json(fixed, t, s, ctx.config_text);
+      const sp::VerifyReport rep = sp::verify_solution(j, "search hop", 1e-12);
+      if (std::getenv("SPIRAL_SEARCH_TRACE"))
+        fmt::print(stderr, "  verify: miss {:.3f} km, {:.4f} mm/s\n", rep.position_miss_km, rep.velocity_miss_kms * 1e6);
+      ok = rep.position_miss_km < 10.0 && rep.velocity_miss_kms * 1e6 < 1.0 && std::isfinite(rep.final_mass_kg);
+      j["verification"] = {{"rtol", rep.rtol},
+                           {"position_miss_km", rep.position_miss_km},
+                           {"velocity_miss_kms", rep.velocity_miss_kms},
+                           {"final_mass_kg", rep.final_mass_kg}};
+      if (ok) {
+        out->final_mass_kg = j["final_mass_kg"].get<double>();
+        out->t0_jd = fixed.spec().departure.jd();
+        out->tf_jd = p.epoch_of(t.w[1]).jd();
+        out->tof_days = fixed.spec().tof_days;
+        out->solution_json = j.dump();
+        ok = std::isfinite(out->final_mass_kg);
+      }
+    } catch (const std::exception&) {
+      ok = false;
+    }
+  }
+  out->feasible = ok;
+  r.feasible = ok;
+  if (std::getenv("SPIRAL_SEARCH_TRACE"))
+    fmt::print(stderr, "  solve [{:.2f}, {:.2f}] -> [{:.2f}, {:.2f}] d: {} after {} it, ||psi|| {:.3e}, J {:.6f}, {}\n",
+               c.x[0], c.x[1], r.x[0], r.x[1], dd::to_string(s.termination), s.iterations, s.constraint_norm,
+               s.objective, ok ? "feasible" : "infeasible");
+  r.payload = out;
+  return r;
+}
+
+// Initial trajectory of the problem from a solution JSON (controls, multipliers).
+dd::Trajectory trajectory_from_json(const sp::VariableTimeRendezvousProblem& p, const json& j,
+                                    const std::string& source, const Eigen::VectorXd& w) {
+  const sp::RendezvousProblem fixed(p.fixed_spec(w));
+  const dd::PhaseTrajectory g = sp::guess_from_json(j, source, fixed);
+  dd::Trajectory traj = dd::make_trajectory(p, {Eigen::VectorXd::Zero(3)}, {w});
+  traj[0].u = g.u;
+  traj[0].lambda = g.lambda;
+  return traj;
+}
+
+struct Progress {
+  std::mutex m;
+  int hops = 0;
+  int feasible = 0;
+  bool have_best = false;
+  double best_mass = 0.0;
+  std::int64_t best_id = 0;
+  std::string best_dep, best_arr;
+  double best_tof = 0.0;
+  Clock::time_point start, last_improvement;
+};
+
+std::string status_line(Progress& pr) {
+  std::lock_guard lk(pr.m);
+  const auto now = Clock::now();
+  const double el = std::chrono::duration<double>(now - pr.start).count();
+  std::string s = fmt::format("[{:8.1f} s] hops {} ({:.3f}/s), feasible {}", el, pr.hops,
+                              el > 0 ? pr.hops / el : 0.0, pr.feasible);
+  if (pr.have_best)
+    s += fmt::format(", best {:.3f} kg (id {}) {} -> {} ({:.1f} d), last improvement {:.1f} s ago", pr.best_mass,
+                     pr.best_id, pr.best_dep, pr.best_arr, pr.best_tof,
+                     std::chrono::duration<double>(now - pr.last_improvement).count());
+  else
+    s += ", no feasible solution yet";
+  return s;
+}
+
+}  // namespace
+
+int run_search(const SearchArgs& args) {
+  sp::SearchConfig cfg = sp::load_search_config(args.config);
+  if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
+    throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
+  if (args.hops && *args.hops < 0) throw ToolBadInput(fmt::format("--hops = {}: must be non-negative", *args.hops));
+  if (args.seed && *args.seed < 0) throw ToolBadInput(fmt::format("--seed = {}: must be non-negative", *args.seed));
+  if (args.minutes) cfg.search.minutes = *args.minutes;
+  if (args.hops) cfg.search.max_hops = *args.hops;
+  if (args.seed) cfg.search.seed = static_cast<std::uint64_t>(*args.seed);
+  const std::string archive_path = args.archive.empty() ? cfg.search.archive : args.archive;
+
+  const sp::VariableTimeSpec spec = sp::make_variable_time_spec(cfg);
+  const sp::VariableTimeRendezvousProblem problem(spec);
+  const double span = days_between(spec.reference, spec.t0_max);
+
+  Context ctx;
+  ctx.problem = &problem;
+  ctx.solver = cfg.solver;
+  ctx.config_text = cfg.text;
+  ctx.tof_min = cfg.window.tof_min_days;
+  ctx.tof_max = cfg.window.tof_max_days;
+  ctx.span = span;
+
+  // Fallback (restarts) and default start: the configured constant controls.
+  Eigen::VectorXd u0(3);
+  u0 << cfg.initial_guess.throttle, cfg.initial_guess.yaw_deg * M_PI / 180.0, cfg.initial_guess.pitch_deg * M_PI / 180.0;
+
+  // Start point: the archive's best (--resume), the config's file, or its dates.
+  Eigen::VectorXd x0(2);
+  dd::Trajectory traj0;
+  std::string notes;
+  std::int64_t resumed_from = 0;
+  auto clip_dates = [&](double dep_days, double tof_days) {
+    x0[0] = std::clamp(dep_days, 0.0, span);
+    x0[1] = x0[0] + std::clamp(tof_days, ctx.tof_min, ctx.tof_max);
+  };
+  // The archive is opened after every input has been read (except for --resume, which
+  // reads it), so that bad input never creates one.
+  std::optional<ar::Archive> archive_holder;
+  std::size_t stale = 0;
+  auto open_archive = [&] {
+    ar::OpenOptions oo;
+    oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
+    archive_holder.emplace(ar::Archive::open(archive_path, oo));
+    stale = archive_holder->mark_stale_runs();
+  };
+  if (args.resume) {
+    open_archive();
+    const auto best = archive_holder->best();
+    if (!best) throw ToolBadInput(fmt::format("--resume: archive {} holds no solution to resume from", archive_path));
+    json j = json::parse(best->solution_json);
+    const sp::RendezvousSpec fs = sp::spec_from_json(j, archive_path);
+    clip_dates(days_between(spec.reference, fs.departure), fs.tof_days);
+    traj0 = trajectory_from_json(problem, j, archive_path, w_of_days(problem, x0));
+    resumed_from = best->id;
+    notes = fmt::format("resumed from solution {} (run {}, {:.3f} kg)", best->id, best->run_id, best->final_mass_kg);
+  } else if (!cfg.initial_guess.file.empty()) {
+    json j = sp::read_json_file(cfg.initial_guess.file);
+    const sp::RendezvousSpec fs = sp::spec_from_json(j, cfg.initial_guess.file);
+    const sp::Epoch dep = cfg.initial_guess.departure.value_or(fs.departure);
+    clip_dates(days_between(spec.reference, dep), cfg.initial_guess.tof_days.value_or(fs.tof_days));
+    traj0 = trajectory_from_json(problem, j, cfg.initial_guess.file, w_of_days(problem, x0));
+  } else {
+    clip_dates(days_between(spec.reference, *cfg.initial_guess.departure), *cfg.initial_guess.tof_days);
+    traj0 = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
+  }
+  {
+    auto fb = std::make_shared<Payload>();
+    fb->traj = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
+    ctx.fallback = fb;
+  }
+  if (!archive_holder) open_archive();
+  ar::Archive& archive = *archive_holder;
+  auto init_payload = std::make_shared<Payload>();
+  init_payload->traj = std::move(traj0);
+  init_payload->archive_id = resumed_from;
+  mbh::Candidate initial{x0, init_payload};
+
+  mbh::Options mo;
+  mo.lower = Eigen::Vector2d(0.0, ctx.tof_min);
+  mo.upper = Eigen::Vector2d(span, span + ctx.tof_max);
+  mo.step_scale = Eigen::Vector2d(cfg.search.step_days[0], cfg.search.step_days[1]);
+  mo.distribution = cfg.search.distribution == "cauchy"    ? mbh::StepDistribution::Cauchy
+                    : cfg.search.distribution == "uniform" ? mbh::StepDistribution::Uniform
+                                                           : mbh::StepDistribution::Pareto;
+  mo.pareto_alpha = cfg.search.pareto_alpha;
+  mo.time_indices = {0, 1};
+  mo.rho_time_hop = cfg.search.rho_time_hop;
+  mo.time_hop_period = cfg.search.synodic_period_days;
+  mo.time_hop_together = cfg.search.time_hop_together;
+  mo.max_hops = cfg.search.max_hops;
+  mo.max_seconds = cfg.search.minutes > 0 ? cfg.search.minutes * 60.0 : std::numeric_limits<double>::infinity();
+  mo.max_hops_without_improvement = cfg.search.max_hops_without_improvement;
+  mo.restart_after_failures = cfg.search.restart_after_failures;
+  mo.seed = cfg.search.seed;
+  mo.concurrency = cfg.search.concurrency;
+
+  ar::RunInfo info;
+  info.config_text = cfg.text;
+  info.seed = cfg.search.seed;
+  info.program_version = kProgramVersion;
+  info.notes = notes;
+  const std::int64_t run_id = archive.begin_run(info);
+
+  if (!args.quiet) {
+    fmt::print("Spiral search: {} -> run {} in {}{}\n", args.config, run_id, archive_path,
+               stale ? fmt::format(" ({} stale run(s) marked interrupted)", stale) : "");
+    fmt::print("  {} -> {}, departures {} to {}, TOF {} to {} d, {} stages, K = {}, {} thread(s)/solve\n",
+               spec.departure_body, spec.arrival_body, iso_date(spec.t0_min), iso_date(spec.t0_max), ctx.tof_min,
+               ctx.tof_max, spec.stages, mo.concurrency, cfg.solver.threads);
+    fmt::print("  seed {}, max hops {}, minutes {}, {} steps of [{}, {}] d, time hop p = {} of {:.2f} d\n",
+               cfg.search.seed, mo.max_hops, cfg.search.minutes, cfg.search.distribution, mo.step_scale[0],
+               mo.step_scale[1], mo.rho_time_hop, mo.time_hop_period);
+    if (!notes.empty()) fmt::print("  {}\n", notes);
+    std::fflush(stdout);
+  }
+
+  Progress pr;
+  pr.start = pr.last_improvement = Clock::now();
+  const std::string perturbation_kind = cfg.search.distribution;
+
+  mo.on_event = [&](const mbh::Event& e) {
+    if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
+    if (e.result.iterations == -1 && g_stop.load()) throw Interrupted{};
+    {
+      std::lock_guard lk(pr.m);
+      pr.hops = e.hop;
+    }
+    const auto* out = static_cast<const Payload*>(e.result.payload.get());
+    if (!e.result.feasible || !out || !out->feasible) return;
+    ar::SolutionRecord rec;
+    rec.run_id = run_id;
+    rec.hop = e.hop;
+    rec.wall_time_s = std::chrono::duration<double>(Clock::now() - pr.start).count();
+    rec.objective = e.result.objective;
+    rec.final_mass_kg = out->final_mass_kg;
+    rec.t0_jd = out->t0_jd;
+    rec.tf_jd = out->tf_jd;
+    rec.tof_days = out->tof_days;
+    rec.constraint_norm = e.result.constraint_norm;
+    rec.ddp_iterations = e.result.iterations;
+    rec.solve_time_s = e.result.seconds;
+    rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : e.restart ? "restart" : perturbation_kind;
+    rec.synodic_hop = e.time_hopped;
+    // The incumbent this start was perturbed from (for hop 0 of a resumed run: the
+    // solution resumed from).
+    if (const auto* parent = static_cast<const Payload*>(e.start.payload.get()); parent && parent->archive_id > 0)
+      rec.parent_id = parent->archive_id;
+    rec.solution_json = out->solution_json;
+    out->archive_id = archive.insert_solution(rec);
+    bool improved = false;
+    {
+      std::lock_guard lk(pr.m);
+      ++pr.feasible;
+      if (!pr.have_best || out->final_mass_kg > pr.best_mass) {
+        improved = true;
+        pr.have_best = true;
+        pr.best_mass = out->final_mass_kg;
+        pr.best_id = out->archive_id;
+        pr.best_dep = ar::jd_to_iso_date(out->t0_jd);
+        pr.best_arr = ar::jd_to_iso_date(out->tf_jd);
+        pr.best_tof = out->tof_days;
+        pr.last_improvement = Clock::now();
+      }
+    }
+    if (improved && !args.quiet) {
+      fmt::print("  new best: hop {} {:.3f} kg, {} -> {} ({:.2f} d), id {}\n", e.hop, out->final_mass_kg,
+                 ar::jd_to_iso_date(out->t0_jd), ar::jd_to_iso_date(out->tf_jd), out->tof_days, out->archive_id);
+      std::fflush(stdout);
+    }
+  };
+
+  // Status printer: at least every status_seconds, independent of solve times.
+  std::mutex sm;
+  std::condition_variable scv;
+  bool done = false;
+  std::thread status;
+  if (!args.quiet) {
+    status = std::thread([&] {
+      std::unique_lock lk(sm);
+      const auto period = std::chrono::duration<double>(cfg.search.status_seconds);
+      while (!scv.wait_for(lk, period, [&] { return done; })) {
+        const std::string line = status_line(pr);
+        fmt::print("{}\n", line);
+        std::fflush(stdout);
+      }
+    });
+  }
+  auto stop_status = [&] {
+    {
+      std::lock_guard lk(sm);
+      done = true;
+    }
+    scv.notify_all();
+    if (status.joinable()) status.join();
+  };
+
+  g_stop.store(false);
+  struct sigaction sa {}, old_sa {};
+  sa.sa_handler = on_sigint;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESETHAND;  // a second SIGINT terminates
+  sigaction(SIGINT, &sa, &old_sa);
+
+  const mbh::LocalSolve solve = [&ctx](const mbh::Candidate& c) { return local_solve(ctx, c); };
+  ar::RunStatus final_status = ar::RunStatus::finished;
+  mbh::Result result;
+  std::string stop_text;
+  try {
+    result = mbh::run(solve, initial, mo);
+    switch (result.stop_reason) {
+      case mbh::StopReason::MaxHops: stop_text = "max hops"; break;
+      case mbh::StopReason::MaxSeconds: stop_text = "time limit"; break;
+      case mbh::StopReason::MaxHopsWithoutImprovement: stop_text = "max hops without improvement"; break;
+      default: stop_text = "done"; break;
+    }
+  } catch (const Interrupted&) {
+    final_status = ar::RunStatus::interrupted;
+    stop_text = "interrupted (SIGINT)";
+  } catch (...) {
+    sigaction(SIGINT, &old_sa, nullptr);
+    stop_status();
+    try {
+      archive.end_run(run_id, ar::RunStatus::failed);
+    } catch (...) {
+    }
+    throw;
+  }
+  sigaction(SIGINT, &old_sa, nullptr);
+  stop_status();
+  archive.end_run(run_id, final_status);
+
+  const std::string line = status_line(pr);
+  fmt::print("{}\nsearch {}: run {} {}, {} solution(s) archived in {}\n", line, stop_text, run_id,
+             ar::to_string(final_status), pr.feasible, archive_path);
+  if (final_status == ar::RunStatus::interrupted) return 130;
+  return pr.have_best ? 0 : 1;
+}
+
+}  // namespace spiral::tool
