@@ -2,6 +2,8 @@
 // key and value, exit code 2, and no output file written.
 #include <catch2/catch.hpp>
 
+#include "spiral_cli.hpp"
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -14,23 +16,8 @@
 namespace fs = std::filesystem;
 
 namespace {
-struct Run {
-  int code = -1;
-  std::string err;
-};
-Run run(const std::string& args, const fs::path& dir) {
-  const fs::path errf = dir / "stderr.txt";
-  const std::string cmd = "cd '" + dir.string() + "' && '" + SPIRAL_BINARY + "' " + args + " >/dev/null 2>'" +
-                          errf.string() + "'";
-  const int st = std::system(cmd.c_str());
-  Run r;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  std::ifstream is(errf);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  r.err = ss.str();
-  return r;
-}
+using spiral_test::Run;
+Run run(const std::string& args, const fs::path& dir) { return spiral_test::run_spiral(args, dir); }
 std::string base_config() {
   std::ifstream is(std::string(SPIRAL_SOURCE_DIR) + "/configs/earth_mars_2007.toml");
   std::stringstream ss;

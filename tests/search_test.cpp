@@ -4,6 +4,8 @@
 // --resume continues), stops cleanly on SIGINT, and refuses bad input with exit 2.
 #include <catch2/catch.hpp>
 
+#include "spiral_cli.hpp"
+
 #include <spiral/archive/archive.hpp>
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/search_config.hpp>
@@ -30,24 +32,8 @@ namespace sp = spiral::problems;
 
 namespace {
 
-struct Run {
-  int code = -1;
-  std::string err;
-};
-
-Run run_spiral(const std::string& args, const fs::path& dir) {
-  const fs::path errf = dir / "stderr.txt";
-  const std::string cmd = "cd '" + dir.string() + "' && '" + SPIRAL_BINARY + "' " + args + " >/dev/null 2>'" +
-                          errf.string() + "'";
-  const int st = std::system(cmd.c_str());
-  Run r;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  std::ifstream is(errf);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  r.err = ss.str();
-  return r;
-}
+using spiral_test::Run;
+using spiral_test::run_spiral;
 
 std::string read_text(const fs::path& p) {
   std::ifstream is(p, std::ios::binary);
