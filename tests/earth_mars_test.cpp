@@ -45,6 +45,29 @@ TEST_CASE("Earth-Mars 2007 rendezvous reproduces Table 3.1 from a coast guess", 
   CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
 }
 
+TEST_CASE("Earth-Mars with 400 stages converges from a coast guess and keeps more mass than 40",
+          "[earth_mars][regression]") {
+  // Issue 2, item 2. The finer control mesh can only do better than 40
+  // piecewise-constant controls on the same dynamics (40-stage optimum:
+  // 603.334 kg); both the shipped solver settings and the coast guess are used.
+  auto cfg = em_config();
+  auto spec = problems::make_rendezvous_spec(cfg);
+  spec.stages = 400;
+  const problems::RendezvousProblem p(spec);
+  std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
+  ddp::Trajectory t = ddp::make_trajectory(p, u, w);
+  ddp::Solver s(p, cfg.solver);
+  const ddp::Summary sum = s.solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  CHECK(sum.constraint_norm <= 1e-8);
+  const double mf = t[0].x(6, spec.stages) * spec.mass_kg;
+  CHECK(mf > 603.3339);
+  const auto r = problems::verify_solution(problems::solution_to_json(p, t[0], sum, cfg.text), "in-memory");
+  CHECK(r.position_miss_km < 10.0);
+  CHECK(r.velocity_miss_kms < 1e-6);
+}
+
 TEST_CASE("Earth-Mars problem derivatives match finite differences through ddp::Problem", "[earth_mars][derivatives]") {
   const auto cfg = em_config();
   const problems::RendezvousProblem p(problems::make_rendezvous_spec(cfg));

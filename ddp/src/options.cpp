@@ -70,6 +70,8 @@ std::string Options::validate() const {
   if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: all)");
   if (!(max_feedback_gain >= 0.0) || !std::isfinite(max_feedback_gain))
     return bad("max_feedback_gain", num(max_feedback_gain), "must be finite and non-negative");
+  if (!(multiplier_step_cap >= 0.0) || !std::isfinite(multiplier_step_cap))
+    return bad("multiplier_step_cap", num(multiplier_step_cap), "must be finite and non-negative (0: no cap)");
   if (max_stall_iterations < 1)
     return bad("max_stall_iterations", num(max_stall_iterations), "must be at least 1");
   return {};

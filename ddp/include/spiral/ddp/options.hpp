@@ -24,6 +24,16 @@ struct Options {
   std::vector<double> penalty = {1.0};
   int threads = 0;                        // OpenMP threads for the STM sweep; 0: all
   bool update_multipliers = true;         // eq. 3.33
+  // Trust radius of the multiplier step (eq. 3.33, TRQP(-J_l, -J_ll, D) of
+  // sec. 3.6): min(Delta, multiplier_step_cap * ||2 Sigma psi||), i.e. at most
+  // this multiple of the first-order method-of-multipliers step; 0 leaves it
+  // at Delta. Why: J_ll is assembled from the trust-region-shifted control
+  // Hessians, so while the control steps are limited it underestimates the
+  // controls' response and overestimates the multiplier step. With 400
+  // Earth-Mars stages an uncapped step makes lambda and psi oscillate for
+  // thousands of iterations; a cap of 2-8 converges in about 400 (40 stages
+  // are unaffected: 169 iterations either way).
+  double multiplier_step_cap = 4.0;
   int max_stall_iterations = 50;          // consecutive rejected iterations at the minimum radius
   // Bound on the feedback gains (eq. 3.15 B, C, D; 3.33 C; 3.36 B-D) in
   // nondimensional units: curvature of a gain's Hessian is floored at

@@ -1,0 +1,894 @@
+// Geocentric many-revolution dynamics for chapter 4 of the thesis: the
+// Sundman transformation dt = eta dtau (eq. 4.1-4.3, 4.6) applied to
+//  - CartesianSundman: x = [t, r, v, m]            (eq. 4.11-4.14, 4.19a)
+//  - MeeSundman:       x = [t, p, f, g, h, k, L, m] (eq. 4.18-4.24, 2.14-2.22)
+// and a time-domain Cartesian model (CartesianTime) for independent
+// verification with rk87_adaptive. Perturbations: zonal harmonics J2 (eq.
+// 4.14c), J3, J4 and the Moon as a third body on a two-body orbit (eq. 4.14d,
+// Table 4.2). Thrust: constant-power model T_a = T_max with throttle T in
+// [0, 1] and RSW angles (eq. 2.11, 4.14b, 4.22). Conversions between
+// classical elements, MEE and Cartesian states, and the GEO terminal
+// constraints of eq. 4.16b / 4.26a with their Jacobians and Hessians.
+//
+// Everything is nondimensional; the caller picks the units (thesis_units_4_27
+// builds the DU/TU/FU/MU of eq. 4.27). All models follow the concept of
+// rk8.hpp and are generic_scalar: their rhs is a template evaluated with
+// double, ad::Dual2 and jet::SymJet2. Besides arithmetic they use the jets'
+// public static `chain(a, f, f', f'')` (both jet types have it): unary
+// functions (powers, sin/cos, squares, the Moon's position as a function of
+// time) are then one chain-rule step each with f, f', f'' computed in double
+// without libm pow, and sin/cos of one argument share one sin and one cos.
+// A scalar type without `chain` falls back to sqrt/pow/sin/cos by ADL.
+//
+// Cost model behind the formulations below: in the hot loop
+// (rk8_propagate_stt with SymJet2<11>) a jet product costs ~N^2 = 290
+// multiply-adds, a chain step ~N^2/2 and a linear operation ~N^2/2/... (78
+// values), so the rhs are written to minimize the number of jet products:
+// common subexpressions once, coefficients folded before vectors are formed,
+// Sundman factors folded into the MEE coefficients (eta b_L of eq. 2.19/4.23
+// is 1, q/sqrt(1-e^2) or q^2/(1-e^2)^(3/2) in closed form), and the zonal
+// accelerations written as a radial coefficient plus a z component.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <concepts>
+#include <numbers>
+#include <stdexcept>
+#include <type_traits>
+#include <utility>
+
+#include <spiral/problems/dual2.hpp>
+#include <spiral/problems/rk8.hpp>
+#include <spiral/problems/units.hpp>
+
+namespace spiral::problems::geo {
+
+inline constexpr double kPi = std::numbers::pi;
+inline constexpr double kDeg = kPi / 180.0;
+
+// Table 4.1 constants (km, km^3/s^2).
+inline constexpr double kMuEarth_km3_s2 = 398600.44;
+inline constexpr double kMuMoon_km3_s2 = 4904.928372;
+inline constexpr double kREarth_km = 6378.136;
+
+// Eq. 4.27: DU = 42164 km, TU = 10 sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
+// Note that TU = 10 sqrt(DU^3/mu) makes mu = 100 DU^3/TU^2 (not 0.01): the
+// time unit is ten times the canonical one, so mu_nd = mu TU^2/DU^3 = 100.
+inline Units thesis_units_4_27(double thrust_newtons, double du_km = 42164.0,
+                               double mu_km3_s2 = kMuEarth_km3_s2) {
+  if (!(thrust_newtons > 0.0) || !(du_km > 0.0) || !(mu_km3_s2 > 0.0))
+    throw std::invalid_argument("thesis_units_4_27: arguments must be positive");
+  Units u;
+  u.du_km = du_km;
+  u.tu_s = 10.0 * std::sqrt(du_km * du_km * du_km / mu_km3_s2);
+  // FU = T_max in kg km/s^2 (kN); MU = FU TU^2 / DU so that FU = MU DU/TU^2.
+  u.mu_kg = thrust_newtons * 1e-3 * u.tu_s * u.tu_s / du_km;
+  u.gm_km3_s2 = mu_km3_s2;
+  return u;
+}
+
+// Sundman transformation dt = eta dtau (eq. 4.2a-c, 4.18a-c).
+enum class Anomaly { true_anomaly, eccentric, mean };
+
+// ---------------------------------------------------------------------------
+// Scalar helpers for double / Dual2 / SymJet2.
+namespace detail {
+
+template <class T>
+inline constexpr bool is_double_v = std::is_same_v<T, double>;
+
+template <class T>
+concept HasChain = requires(const T& a) {
+  { T::chain(a, 0.0, 0.0, 0.0) } -> std::convertible_to<T>;
+};
+
+// Value of a scalar without relying on unqualified `value` lookup (the
+// ad::value overload for SymJet2 in rk8.hpp and jet::value found by ADL
+// would be ambiguous after `using ad::value`).
+template <class T>
+inline double val(const T& a) {
+  if constexpr (is_double_v<T>)
+    return a;
+  else if constexpr (requires { a.val(); })
+    return a.val();
+  else if constexpr (requires { a.v; })
+    return a.v;
+  else {
+    using ad::value;
+    return value(a);
+  }
+}
+
+// x^e for x > 0 and the exponents used here, by sqrt and products (the
+// branches fold at compile time after inlining); std::pow otherwise.
+inline double pow_d(double x, double e) {
+  if (e == 1.0) return x;
+  if (e == -1.0) return 1.0 / x;
+  if (e == 2.0) return x * x;
+  if (e == 0.5) return std::sqrt(x);
+  if (e == -0.5) return 1.0 / std::sqrt(x);
+  if (e == 1.5) return x * std::sqrt(x);
+  if (e == -1.5) return 1.0 / (x * std::sqrt(x));
+  if (e == -2.0) return 1.0 / (x * x);
+  if (e == -2.5) return 1.0 / (x * x * std::sqrt(x));
+  if (e == -3.5) return 1.0 / (x * x * x * std::sqrt(x));
+  if (e == -4.0) { const double i2 = 1.0 / (x * x); return i2 * i2; }
+  if (e == -5.0) { const double i = 1.0 / x, i2 = i * i; return i2 * i2 * i; }
+  if (e == -6.0) { const double i = 1.0 / x, i3 = i * i * i; return i3 * i3; }
+  return std::pow(x, e);
+}
+
+// a^e (a > 0): one chain step for jets.
+template <class T>
+inline T rpow(const T& a, double e) {
+  if constexpr (is_double_v<T>) {
+    return pow_d(a, e);
+  } else if constexpr (HasChain<T>) {
+    const double x = val(a), f = pow_d(x, e), ix = 1.0 / x;
+    return T::chain(a, f, e * f * ix, e * (e - 1.0) * f * ix * ix);
+  } else {
+    using std::pow;
+    return pow(a, e);
+  }
+}
+
+// a^2 as one chain step (half a product), valid at a = 0.
+template <class T>
+inline T sq(const T& a) {
+  if constexpr (is_double_v<T>) {
+    return a * a;
+  } else if constexpr (HasChain<T>) {
+    const double x = val(a);
+    return T::chain(a, x * x, 2.0 * x, 2.0);
+  } else {
+    return a * a;
+  }
+}
+
+// sin and cos of one argument: two libm calls for both jets.
+template <class T>
+inline void sincos(const T& a, T& s, T& c) {
+  if constexpr (is_double_v<T>) {
+    s = std::sin(a);
+    c = std::cos(a);
+  } else if constexpr (HasChain<T>) {
+    const double x = val(a), sx = std::sin(x), cx = std::cos(x);
+    s = T::chain(a, sx, cx, -sx);
+    c = T::chain(a, cx, -sx, -cx);
+  } else {
+    using std::cos;
+    using std::sin;
+    s = sin(a);
+    c = cos(a);
+  }
+}
+
+// F(t) for a function known by its value and first two derivatives at
+// value(t): F(value(t) + d) = f0 + f1 d + f2 d^2/2 + O(d^3) with d = t -
+// value(t) a jet of value 0, so value, gradient and Hessian of F(t) are
+// exact. For jets this expansion is one chain step (identical result).
+template <class T>
+inline T time_function(const T& t, double f0, double f1, double f2) {
+  if constexpr (is_double_v<T>) {
+    return T(f0);
+  } else if constexpr (HasChain<T>) {
+    return T::chain(t, f0, f1, f2);
+  } else {
+    const T d = t - val(t);
+    return f0 + f1 * d + (0.5 * f2) * (d * d);
+  }
+}
+
+}  // namespace detail
+
+// ---------------------------------------------------------------------------
+// The Moon on a geocentric two-body (Kepler) orbit, Table 4.2, eq. 4.15.
+struct MoonKinematics {
+  Eigen::Vector3d r, v, a;     // position, velocity, acceleration -mu r/|r|^3
+  Eigen::Vector3d g, gd, gdd;  // indirect term g = r/|r|^3 (eq. 4.14d) and its time derivatives
+};
+
+struct MoonOrbit {
+  // Elements (nondimensional lengths, radians) at t_elements.
+  double a = 1.0, e = 0.0, i = 0.0, raan = 0.0, argp = 0.0, M0 = 0.0;
+  // Gravitational parameter of the relative two-body orbit: mu_earth +
+  // mu_moon (the Earth-Moon relative motion), nondimensional.
+  double mu = 1.0;
+  // Epoch of the elements on the caller's nondimensional time axis.
+  double t_elements = 0.0;
+  // Derived by init(): mean motion and perifocal unit vectors P, Q.
+  double n = 1.0;
+  Eigen::Vector3d P = Eigen::Vector3d::UnitX(), Q = Eigen::Vector3d::UnitY();
+
+  void init() {
+    if (!(a > 0.0) || !(e >= 0.0 && e < 1.0) || !(mu > 0.0))
+      throw std::invalid_argument("MoonOrbit: needs a > 0, 0 <= e < 1, mu > 0");
+    n = std::sqrt(mu / (a * a * a));
+    const double cO = std::cos(raan), sO = std::sin(raan), cw = std::cos(argp),
+                 sw = std::sin(argp), ci = std::cos(i), si = std::sin(i);
+    P = {cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si};
+    Q = {-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si};
+  }
+
+  static MoonOrbit from_elements(double a, double e, double i, double raan, double argp,
+                                 double M0, double mu, double t_elements) {
+    MoonOrbit o;
+    o.a = a;
+    o.e = e;
+    o.i = i;
+    o.raan = raan;
+    o.argp = argp;
+    o.M0 = M0;
+    o.mu = mu;
+    o.t_elements = t_elements;
+    o.init();
+    return o;
+  }
+
+  // Table 4.2: Earth-centred ICRF (equatorial) elements at 2000-01-01
+  // 00:00:00 TDB. du_km/tu_s are the caller's units; t_elements_nd is that
+  // epoch on the caller's nondimensional time axis.
+  static MoonOrbit table_4_2(double du_km, double tu_s, double mu_earth_km3s2,
+                             double mu_moon_km3s2, double t_elements_nd) {
+    const double gm_unit = du_km * du_km * du_km / (tu_s * tu_s);
+    return from_elements(381218.68756119 / du_km, 0.06476694, 20.94024252 * kDeg,
+                         12.23324045 * kDeg, 60.78357549 * kDeg, 140.74025588 * kDeg,
+                         (mu_earth_km3s2 + mu_moon_km3s2) / gm_unit, t_elements_nd);
+  }
+
+  // Eccentric anomaly at time t: Kepler's equation E - e sin E = M by
+  // Newton's method from E = M + e sin M (M reduced to [-pi, pi]) until the
+  // correction stops decreasing (machine precision).
+  [[nodiscard]] double eccentric_anomaly(double t) const {
+    const double M = std::remainder(M0 + n * (t - t_elements), 2.0 * kPi);
+    double E = M + e * std::sin(M), last = std::numeric_limits<double>::infinity();
+    for (int it = 0; it < 50; ++it) {
+      const double dE = (E - e * std::sin(E) - M) / (1.0 - e * std::cos(E));
+      E -= dE;
+      const double ad = std::fabs(dE);
+      if (ad <= 4e-16 * (1.0 + std::fabs(E)) || ad >= last) break;
+      last = ad;
+    }
+    return E;
+  }
+
+  void state(double t, Eigen::Vector3d& r, Eigen::Vector3d& v) const {
+    const double E = eccentric_anomaly(t), cE = std::cos(E), sE = std::sin(E);
+    const double b = a * std::sqrt(1.0 - e * e), ed = n / (1.0 - e * cE);  // dE/dt
+    r = (a * (cE - e)) * P + (b * sE) * Q;
+    v = (-a * sE * ed) * P + (b * cE * ed) * Q;
+  }
+
+  // Position, velocity, acceleration and the indirect term g = r/|r|^3 with
+  // two time derivatives (closed form for two-body motion, r.a = -mu/|r|):
+  //   g'  = v/|r|^3 - 3 r (r.v)/|r|^5
+  //   g'' = a/|r|^3 - 6 v (r.v)/|r|^5 - 3 r (v.v + r.a)/|r|^5 + 15 r (r.v)^2/|r|^7
+  [[nodiscard]] MoonKinematics kinematics(double t) const {
+    MoonKinematics k;
+    state(t, k.r, k.v);
+    const double r2 = k.r.squaredNorm(), ir = 1.0 / std::sqrt(r2), ir2 = ir * ir;
+    const double ir3 = ir2 * ir, ir5 = ir3 * ir2, ir7 = ir5 * ir2;
+    const double rv = k.r.dot(k.v), vv = k.v.squaredNorm(), ra = -mu * ir;
+    k.a = (-mu * ir3) * k.r;
+    k.g = ir3 * k.r;
+    k.gd = ir3 * k.v - (3.0 * rv * ir5) * k.r;
+    k.gdd = ir3 * k.a - (6.0 * rv * ir5) * k.v +
+            (-3.0 * (vv + ra) * ir5 + 15.0 * rv * rv * ir7) * k.r;
+    return k;
+  }
+
+  // Moon position as a jet of the time jet t (value, gradient and Hessian
+  // exact: r_m(t) = r + v d + a d^2/2 with d = t - value(t)).
+  template <class T>
+  void position(const T& t, std::array<T, 3>& rm) const {
+    const MoonKinematics k = kinematics(detail::val(t));
+    for (int c = 0; c < 3; ++c) rm[c] = detail::time_function(t, k.r[c], k.v[c], k.a[c]);
+  }
+};
+
+// ---------------------------------------------------------------------------
+// Perturbing accelerations in the Earth-equatorial frame (z = Earth's pole).
+//
+// Zonal harmonics from the potential (acceleration = +grad U)
+//   U = -(mu/r) sum_n J_n (R/r)^n P_n(s),  s = z/r,
+// P2 = (3s^2 - 1)/2, P3 = (5s^3 - 3s)/2, P4 = (35s^4 - 30s^2 + 3)/8. With
+// U(r, s) and grad s = (e_z - s r_hat)/r the acceleration is
+//   a = (U_r - s B) r_hat + B e_z,  B = U_s / r,
+// which with u = s^2 and eps_n = mu J_n R^n / r^(n+2) gives
+//   J2: U_r =  3/2 eps_2 (3u - 1),             B = -3 eps_2 s
+//   J3: U_r =  2   eps_3 s (5u - 3),           B = -3/2 eps_3 (5u - 1)
+//   J4: U_r =  5/8 eps_4 (35u^2 - 30u + 3),    B = -5/2 eps_4 s (7u - 3)
+// so that for J2, (U_r - s B)/r = -3/2 mu J2 R^2/r^5 (1 - 5 z^2/r^2) and
+// a_z = -3/2 mu J2 R^2 z/r^5 (3 - 5 z^2/r^2): eq. 4.14c. In Cartesian
+// coordinates a = A r + B e_z with A = (U_r - sB)/r:
+//   J2: A = -3/2 mu J2 R^2 (1 - 5u)/r^5,        B = -3 mu J2 R^2 z/r^5
+//   J3: A = -5/2 mu J3 R^3 z (3 - 7u)/r^7,      B =  3/2 mu J3 R^3 (1 - 5u)/r^5
+//   J4: A = 15/8 mu J4 R^4 (1 - 14u + 21u^2)/r^7, B = 5/2 mu J4 R^4 z (3 - 7u)/r^7
+// (checked against finite differences of U in tests/geocentric_test.cpp).
+//
+// Third body (eq. 4.14d): a = -mu_moon [(r - r_m)/|r - r_m|^3 + r_m/|r_m|^3].
+struct Perturbations {
+  bool j2 = false, j3 = false, j4 = false, moon = false;
+  // J2 from Table 4.1; J3, J4: EGM96 unnormalized zonal coefficients,
+  // approximate (J_n = -C_n0).
+  double J2 = 1.0826265e-3, J3 = -2.5327e-6, J4 = -1.6196e-6;
+  double r_earth = 0.0;  // Earth's equatorial radius R (nondimensional)
+  double mu_moon = 0.0;  // the Moon's gravitational parameter (nondimensional)
+  MoonOrbit moon_orbit;
+
+  [[nodiscard]] bool zonal() const { return j2 || j3 || j4; }
+  [[nodiscard]] bool any() const { return zonal() || moon; }
+
+  // Table 4.1 values in the units (du_km, tu_s); flags all off.
+  static Perturbations table_4_1(double du_km, double tu_s, double t_moon_elements_nd) {
+    Perturbations p;
+    const double gm_unit = du_km * du_km * du_km / (tu_s * tu_s);
+    p.r_earth = kREarth_km / du_km;
+    p.mu_moon = kMuMoon_km3_s2 / gm_unit;
+    p.moon_orbit = MoonOrbit::table_4_2(du_km, tu_s, kMuEarth_km3_s2, kMuMoon_km3_s2,
+                                        t_moon_elements_nd);
+    return p;
+  }
+};
+
+// Zonal potential of J_n alone (for tests and energy checks): U_n as above.
+inline double zonal_potential(int n, double Jn, double mu, double R, const Eigen::Vector3d& r) {
+  const double rn = r.norm(), s = r.z() / rn;
+  double Pn = 0.0;
+  switch (n) {
+    case 2: Pn = 0.5 * (3.0 * s * s - 1.0); break;
+    case 3: Pn = 0.5 * (5.0 * s * s * s - 3.0 * s); break;
+    case 4: Pn = (35.0 * s * s * s * s - 30.0 * s * s + 3.0) / 8.0; break;
+    default: throw std::invalid_argument("zonal_potential: n must be 2, 3 or 4");
+  }
+  return -(mu / rn) * Jn * std::pow(R / rn, n) * Pn;
+}
+
+namespace detail {
+
+// Cartesian zonal terms: adds A to cr and B to cz (a = A r + B e_z), given
+// r2 = |r|^2, z, ir = 1/|r|.
+template <class T>
+inline void zonal_cartesian(const Perturbations& P, double mu, const T& r2, const T& z,
+                            const T& ir, T& cr, T& cz) {
+  const double R = P.r_earth;
+  const double c2 = mu * P.J2 * R * R, c3 = mu * P.J3 * R * R * R, c4 = mu * P.J4 * R * R * R * R;
+  const T u = sq(z * ir);
+  if (P.j2 || P.j3) {
+    const T ir5 = rpow(r2, -2.5);
+    const T X = ir5 * (1.0 - 5.0 * u);  // J2's A and J3's B
+    if (P.j2) {
+      cr += (-1.5 * c2) * X;
+      cz += (-3.0 * c2) * (ir5 * z);
+    }
+    if (P.j3) cz += (1.5 * c3) * X;
+  }
+  if (P.j3 || P.j4) {
+    const T ir7 = rpow(r2, -3.5);
+    const T Y = (ir7 * z) * (3.0 - 7.0 * u);  // J3's A and J4's B
+    if (P.j3) cr += (-2.5 * c3) * Y;
+    if (P.j4) {
+      cz += (2.5 * c4) * Y;
+      cr += (15.0 / 8.0 * c4) * (ir7 * (1.0 + u * (-14.0) + 21.0 * sq(u)));
+    }
+  }
+}
+
+// Spherical zonal terms (U_r, B) from r and s = z/r (MEE form).
+template <class T>
+inline void zonal_spherical(const Perturbations& P, double mu, const T& r, const T& s, T& Ur,
+                            T& B) {
+  const double R = P.r_earth;
+  const double c2 = mu * P.J2 * R * R, c3 = mu * P.J3 * R * R * R, c4 = mu * P.J4 * R * R * R * R;
+  const T u = sq(s);
+  Ur = T(0.0);
+  B = T(0.0);
+  if (P.j2) {
+    const T e2 = rpow(r, -4.0);
+    Ur += (1.5 * c2) * (e2 * (3.0 * u - 1.0));
+    B += (-3.0 * c2) * (e2 * s);
+  }
+  if (P.j3) {
+    const T e3 = rpow(r, -5.0);
+    Ur += (2.0 * c3) * ((e3 * s) * (5.0 * u - 3.0));
+    B += (-1.5 * c3) * (e3 * (5.0 * u - 1.0));
+  }
+  if (P.j4) {
+    const T e4 = rpow(r, -6.0);
+    Ur += (0.625 * c4) * (e4 * (3.0 + u * (-30.0) + 35.0 * sq(u)));
+    B += (-2.5 * c4) * ((e4 * s) * (7.0 * u - 3.0));
+  }
+}
+
+// Lunar acceleration (eq. 4.14d) at spacecraft position r and time jet t.
+template <class T>
+inline void moon_acceleration(const Perturbations& P, const T& t, const T& rx, const T& ry,
+                              const T& rz, std::array<T, 3>& am) {
+  const MoonKinematics k = P.moon_orbit.kinematics(val(t));
+  const T dx = rx - time_function(t, k.r[0], k.v[0], k.a[0]);
+  const T dy = ry - time_function(t, k.r[1], k.v[1], k.a[1]);
+  const T dz = rz - time_function(t, k.r[2], k.v[2], k.a[2]);
+  const T id3 = rpow(sq(dx) + sq(dy) + sq(dz), -1.5);
+  const double mm = -P.mu_moon;
+  am[0] = mm * (dx * id3 + time_function(t, k.g[0], k.gd[0], k.gdd[0]));
+  am[1] = mm * (dy * id3 + time_function(t, k.g[1], k.gd[1], k.gdd[1]));
+  am[2] = mm * (dz * id3 + time_function(t, k.g[2], k.gd[2], k.gdd[2]));
+}
+
+// Cartesian acceleration (eq. 4.14a-d) of [r, v, m] with inputs [T, alpha, beta]:
+//   a = -mu r/r^3 + (T_max T/m) [u_r r_hat + u_s s_hat + u_w w_hat] + a_zonal + a_moon
+// with RSW as eq. 2.10 (r_hat = r/r, w_hat = h/|h|, s_hat = w_hat x r_hat =
+// (h x r)/(|h| r)). Returns r2 and ih = 1/|h| for the Sundman factor; h is
+// undefined for rectilinear motion, which these transfers never approach.
+template <class T>
+inline void cartesian_acceleration(double mu, double thrust, const Perturbations& P, const T& t,
+                                   const T& rx, const T& ry, const T& rz, const T& vx,
+                                   const T& vy, const T& vz, const T& m, const T& thr,
+                                   const T& alpha, const T& beta, std::array<T, 3>& acc, T& r2,
+                                   T& ih, bool need_ih) {
+  r2 = sq(rx) + sq(ry) + sq(rz);
+  const T ir = rpow(r2, -0.5);
+  T cr = (-mu) * rpow(r2, -1.5);
+  T cz(0.0);
+  if (P.zonal()) zonal_cartesian(P, mu, r2, rz, ir, cr, cz);
+  if (thrust != 0.0 || need_ih) {
+    const T hx = ry * vz - rz * vy;
+    const T hy = rz * vx - rx * vz;
+    const T hz = rx * vy - ry * vx;
+    ih = rpow(sq(hx) + sq(hy) + sq(hz), -0.5);
+    if (thrust != 0.0) {
+      const T k = (thrust * thr) / m;  // T_a T / m, T_a = T_max (eq. 4.14b)
+      T sa, ca, sb, cb;
+      sincos(alpha, sa, ca);
+      sincos(beta, sb, cb);
+      const T kcb = k * cb;
+      cr += (kcb * sa) * ir;                // u_r r_hat = (u_r / r) r
+      const T cs = (kcb * ca) * (ih * ir);  // u_s s_hat = u_s (h x r)/(|h| r)
+      const T cw = (k * sb) * ih;           // u_w w_hat = u_w h/|h|
+      const T sx = hy * rz - hz * ry;
+      const T sy = hz * rx - hx * rz;
+      const T sz = hx * ry - hy * rx;
+      acc[0] = cr * rx + cs * sx + cw * hx;
+      acc[1] = cr * ry + cs * sy + cw * hy;
+      acc[2] = cr * rz + cs * sz + cw * hz + cz;
+    } else {
+      acc[0] = cr * rx;
+      acc[1] = cr * ry;
+      acc[2] = cr * rz + cz;
+    }
+  } else {
+    acc[0] = cr * rx;
+    acc[1] = cr * ry;
+    acc[2] = cr * rz + cz;
+  }
+  if (P.moon) {
+    std::array<T, 3> am;
+    moon_acceleration(P, t, rx, ry, rz, am);
+    for (int c = 0; c < 3; ++c) acc[c] += am[c];
+  }
+}
+
+}  // namespace detail
+
+// ---------------------------------------------------------------------------
+// Cartesian state with the Sundman transformation (eq. 4.11-4.14, 4.19a):
+//   x = [t, rx, ry, rz, vx, vy, vz, m], p = [T, alpha, beta],
+//   dx/dtau = eta(x) [1, v, a, -T_max T/c]   (eq. 4.13)
+// with eta from eq. 4.2: true anomaly r^2/h, eccentric sqrt(a/mu) r, mean
+// sqrt(a^3/mu), a from vis-viva 1/a = 2/r - v^2/mu (osculating). The rhs does
+// not use tau: time is the state x[0] (the Moon's position depends on it).
+struct CartesianSundman {
+  static constexpr int nx = 8;
+  static constexpr int np = 3;
+  static constexpr bool autonomous = true;
+  static constexpr bool generic_scalar = true;
+
+  double mu = 1.0;
+  double thrust = 0.0;            // T_max (constant-power model, T_a = T_max)
+  double exhaust_velocity = 1.0;  // c = I_sp g0
+  Anomaly anomaly = Anomaly::true_anomaly;
+  Perturbations perturbations;
+
+  template <class T>
+  void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/,
+           std::array<T, nx>& dx) const {
+    using detail::rpow;
+    using detail::sq;
+    std::array<T, 3> acc;
+    T r2, ih;
+    const bool true_an = anomaly == Anomaly::true_anomaly;
+    detail::cartesian_acceleration(mu, thrust, perturbations, x[0], x[1], x[2], x[3], x[4],
+                                   x[5], x[6], x[7], p[0], p[1], p[2], acc, r2, ih, true_an);
+    T eta;
+    if (true_an) {
+      eta = r2 * ih;  // r^2/h (eq. 4.2c)
+    } else {
+      // w = 2 mu/r - v^2 = mu/a (vis-viva).
+      const T w = (2.0 * mu) * rpow(r2, -0.5) - (sq(x[4]) + sq(x[5]) + sq(x[6]));
+      if (anomaly == Anomaly::eccentric)
+        eta = rpow(r2 / w, 0.5);  // r sqrt(a/mu) (eq. 4.2b)
+      else
+        eta = mu * rpow(w, -1.5);  // sqrt(a^3/mu) (eq. 4.2a)
+    }
+    dx[0] = eta;
+    dx[1] = eta * x[4];
+    dx[2] = eta * x[5];
+    dx[3] = eta * x[6];
+    dx[4] = eta * acc[0];
+    dx[5] = eta * acc[1];
+    dx[6] = eta * acc[2];
+    dx[7] = eta * ((-thrust / exhaust_velocity) * p[0]);
+  }
+};
+
+// Time-domain Cartesian model (tau = t): x = [r, v, m], p = [T, alpha, beta].
+// Not autonomous: tau is the time of the Moon's position.
+struct CartesianTime {
+  static constexpr int nx = 7;
+  static constexpr int np = 3;
+  static constexpr bool autonomous = false;
+  static constexpr bool generic_scalar = true;
+
+  double mu = 1.0;
+  double thrust = 0.0;
+  double exhaust_velocity = 1.0;
+  Perturbations perturbations;
+
+  template <class T>
+  void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double tau,
+           std::array<T, nx>& dx) const {
+    std::array<T, 3> acc;
+    T r2, ih;
+    const T t(tau);
+    detail::cartesian_acceleration(mu, thrust, perturbations, t, x[0], x[1], x[2], x[3], x[4],
+                                   x[5], x[6], p[0], p[1], p[2], acc, r2, ih, false);
+    dx[0] = x[3];
+    dx[1] = x[4];
+    dx[2] = x[5];
+    dx[3] = acc[0];
+    dx[4] = acc[1];
+    dx[5] = acc[2];
+    dx[6] = (-thrust / exhaust_velocity) * p[0];
+  }
+};
+
+// ---------------------------------------------------------------------------
+// Modified equinoctial elements with the Sundman transformation (eq. 4.18-4.24):
+//   x = [t, p, f, g, h, k, L, m], inputs [T, alpha, beta],
+//   dx/dtau = eta [1, A (Delta_thrust + Q^T delta_p) + b, -T_max T/c]  (eq. 4.20)
+// with A and b of eq. 2.18-2.19 / 4.21, 4.23 and eta of eq. 4.18a-c:
+//   true      eta = (p/q)^2 / sqrt(mu p)
+//   eccentric eta = (p/q) sqrt(p/(1 - f^2 - g^2)) / sqrt(mu)
+//   mean      eta = (p/(1 - f^2 - g^2))^(3/2) / sqrt(mu).
+// Folding: with C = eta sqrt(p/mu) (true p^2/(mu q^2), eccentric
+// p^2/(mu q sqrt(1-e^2)), mean p^2/(mu (1-e^2)^(3/2))) every row of eta A is
+// C times a polynomial in (p, f, g, h, k, sin L, cos L, 1/q), and eta b_L =
+// 1, q/sqrt(1-e^2), q^2/(1-e^2)^(3/2) respectively.
+//
+// Thrust enters directly in RSW (eq. 2.11, A.1): Delta = (T_max T/m) [sin a
+// cos b, cos a cos b, sin b]. Perturbations delta_p are formed in the
+// inertial frame from the position r of eq. 2.22a and projected by Q^T (eq.
+// 2.20-2.21). The RSW basis is taken in closed form from the MEE: with the
+// equinoctial frame (s^2 = 1 + h^2 + k^2)
+//   f_hat = [1 - k^2 + h^2, 2hk, -2k]/s^2,  g_hat = [2hk, 1 + k^2 - h^2, 2h]/s^2,
+//   w_hat = [2k, -2h, 1 - h^2 - k^2]/s^2,
+// r_hat = cos L f_hat + sin L g_hat (which is eq. 2.22a divided by r),
+// s_hat = -sin L f_hat + cos L g_hat = w_hat x r_hat and w_hat = h/|h| (eq.
+// 2.10) for prograde orbits (i < 180 deg, where the MEE are defined). This
+// is checked against the Cartesian route (eq. 2.10 from mee_to_cartesian) in
+// the tests. The zonal terms project without forming r: Delta_r = U_r,
+// Delta_s = B s_hat_z, Delta_w = B w_hat_z with s = r_hat_z = 2(h sin L -
+// k cos L)/s^2, s_hat_z = 2(h cos L + k sin L)/s^2, w_hat_z = 2/s^2 - 1.
+struct MeeSundman {
+  static constexpr int nx = 8;
+  static constexpr int np = 3;
+  static constexpr bool autonomous = true;
+  static constexpr bool generic_scalar = true;
+
+  double mu = 1.0;
+  double thrust = 0.0;
+  double exhaust_velocity = 1.0;
+  Anomaly anomaly = Anomaly::true_anomaly;
+  Perturbations perturbations;
+
+  template <class T>
+  void rhs(const std::array<T, nx>& x, const std::array<T, np>& u, double /*tau*/,
+           std::array<T, nx>& dx) const {
+    using detail::rpow;
+    using detail::sq;
+    const T& p = x[1];
+    const T& f = x[2];
+    const T& g = x[3];
+    const T& h = x[4];
+    const T& k = x[5];
+    const T& m = x[7];
+    T sL, cL;
+    detail::sincos(x[6], sL, cL);
+    const T q = 1.0 + f * cL + g * sL;  // eq. 2.15a
+    const T iq = rpow(q, -1.0);
+    const T W = h * sL - k * cL;  // h sin L - k cos L
+    const T hh = sq(h), kk = sq(k);
+    const T s2 = 1.0 + hh + kk;  // eq. 2.15e
+    const T r = p * iq;          // eq. 2.15b
+
+    // Sundman factor eta, C = eta sqrt(p/mu) and eta b_L (eq. 4.18, 2.19).
+    T eta, C, etab;
+    const double imu = 1.0 / mu, isqmu = 1.0 / std::sqrt(mu);
+    switch (anomaly) {
+      case Anomaly::true_anomaly: {
+        const T r2 = sq(r);
+        C = imu * r2;
+        eta = isqmu * (r2 * rpow(p, -0.5));
+        etab = T(1.0);
+        break;
+      }
+      case Anomaly::eccentric: {
+        const T w = rpow(1.0 - sq(f) - sq(g), -0.5);  // 1/sqrt(1 - e^2)
+        const T rw = r * w;
+        C = imu * (rw * p);
+        eta = isqmu * (rw * rpow(p, 0.5));
+        etab = q * w;
+        break;
+      }
+      case Anomaly::mean: {
+        const T w3 = rpow(1.0 - sq(f) - sq(g), -1.5);
+        C = imu * (sq(p) * w3);
+        eta = isqmu * (rpow(p, 1.5) * w3);
+        etab = sq(q) * w3;
+        break;
+      }
+    }
+
+    // RSW accelerations: thrust (eq. 2.11, A.1) ...
+    T Dr, Ds, Dw;
+    if (thrust != 0.0) {
+      const T kt = (thrust * u[0]) / m;
+      T sa, ca, sb, cb;
+      detail::sincos(u[1], sa, ca);
+      detail::sincos(u[2], sb, cb);
+      const T kcb = kt * cb;
+      Dr = kcb * sa;
+      Ds = kcb * ca;
+      Dw = kt * sb;
+    } else {
+      Dr = T(0.0);
+      Ds = T(0.0);
+      Dw = T(0.0);
+    }
+    // ... plus Q^T delta_p (eq. 2.21, 4.20).
+    const Perturbations& P = perturbations;
+    if (P.any()) {
+      const T is2 = rpow(s2, -1.0);
+      const T twohcks = 2.0 * (h * cL + k * sL);  // s^2 s_hat_z
+      const T w_z = 2.0 * is2 - 1.0;              // w_hat_z = (1 - h^2 - k^2)/s^2
+      if (P.zonal()) {
+        T Ur, B;
+        detail::zonal_spherical(P, mu, r, (2.0 * W) * is2, Ur, B);
+        Dr += Ur;
+        Ds += (B * is2) * twohcks;
+        Dw += B * w_z;
+      }
+      if (P.moon) {
+        // r = (p/q) r_hat, r_hat = R'/s^2 (eq. 2.22a); S' = s^2 s_hat; W' = s^2 w_hat.
+        const T twohk = 2.0 * (h * k);
+        const T fx = 1.0 + hh - kk, gy = 1.0 - hh + kk;  // s^2 f_hat_x, s^2 g_hat_y
+        const T Rx = fx * cL + twohk * sL, Ry = twohk * cL + gy * sL, Rz = 2.0 * W;
+        const T Sx = twohk * cL - fx * sL, Sy = gy * cL - twohk * sL;
+        const T ris2 = r * is2;
+        std::array<T, 3> am;
+        detail::moon_acceleration(P, x[0], ris2 * Rx, ris2 * Ry, ris2 * Rz, am);
+        Dr += is2 * (am[0] * Rx + am[1] * Ry + am[2] * Rz);
+        Ds += is2 * (am[0] * Sx + am[1] * Sy + am[2] * twohcks);
+        Dw += is2 * (am[0] * (2.0 * k) - am[1] * (2.0 * h)) + am[2] * w_z;
+      }
+    }
+
+    // eta (A Delta + b) with the C and 1/q factors folded into Delta.
+    const T Cq = C * iq;
+    const T Dr_ = C * Dr, Ds_ = Cq * Ds, Dw_ = Cq * Dw;
+    const T WDw = W * Dw_;
+    const T hDw = 0.5 * (s2 * Dw_);
+    dx[0] = eta;
+    dx[1] = (2.0 * p) * Ds_;                                   // 2p/q sqrt(p/mu) Delta_s
+    dx[2] = sL * Dr_ + (q * cL + cL + f) * Ds_ - g * WDw;      // eq. 2.18 row f
+    dx[3] = (q * sL + sL + g) * Ds_ - cL * Dr_ + f * WDw;      // row g
+    dx[4] = hDw * cL;                                          // s^2 cos L/(2q) Delta_w
+    dx[5] = hDw * sL;                                          // s^2 sin L/(2q) Delta_w
+    dx[6] = WDw + etab;                                        // row L + b_L
+    dx[7] = eta * ((-thrust / exhaust_velocity) * u[0]);       // eq. 4.22
+  }
+};
+
+// ---------------------------------------------------------------------------
+// Element conversions (double). MEE vector [p, f, g, h, k, L]; angles in
+// radians. The MEE are singular at i = 180 deg only (retrograde equatorial
+// orbits; h, k -> infinity), the classical elements at e = 0 and i = 0.
+using Vec3 = Eigen::Vector3d;
+using Mee = Eigen::Matrix<double, 6, 1>;
+using State8 = Eigen::Matrix<double, 8, 1>;
+
+struct Classical {
+  double a = 1.0, e = 0.0, i = 0.0, raan = 0.0, argp = 0.0, nu = 0.0;
+};
+
+// Eq. 2.14a-f.
+inline Mee classical_to_mee(double a, double e, double i, double raan, double argp, double nu) {
+  const double ti = std::tan(0.5 * i);
+  Mee m;
+  m << a * (1.0 - e * e), e * std::cos(argp + raan), e * std::sin(argp + raan),
+      ti * std::cos(raan), ti * std::sin(raan), raan + argp + nu;
+  return m;
+}
+inline Mee classical_to_mee(const Classical& c) {
+  return classical_to_mee(c.a, c.e, c.i, c.raan, c.argp, c.nu);
+}
+
+// Eq. 2.22a-b.
+inline void mee_to_cartesian(const Mee& x, double mu, Vec3& r, Vec3& v) {
+  const double p = x[0], f = x[1], g = x[2], h = x[3], k = x[4], L = x[5];
+  const double cL = std::cos(L), sL = std::sin(L);
+  const double q = 1.0 + f * cL + g * sL, rr = p / q;
+  const double al2 = h * h - k * k, s2 = 1.0 + h * h + k * k, hk2 = 2.0 * h * k;
+  const double sm = std::sqrt(mu / p) / s2;
+  r << rr / s2 * ((1.0 + al2) * cL + hk2 * sL), rr / s2 * ((1.0 - al2) * sL + hk2 * cL),
+      2.0 * rr / s2 * (h * sL - k * cL);
+  v << -sm * ((1.0 + al2) * (sL + g) - hk2 * (cL + f)),
+      -sm * ((al2 - 1.0) * (cL + f) + hk2 * (sL + g)),
+      2.0 * sm * (h * (cL + f) + k * (sL + g));
+}
+
+// Inverse of eq. 2.22 (prograde MEE): h_vec = r x v, p = |h|^2/mu, w_hat =
+// h_vec/|h| = [2k, -2h, 1 - h^2 - k^2]/s^2 gives k = w_x/(1 + w_z), h =
+// -w_y/(1 + w_z) (singular at i = 180 deg, w_z = -1); f, g are the
+// eccentricity vector's components on f_hat, g_hat, and L = atan2(r.g_hat,
+// r.f_hat), returned in (-pi, pi].
+inline Mee cartesian_to_mee(const Vec3& r, const Vec3& v, double mu) {
+  const Vec3 hv = r.cross(v);
+  const double hn = hv.norm();
+  const Vec3 w = hv / hn;
+  const double den = 1.0 + w.z();
+  if (!(den > 0.0)) throw std::domain_error("cartesian_to_mee: inclination 180 deg");
+  const double k = w.x() / den, h = -w.y() / den;
+  const double s2 = 1.0 + h * h + k * k;
+  const Vec3 fh = Vec3(1.0 - k * k + h * h, 2.0 * h * k, -2.0 * k) / s2;
+  const Vec3 gh = Vec3(2.0 * h * k, 1.0 + k * k - h * h, 2.0 * h) / s2;
+  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
+  Mee m;
+  m << hn * hn / mu, ev.dot(fh), ev.dot(gh), h, k, std::atan2(r.dot(gh), r.dot(fh));
+  return m;
+}
+
+// Angles in [0, 2 pi) except i in [0, pi]. Undefined node for i = 0 and
+// periapsis for e = 0 (atan2 of zeros).
+inline Classical cartesian_to_classical(const Vec3& r, const Vec3& v, double mu) {
+  const auto wrap = [](double a) { const double w = std::fmod(a, 2.0 * kPi); return w < 0.0 ? w + 2.0 * kPi : w; };
+  const Vec3 hv = r.cross(v);
+  const Vec3 w = hv.normalized();
+  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
+  const Vec3 nv(-hv.y(), hv.x(), 0.0);  // z x h: ascending node direction
+  Classical c;
+  c.a = 1.0 / (2.0 / r.norm() - v.squaredNorm() / mu);
+  c.e = ev.norm();
+  c.i = std::acos(std::clamp(w.z(), -1.0, 1.0));
+  c.raan = wrap(std::atan2(nv.y(), nv.x()));
+  c.argp = wrap(std::atan2(nv.cross(ev).dot(w), nv.dot(ev)));
+  c.nu = wrap(std::atan2(ev.cross(r).dot(w), ev.dot(r)));
+  return c;
+}
+
+inline Classical mee_to_classical(const Mee& x) {
+  const auto wrap = [](double a) { const double w = std::fmod(a, 2.0 * kPi); return w < 0.0 ? w + 2.0 * kPi : w; };
+  Classical c;
+  c.e = std::hypot(x[1], x[2]);
+  c.a = x[0] / (1.0 - c.e * c.e);
+  c.i = 2.0 * std::atan(std::hypot(x[3], x[4]));
+  c.raan = wrap(std::atan2(x[4], x[3]));
+  const double lp = std::atan2(x[2], x[1]);  // longitude of periapsis
+  c.argp = wrap(lp - c.raan);
+  c.nu = wrap(x[5] - lp);
+  return c;
+}
+
+inline void classical_to_cartesian(const Classical& c, double mu, Vec3& r, Vec3& v) {
+  mee_to_cartesian(classical_to_mee(c), mu, r, v);
+}
+
+// RSW basis Q = [r_hat s_hat w_hat] (eq. 2.10, 2.20): from r, v, and in
+// closed form from the MEE (the formulas MeeSundman uses).
+inline Eigen::Matrix3d rsw_basis(const Vec3& r, const Vec3& v) {
+  Eigen::Matrix3d Q;
+  const Vec3 hv = r.cross(v);
+  Q.col(0) = r.normalized();
+  Q.col(2) = hv.normalized();
+  Q.col(1) = hv.cross(r).normalized();
+  return Q;
+}
+inline Eigen::Matrix3d rsw_basis_mee(const Mee& x) {
+  const double h = x[3], k = x[4], cL = std::cos(x[5]), sL = std::sin(x[5]);
+  const double s2 = 1.0 + h * h + k * k;
+  const Vec3 fh = Vec3(1.0 - k * k + h * h, 2.0 * h * k, -2.0 * k) / s2;
+  const Vec3 gh = Vec3(2.0 * h * k, 1.0 + k * k - h * h, 2.0 * h) / s2;
+  Eigen::Matrix3d Q;
+  Q.col(0) = cL * fh + sL * gh;
+  Q.col(1) = cL * gh - sL * fh;
+  Q.col(2) = Vec3(2.0 * k, -2.0 * h, 1.0 - h * h - k * k) / s2;
+  return Q;
+}
+
+// Model states: [t, r, v, m] <-> [t, p, f, g, h, k, L, m].
+inline State8 mee_state_to_cartesian(const State8& x, double mu) {
+  Vec3 r, v;
+  mee_to_cartesian(Mee(x.segment<6>(1)), mu, r, v);
+  State8 y;
+  y << x[0], r, v, x[7];
+  return y;
+}
+inline State8 cartesian_state_to_mee(const State8& x, double mu) {
+  State8 y;
+  y << x[0], cartesian_to_mee(x.segment<3>(1), x.segment<3>(4), mu), x[7];
+  return y;
+}
+
+// Plot helpers: periapsis and apoapsis radii, inclination.
+struct ApsisRadii {
+  double periapsis = 0.0, apoapsis = 0.0;  // apoapsis = inf for e >= 1
+};
+inline ApsisRadii apsis_radii_mee(const Mee& x) {
+  const double e = std::hypot(x[1], x[2]);
+  return {x[0] / (1.0 + e), e < 1.0 ? x[0] / (1.0 - e) : std::numeric_limits<double>::infinity()};
+}
+inline ApsisRadii apsis_radii(const Vec3& r, const Vec3& v, double mu) {
+  const Vec3 hv = r.cross(v);
+  const double e = (v.cross(hv) / mu - r / r.norm()).norm(), p = hv.squaredNorm() / mu;
+  return {p / (1.0 + e), e < 1.0 ? p / (1.0 - e) : std::numeric_limits<double>::infinity()};
+}
+inline double inclination_mee(const Mee& x) { return 2.0 * std::atan(std::hypot(x[3], x[4])); }
+inline double inclination(const Vec3& r, const Vec3& v) {
+  const Vec3 hv = r.cross(v);
+  return std::acos(std::clamp(hv.z() / hv.norm(), -1.0, 1.0));
+}
+
+// ---------------------------------------------------------------------------
+// GEO terminal constraints with value, Jacobian and Hessians with respect to
+// the 8-element model state.
+using Constraint5 = Eigen::Matrix<double, 5, 1>;
+using ConstraintJac = Eigen::Matrix<double, 5, 8>;
+using ConstraintHess = std::array<Eigen::Matrix<double, 8, 8>, 5>;
+
+// Eq. 4.26a (MEE): psi = [p - p_target, f, g, h, k]; linear.
+inline void geo_constraints_mee(const State8& x, double p_target, Constraint5& psi,
+                                ConstraintJac& J, ConstraintHess& H) {
+  psi << x[1] - p_target, x[2], x[3], x[4], x[5];
+  J.setZero();
+  for (int i = 0; i < 5; ++i) J(i, 1 + i) = 1.0;
+  for (auto& Hi : H) Hi.setZero();
+}
+
+// Eq. 4.16b / 4.26a (Cartesian): psi = [|r| - r_t, |v| - v_t, r.v, z, vz].
+inline void geo_constraints_cartesian(const State8& x, double r_target, double v_target,
+                                      Constraint5& psi, ConstraintJac& J, ConstraintHess& H) {
+  const Vec3 r = x.segment<3>(1), v = x.segment<3>(4);
+  const double rn = r.norm(), vn = v.norm();
+  psi << rn - r_target, vn - v_target, r.dot(v), r.z(), v.z();
+  J.setZero();
+  for (auto& Hi : H) Hi.setZero();
+  const Vec3 rh = r / rn, vh = v / vn;
+  J.block<1, 3>(0, 1) = rh.transpose();
+  J.block<1, 3>(1, 4) = vh.transpose();
+  J.block<1, 3>(2, 1) = v.transpose();
+  J.block<1, 3>(2, 4) = r.transpose();
+  J(3, 3) = 1.0;
+  J(4, 6) = 1.0;
+  H[0].block<3, 3>(1, 1) = (Eigen::Matrix3d::Identity() - rh * rh.transpose()) / rn;
+  H[1].block<3, 3>(4, 4) = (Eigen::Matrix3d::Identity() - vh * vh.transpose()) / vn;
+  H[2].block<3, 3>(1, 4).setIdentity();
+  H[2].block<3, 3>(4, 1).setIdentity();
+}
+
+}  // namespace spiral::problems::geo
