@@ -107,6 +107,9 @@ if(SPIRAL_TESTS)
     SPIRAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SPIRAL_BINARY="$<TARGET_FILE:spiral>")
   add_dependencies(spiral_tests spiral)
   catch_discover_tests(spiral_tests PROPERTIES TIMEOUT 900)
+  # The plot scripts on synthetic solutions and archives (Debian's python3-matplotlib).
+  add_test(NAME plot_selftest COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/plot/selftest.py)
+  set_tests_properties(plot_selftest PROPERTIES TIMEOUT 300)
 endif()
 
 message(STATUS "Spiral ${PROJECT_VERSION}: ${CMAKE_BUILD_TYPE}, native=${SPIRAL_NATIVE}, "
