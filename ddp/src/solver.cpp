@@ -248,6 +248,8 @@ struct Solver::Impl {
   };
   std::vector<PhaseData> ph;
   std::vector<Eigen::VectorXd> sigma;  // penalty diagonal per phase
+  double lam_cap = 0.0;       // Options::multiplier_step_cap
+  bool lam_capped = false;    // the last sweep's multiplier step was limited by it
 
   // Workspaces.
   ScalarExpansion scratch_phi;
@@ -417,6 +419,7 @@ struct Solver::Impl {
   // Backward sweep (sec. 3.5) for trust-region radius delta; returns ER_{0,0}.
   bool backward_sweep(const Trajectory& t, double delta, bool with_multipliers, Reduction& er) {
     er = Reduction{};
+    lam_capped = false;
     for (int i = M - 1; i >= 0; --i) {
       auto& P = ph[static_cast<std::size_t>(i)];
       const auto& a = t[static_cast<std::size_t>(i)];
@@ -514,9 +517,10 @@ struct Solver::Impl {
         double dl = delta;
         if (opt.multiplier_step_cap > 0.0) {
           const double mm = 2.0 * sigma[static_cast<std::size_t>(i)].cwiseProduct(P.psi.value).norm();
-          dl = std::min(dl, std::max(opt.multiplier_step_cap * mm, opt.trust_region_min));
+          dl = std::min(dl, std::max(lam_cap * mm, opt.trust_region_min));
         }
         if (!eliminate_block(S, nc, true, nullptr, nullptr, dl, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
+        if (dl < delta && P.lam.A.norm() >= 0.99 * dl) lam_capped = true;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -624,6 +628,7 @@ struct Solver::Impl {
 
     Trajectory trial = traj;
     double delta = opt.trust_region_initial;
+    lam_cap = opt.multiplier_step_cap;
     bool need_stm = true;
     int stall = 0;
     for (int it = 1; it <= opt.max_iterations; ++it) {

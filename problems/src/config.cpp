@@ -563,13 +563,6 @@ void read_problem(const ConfigReader& p, RendezvousConfig& c) {
   p.reject_unknown();
 }
 
-void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc) {
-  sc.mass_kg = s.number("mass_kg", Bounds::positive());
-  sc.thrust_n = s.number("thrust_n", Bounds::positive());
-  sc.isp_s = s.number("isp_s", Bounds::positive());
-  s.reject_unknown();
-}
-
 // "YYYY-MM-DD[Thh:mm:ss[.fffffffff]]" of a TOML local date or date-time.
 std::string iso_text(const toml::date& d, const toml::time* t) {
   char buf[64];
@@ -589,31 +582,46 @@ std::string iso_text(const toml::date& d, const toml::time* t) {
   return s;
 }
 
-void read_transfer(const ConfigReader& t, TransferConfig& tr) {
+}  // namespace
+
+void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc) {
+  sc.mass_kg = s.number("mass_kg", Bounds::positive());
+  sc.thrust_n = s.number("thrust_n", Bounds::positive());
+  sc.isp_s = s.number("isp_s", Bounds::positive());
+  s.reject_unknown();
+}
+
+Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text) {
   // The epoch is a string; a TOML local date or date-time (unquoted) is taken as its text.
-  const toml::node* e = t.node("departure_epoch");
-  if (!e) t.fail_missing("departure_epoch");
+  const toml::node* e = t.node(key);
+  if (!e) t.fail_missing(key);
+  std::string written;
   if (const auto* s = e->as_string()) {
-    tr.departure_epoch = s->get();
+    written = s->get();
   } else if (const auto* d = e->as_date()) {
-    tr.departure_epoch = iso_text(d->get(), nullptr);
+    written = iso_text(d->get(), nullptr);
   } else if (const auto* dt = e->as_date_time()) {
     if (dt->get().offset)
-      t.fail("departure_epoch",
-             "time-zone offsets are not supported: give the epoch as a string and set "
-             "transfer.time_scale");
-    tr.departure_epoch = iso_text(dt->get().date, &dt->get().time);
+      t.fail(key, "time-zone offsets are not supported: give the epoch as a string and set the time scale");
+    written = iso_text(dt->get().date, &dt->get().time);
   } else {
-    t.fail("departure_epoch", "expected a string");
+    t.fail(key, "expected a string");
   }
-  tr.time_scale = t.one_of_or("time_scale", "TDB", {"TDB", "TT", "TAI", "UTC"});
+  if (text) *text = written;
   try {
-    tr.departure = parse_epoch(tr.departure_epoch, tr.time_scale);
+    return parse_epoch(written, scale);
   } catch (const EphemerisError& err) {
     std::string why = err.what();
     if (why.rfind("parse_epoch: ", 0) == 0) why = why.substr(13);
-    t.fail("departure_epoch", why);
+    t.fail(key, why);
   }
+}
+
+namespace {
+
+void read_transfer(const ConfigReader& t, TransferConfig& tr) {
+  tr.time_scale = t.one_of_or("time_scale", "TDB", {"TDB", "TT", "TAI", "UTC"});
+  tr.departure = read_epoch(t, "departure_epoch", tr.time_scale, &tr.departure_epoch);
   tr.tof_days = t.number("tof_days", Bounds::positive());
   tr.stages = t.integer("stages", Bounds::at_least(1));
   tr.steps_per_stage = t.integer_or("steps_per_stage", tr.steps_per_stage, Bounds::at_least(1));
@@ -652,6 +660,8 @@ void read_boundary(const ConfigReader& b, BoundaryConfig& out, const Epoch& epoc
   b.reject_unknown();
 }
 
+}  // namespace
+
 void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std::string& source) {
   ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
   ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
@@ -668,7 +678,6 @@ void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std
   g.reject_unknown();
 }
 
-}  // namespace
 
 RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name) {
   RendezvousConfig c;

@@ -10,3 +10,15 @@ echo "== Earth-Mars solve (configs/earth_mars_2007.toml), 1 OpenMP thread"
 build/release/bench_solve configs/earth_mars_2007.toml 5 1
 echo "== STM/STT sweep"
 build/release/bench_stm
+# 3. Many-revolution GTO-GEO transfers (thesis ch. 4): STM+STT and forward-pass
+#    cost per stage, Cartesian two-body and MEE J2+Moon, and linearity in the
+#    number of stages (1,000 to 100,000; about 2 minutes on 2 cores); then the
+#    peak memory of 200,000-stage solves (about 1 minute; skipped when
+#    SPIRAL_BENCH_NO_MEMORY=1).
+[ -x build/release/bench_manyrev ] || cmake --build --preset release --target bench_manyrev
+echo "== many-revolution transfers: STM/STT, forward pass, scaling in N"
+build/release/bench_manyrev
+if [ "${SPIRAL_BENCH_NO_MEMORY:-0}" != 1 ]; then
+  echo "== many-revolution transfers: memory of a 200,000-stage solve"
+  tools/bench/manyrev_memory.sh
+fi

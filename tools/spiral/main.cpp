@@ -1,16 +1,18 @@
 // The `spiral` program: wires configs, problems and the DDP solver together.
 //   spiral solve CONFIG [--stages N] [--initial-guess FILE.json] [--output FILE.json] [--quiet]
-//   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V]
+//   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V] [--max-psi P]
 //   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet]
 //   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
 // verification miss too large), 2 bad input (config, arguments, files), 3 internal error.
+#include "manyrev_cmd.hpp"
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/manyrev.hpp>
 #include <spiral/problems/rendezvous.hpp>
 #include <spiral/problems/solution_io.hpp>
 
@@ -37,6 +39,8 @@ struct BadInput : std::runtime_error {
 
 int run_solve(const std::string& config_path, std::optional<int> stages, const std::string& guess_path,
               const std::string& output_path, bool quiet) {
+  if (sp::config_kind(config_path) == "manyrev")
+    return spiral::tool::run_solve_manyrev(config_path, stages, guess_path, output_path, quiet);
   sp::RendezvousConfig cfg = sp::load_rendezvous_config(config_path);
   if (stages) {
     if (*stages < 1) throw BadInput(fmt::format("--stages = {}: must be at least 1", *stages));
@@ -88,9 +92,13 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
   return 0;
 }
 
-int run_verify(const std::string& path, double rtol, double max_km, double max_mms) {
-  if (!(rtol > 0 && rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", rtol));
+int run_verify(const std::string& path, std::optional<double> rtol_opt, double max_km, double max_mms,
+               double max_psi) {
   const auto j = sp::read_json_file(path);
+  // Many-revolution solutions: rtol 1e-11 as in the thesis (Fig. 4.5).
+  const double rtol = rtol_opt.value_or(sp::is_manyrev_solution(j) ? 1e-11 : 1e-12);
+  if (!(rtol > 0 && rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", rtol));
+  if (sp::is_manyrev_solution(j)) return spiral::tool::run_verify_manyrev(j, path, rtol, max_psi);
   const sp::VerifyReport r = sp::verify_solution(j, path, rtol);
   fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
   fmt::print("  terminal miss: position {:.4f} km, velocity {:.4f} mm/s\n", r.position_miss_km,
@@ -112,16 +120,18 @@ int main(int argc, char** argv) {
   std::optional<int> stages;
   bool quiet = false;
   solve->add_option("config", config_path, "TOML config")->required();
-  solve->add_option("--stages", stages, "Override the number of stages");
+  solve->add_option("--stages", stages, "Override the number of stages (many-revolution configs: per revolution)");
   solve->add_option("--initial-guess", guess_path, "Start from the controls and multipliers of a JSON solution");
   solve->add_option("--output,-o", output_path, "Solution file to write (default solution.json)");
   solve->add_flag("--quiet,-q", quiet, "No iteration table");
 
   auto* verify = app.add_subcommand("verify", "Re-propagate a solution with an adaptive integrator");
   std::string verify_path;
-  double rtol = 1e-12, max_km = 10.0, max_mms = 1.0;
+  std::optional<double> rtol;
+  double max_km = 10.0, max_mms = 1.0, max_psi = 1e-7;
   verify->add_option("solution", verify_path, "JSON solution")->required();
-  verify->add_option("--rtol", rtol, "Relative tolerance (default 1e-12)");
+  verify->add_option("--rtol", rtol, "Relative tolerance (default 1e-12; 1e-11 for many-revolution solutions)");
+  verify->add_option("--max-psi", max_psi, "Many-revolution solutions: feasibility limit on the true ||psi|| (default 1e-7)");
   verify->add_option("--max-position-km", max_km, "Feasibility limit on the position miss (default 10 km)");
   verify->add_option("--max-velocity-mms", max_mms, "Feasibility limit on the velocity miss (default 1 mm/s)");
 
@@ -171,7 +181,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*solve) return run_solve(config_path, stages, guess_path, output_path, quiet);
-    if (*verify) return run_verify(verify_path, rtol, max_km, max_mms);
+    if (*verify) return run_verify(verify_path, rtol, max_km, max_mms, max_psi);
     if (*search) return spiral::tool::run_search(sargs);
     if (*arch) {
       for (auto* c : {a_best, a_list, a_show, a_export})

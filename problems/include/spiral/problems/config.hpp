@@ -218,6 +218,13 @@ struct RendezvousConfig {
   ddp::Options solver;  // [solver], validated
 };
 
+// Readers shared by the problem schemas: [spacecraft]; [initial_guess] (relative
+// `file` resolved against `source`'s directory); an epoch key (a string or a TOML
+// local date/date-time) in time scale `scale`, returned as TDB, its text in `text`.
+void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc);
+void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std::string& source);
+Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text = nullptr);
+
 // Parse and validate; throw ConfigError. `source_name` is used in messages and to
 // resolve relative paths inside the config.
 RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name);

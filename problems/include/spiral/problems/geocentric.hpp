@@ -21,13 +21,17 @@
 // A scalar type without `chain` falls back to sqrt/pow/sin/cos by ADL.
 //
 // Cost model behind the formulations below: in the hot loop
-// (rk8_propagate_stt with SymJet2<11>) a jet product costs ~N^2 = 290
-// multiply-adds, a chain step ~N^2/2 and a linear operation ~N^2/2/... (78
-// values), so the rhs are written to minimize the number of jet products:
-// common subexpressions once, coefficients folded before vectors are formed,
-// Sundman factors folded into the MEE coefficients (eta b_L of eq. 2.19/4.23
+// (rk8_propagate_stt with SymJet2<11>, 66 packed Hessian entries) a jet
+// product costs ~4 x 66 + 2 x 11 = 290 multiply-adds, a chain step (pow,
+// sin, cos, squares) ~2 x 66 + 11 = 143 and a linear operation 78, so the rhs
+// are written to minimize jet products: common subexpressions once,
+// squares as chain steps, coefficients folded before vectors are formed
+// (gravity, J2-J4 and radial thrust share one coefficient of r), the
+// Sundman factor folded into the MEE coefficients (eta b_L of eq. 2.19/4.23
 // is 1, q/sqrt(1-e^2) or q^2/(1-e^2)^(3/2) in closed form), and the zonal
-// accelerations written as a radial coefficient plus a z component.
+// terms projected on RSW without forming r in MEE. Measured (this machine,
+// -O3, portable SSE2 build, one RK8 step per stage, STM + STT): Cartesian
+// two-body ~40 us, MEE two-body ~36 us, MEE with J2 and the Moon ~78 us.
 #pragma once
 
 #include <Eigen/Core>
@@ -44,8 +48,11 @@
 #include <utility>
 
 #include <spiral/problems/dual2.hpp>
-#include <spiral/problems/rk8.hpp>
 #include <spiral/problems/units.hpp>
+// rk8.hpp (the integrators and jet::SymJet2) is deliberately not included:
+// nothing here needs it, and including it before heliocentric.hpp makes
+// TimeScaledStage's `using ad::value; value(x)` ambiguous for SymJet2
+// (ad::value and jet::value overloads).
 
 namespace spiral::problems::geo {
 
@@ -242,24 +249,55 @@ struct MoonOrbit {
                          (mu_earth_km3s2 + mu_moon_km3s2) / gm_unit, t_elements_nd);
   }
 
-  // Eccentric anomaly at time t: Kepler's equation E - e sin E = M by
-  // Newton's method from E = M + e sin M (M reduced to [-pi, pi]) until the
-  // correction stops decreasing (machine precision).
-  [[nodiscard]] double eccentric_anomaly(double t) const {
-    const double M = std::remainder(M0 + n * (t - t_elements), 2.0 * kPi);
-    double E = M + e * std::sin(M), last = std::numeric_limits<double>::infinity();
+  // Eccentric anomaly at time t with its sine and cosine: Kepler's equation
+  // E - e sin E = M by Newton's method from the second-order series E = M +
+  // e sin M (1 + e cos M). Newton converges
+  // quadratically, the error after a correction dE being about e dE^2 /
+  // (2 (1 - e)), so the loop stops once that is below 1e-17 (machine
+  // precision for |E| <= pi), or when the corrections stop decreasing; two
+  // iterations for the Moon. sin E and cos E of the last iterate are rotated
+  // by the last correction (|dE| < 2e-8, so the third-order Taylor terms are
+  // exact in double) instead of being recomputed.
+  double eccentric_anomaly(double t, double& sE, double& cE) const {
+    // M reduced to [-pi, pi] (std::remainder costs as much as a sine): the
+    // reduction's rounding, ~|M| 1e-16, is that of M itself.
+    double M = M0 + n * (t - t_elements);
+    const double turns = M * (0.5 / kPi);
+    M -= (2.0 * kPi) * static_cast<double>(static_cast<long long>(turns + (turns >= 0.0 ? 0.5 : -0.5)));
+    const double sM = std::sin(M), cM = std::cos(M);
+    double E = M + e * sM * (1.0 + e * cM), last = std::numeric_limits<double>::infinity();
     for (int it = 0; it < 50; ++it) {
-      const double dE = (E - e * std::sin(E) - M) / (1.0 - e * std::cos(E));
+      sE = std::sin(E);
+      cE = std::cos(E);
+      const double dE = (E - e * sE - M) / (1.0 - e * cE);
       E -= dE;
       const double ad = std::fabs(dE);
-      if (ad <= 4e-16 * (1.0 + std::fabs(E)) || ad >= last) break;
+      if (e * ad * ad <= 2e-17 * (1.0 - e) || ad >= last) {
+        if (ad < 2e-8) {
+          const double c = 1.0 - 0.5 * dE * dE, s = dE * (1.0 - dE * dE / 6.0);
+          const double s1 = sE * c - cE * s, c1 = cE * c + sE * s;  // angle E - dE
+          sE = s1;
+          cE = c1;
+        } else {
+          sE = std::sin(E);
+          cE = std::cos(E);
+        }
+        return E;
+      }
       last = ad;
     }
+    sE = std::sin(E);
+    cE = std::cos(E);
     return E;
+  }
+  [[nodiscard]] double eccentric_anomaly(double t) const {
+    double s, c;
+    return eccentric_anomaly(t, s, c);
   }
 
   void state(double t, Eigen::Vector3d& r, Eigen::Vector3d& v) const {
-    const double E = eccentric_anomaly(t), cE = std::cos(E), sE = std::sin(E);
+    double sE, cE;
+    eccentric_anomaly(t, sE, cE);
     const double b = a * std::sqrt(1.0 - e * e), ed = n / (1.0 - e * cE);  // dE/dt
     r = (a * (cE - e)) * P + (b * sE) * Q;
     v = (-a * sE * ed) * P + (b * cE * ed) * Q;
@@ -618,7 +656,7 @@ struct MeeSundman {
     const T r = p * iq;          // eq. 2.15b
 
     // Sundman factor eta, C = eta sqrt(p/mu) and eta b_L (eq. 4.18, 2.19).
-    T eta, C, etab;
+    T eta(0.0), C(0.0), etab(1.0);
     const double imu = 1.0 / mu, isqmu = 1.0 / std::sqrt(mu);
     switch (anomaly) {
       case Anomaly::true_anomaly: {

@@ -1,0 +1,161 @@
+// Sundman-transformed many-revolution geocentric transfers (thesis ch. 4): GTO
+// to GEO in Cartesian (IJK) or modified equinoctial (MEE) augmented states,
+// with the independent variable an orbit anomaly (eq. 4.1-4.3, 4.18), the
+// transfer fixed to N_rev revolutions (tau in [0, 2 pi N_rev]) and stages
+// equally spaced in tau (sec. 4.2.3, 4.4.3). Maximizes final mass (eq. 4.16a)
+// subject to GEO terminal constraints (eq. 4.16b, 4.26a).
+//
+// State x = [t, r, v, m] (IJK, eq. 4.19a) or [t, p, f, g, h, k, L, m] (MEE,
+// eq. 4.19b), controls u = [T, alpha, beta] (throttle in [0, 1], RSW angles);
+// the thesis' augmented vector [x, u] is the z of the solver (eq. 3.20).
+#pragma once
+
+#include <spiral/ddp/options.hpp>
+#include <spiral/ddp/problem.hpp>
+#include <spiral/ddp/solver.hpp>
+#include <spiral/problems/config.hpp>
+#include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/geocentric.hpp>
+#include <spiral/problems/units.hpp>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <string>
+
+namespace spiral::problems {
+
+enum class StateRep { cartesian, mee };
+const char* to_string(StateRep s);
+const char* to_string(geo::Anomaly a);
+
+struct ManyRevSpec {
+  std::string name;
+  StateRep state = StateRep::mee;
+  geo::Anomaly anomaly = geo::Anomaly::eccentric;
+  double revolutions = 0.0;      // N_rev; tau runs over [0, 2 pi N_rev]
+  int stages_per_revolution = 24;
+  int steps_per_stage = 1;       // fixed RK8 steps per stage
+  double mass_kg = 0.0, thrust_n = 0.0, isp_s = 0.0;
+  // Earth and perturbations (Table 4.1; J3, J4 EGM96-like, see geocentric.hpp).
+  double mu_earth_km3s2 = 398600.44;
+  double r_earth_km = 6378.136;
+  bool j2 = false, j3 = false, j4 = false, moon = false;
+  double J2 = 1.0826265e-3, J3 = -2.5327e-6, J4 = -1.6196e-6;
+  double mu_moon_km3s2 = 4904.928372;
+  Epoch epoch;                   // t = 0 (TDB)
+  Epoch moon_elements_epoch{2451544.5, 0.0};  // Table 4.2: 2000-01-01 00:00:00 TDB
+  // Initial orbit as MEE [p km, f, g, h, k, L rad] (eq. 4.25b) and the same
+  // orbit in Cartesian [r km, v km/s] (eq. 4.25a); both are kept so that each
+  // representation starts from the value written in the config.
+  std::array<double, 6> initial_mee{};
+  std::array<double, 6> initial_rv{};
+  // GEO target (eq. 4.16b, 4.26a).
+  double target_radius_km = 42164.169972;
+  double target_velocity_kms = 0.0;  // IJK constraint; 0: circular sqrt(mu/r)
+  // Scaling (eq. 4.17, 4.27): DU, TU = time_factor sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
+  double du_km = 42164.0;
+  double time_factor = 10.0;
+
+  [[nodiscard]] int stages() const;  // N_rev * stages_per_revolution (an integer, checked)
+  void validate() const;             // std::invalid_argument naming the field
+};
+
+// The thesis' scaling: DU, TU, FU = T_max, MU (eq. 4.17, 4.27).
+Units manyrev_units(const ManyRevSpec& s);
+
+class ManyRevProblem final : public ddp::Problem {
+ public:
+  static constexpr int nx = 8, nu = 3, nc = 5;
+  using State = Eigen::Matrix<double, nx, 1>;
+
+  explicit ManyRevProblem(const ManyRevSpec& spec);
+
+  [[nodiscard]] const ManyRevSpec& spec() const { return spec_; }
+  [[nodiscard]] const Units& units() const { return units_; }
+  [[nodiscard]] int stages() const { return n_; }
+  [[nodiscard]] double dtau() const { return dtau_; }
+  [[nodiscard]] const State& initial() const { return x0_; }
+  [[nodiscard]] const geo::Perturbations& perturbations() const { return pert_; }
+  [[nodiscard]] double mu() const { return mu_; }
+  [[nodiscard]] double thrust() const { return thrust_; }
+  [[nodiscard]] double exhaust_velocity() const { return c_; }
+  // Position and velocity (nondimensional) of a state of this representation.
+  void cartesian(const State& x, Eigen::Vector3d& r, Eigen::Vector3d& v) const;
+  // psi of eq. 4.16b / 4.26a at a state (nondimensional).
+  [[nodiscard]] Eigen::Matrix<double, nc, 1> terminal_constraints(const State& x) const;
+  // A state of this representation from time, Cartesian r, v and mass (nondimensional).
+  [[nodiscard]] State from_cartesian(double t, const Eigen::Vector3d& r, const Eigen::Vector3d& v, double m) const;
+
+  int num_phases() const override { return 1; }
+  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, n_}; }
+  void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
+  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                  Eigen::Ref<ddp::VectorXd> x_next) const override;
+  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                              ddp::TransitionOut& out) const override;
+  void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
+  void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
+  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
+
+ private:
+  void constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const;
+  ManyRevSpec spec_;
+  Units units_;
+  geo::Perturbations pert_;
+  geo::CartesianSundman cart_;
+  geo::MeeSundman mee_;
+  double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
+  int n_ = 0;
+  double dtau_ = 0.0;
+  double p_target_ = 0.0, r_target_ = 0.0, v_target_ = 0.0;
+  State x0_;
+};
+
+// ---------------------------------------------------------------------------
+// Config (kind = "manyrev"): [problem], [spacecraft], [transfer], [earth],
+// [perturbations], [moon], [initial_orbit], [target], [units], [initial_guess],
+// [solver]. See configs/gto_geo_*.toml.
+struct ManyRevConfig {
+  std::string source, text;
+  ManyRevSpec spec;
+  InitialGuessConfig initial_guess;
+  ddp::Options solver;
+};
+ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name);
+ManyRevConfig load_manyrev_config(const std::string& path);
+// [problem] kind of a config file ("rendezvous", "manyrev", "search", ...).
+std::string config_kind(const std::string& path);
+
+// ---------------------------------------------------------------------------
+// Solution files (format "spiral-manyrev-solution"): self-contained, with the
+// spec, units, the state, Cartesian position/velocity, time and mass at every
+// stage boundary and the controls of every stage.
+nlohmann::json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajectory& t,
+                                        const ddp::Summary& sum, const std::string& config_text);
+ManyRevSpec manyrev_spec_from_json(const nlohmann::json& j, const std::string& source);
+bool is_manyrev_solution(const nlohmann::json& j);
+// Controls and multipliers of a solution for `p`; resampled by stage fraction
+// (equal tau spacing) when the stage counts differ.
+ddp::PhaseTrajectory manyrev_guess_from_json(const nlohmann::json& j, const std::string& source,
+                                             const ManyRevProblem& p);
+
+struct ManyRevVerifyReport {
+  double rtol = 0.0;
+  long steps = 0;
+  Eigen::Matrix<double, 5, 1> psi;  // true terminal constraints (nondimensional, the solve's units)
+  double psi_norm = 0.0;
+  double claimed_psi_norm = 0.0;
+  double position_diff_km = 0.0;   // |r_f(adaptive) - r_f(solution)|
+  double velocity_diff_kms = 0.0;
+  double final_mass_kg = 0.0, claimed_final_mass_kg = 0.0;
+  double tof_days = 0.0;
+};
+// Re-integrates the solution's control schedule in time (Cartesian, the
+// solution's perturbations) with the adaptive RK8(7) at `rtol`, stage by stage
+// over the solution's stage times, and evaluates the true psi (thesis Fig. 4.5,
+// Table 4.5). Independent of the representation and of the Sundman transition.
+ManyRevVerifyReport verify_manyrev_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-11);
+
+}  // namespace spiral::problems

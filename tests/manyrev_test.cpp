@@ -1,0 +1,267 @@
+// Many-revolution Sundman-transformed problems (thesis ch. 4) through the
+// ddp::Problem interface: derivatives, configs, solution files, a short
+// transfer that converges, and its independent re-verification in time.
+#include <catch2/catch.hpp>
+
+#include "spiral_cli.hpp"
+
+#include <spiral/ddp/solver.hpp>
+#include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <unistd.h>
+
+using namespace spiral;
+namespace fs = std::filesystem;
+
+namespace {
+std::string read_text(const std::string& path) {
+  std::ifstream is(path);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+std::string data(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/tests/data/" + name; }
+std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto pos = s.find(from);
+  REQUIRE(pos != std::string::npos);
+  return s.replace(pos, from.size(), to);
+}
+
+// Central-difference check of the STM and STT returned through ddp::Problem
+// against the problem's own transition (what the forward pass evaluates).
+void check_transition_derivatives(const problems::ManyRevProblem& p, const ddp::VectorXd& x, const ddp::VectorXd& u,
+                                  int k) {
+  constexpr int nx = 8, nz = 11;
+  const ddp::VectorXd w(0);
+  ddp::VectorXd xn(nx), stm(nx * nz), stt(nz * nx * nz);
+  ddp::TransitionOut out{Eigen::Map<ddp::VectorXd>(xn.data(), nx), Eigen::Map<ddp::MatrixXd>(stm.data(), nx, nz),
+                         Eigen::Map<ddp::MatrixXd>(stt.data(), nz, nx * nz)};
+  p.transition_derivatives(0, k, x, u, w, out);
+  ddp::VectorXd f0(nx);
+  p.transition(0, k, x, u, w, f0);
+  // Same discrete map: the jets' values are the double evaluation up to rounding.
+  CHECK((f0 - xn).norm() <= 1e-13 * f0.norm());
+  const auto perturbed = [&](int a, double h, ddp::VectorXd& xo, ddp::VectorXd& uo) {
+    xo = x;
+    uo = u;
+    if (a < nx) xo[a] += h; else uo[a - nx] += h;
+  };
+  for (int a = 0; a < nz; ++a) {
+    const double scale = a < nx ? std::max(1.0, std::abs(x[a])) : 1.0;
+    const double h = 1e-6 * scale;
+    ddp::VectorXd xp, up, xm, um, fp(nx), fm(nx);
+    perturbed(a, h, xp, up);
+    perturbed(a, -h, xm, um);
+    p.transition(0, k, xp, up, w, fp);
+    p.transition(0, k, xm, um, w, fm);
+    const ddp::VectorXd col = (fp - fm) / (2 * h);
+    // Truncation O(h^2) and rounding O(eps |f| / h) ~ 1e-10 relative to the
+    // column; 1e-6 relative leaves a wide margin yet catches any wrong term.
+    INFO("STM column " << a);
+    CHECK((col - out.stm.col(a)).norm() <= 1e-6 * std::max(1.0, col.norm()));
+    // STT column a: central differences of the STM.
+    ddp::VectorXd xnp(nx), xnm(nx), sp(nx * nz), sm(nx * nz), tp(nz * nx * nz), tm(nz * nx * nz);
+    ddp::TransitionOut op{Eigen::Map<ddp::VectorXd>(xnp.data(), nx), Eigen::Map<ddp::MatrixXd>(sp.data(), nx, nz),
+                          Eigen::Map<ddp::MatrixXd>(tp.data(), nz, nx * nz)};
+    ddp::TransitionOut om{Eigen::Map<ddp::VectorXd>(xnm.data(), nx), Eigen::Map<ddp::MatrixXd>(sm.data(), nx, nz),
+                          Eigen::Map<ddp::MatrixXd>(tm.data(), nz, nx * nz)};
+    p.transition_derivatives(0, k, xp, up, w, op);
+    p.transition_derivatives(0, k, xm, um, w, om);
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::VectorXd d = (op.stm.row(i) - om.stm.row(i)).transpose() / (2 * h);
+      const Eigen::VectorXd an = out.stt.col(i * nz + a);
+      INFO("STT component " << i << " column " << a);
+      CHECK((d - an).norm() <= 1e-5 * std::max(1.0, d.norm()));
+    }
+  }
+}
+}  // namespace
+
+TEST_CASE("Many-revolution problems: transition STM/STT against finite differences of the transition",
+          "[manyrev][derivatives]") {
+  for (const char* file : {"manyrev_short_mee.toml", "manyrev_short_ijk.toml"}) {
+    auto cfg = problems::load_manyrev_config(data(file));
+    // Every perturbation on, so that each enters the checked derivatives.
+    cfg.spec.j2 = cfg.spec.j3 = cfg.spec.j4 = cfg.spec.moon = true;
+    for (auto an : {problems::geo::Anomaly::true_anomaly, problems::geo::Anomaly::eccentric,
+                    problems::geo::Anomaly::mean}) {
+      cfg.spec.anomaly = an;
+      const problems::ManyRevProblem p(cfg.spec);
+      INFO(file << " anomaly " << problems::to_string(an));
+      ddp::VectorXd x = p.initial();
+      x[0] = 0.37;   // some time into the transfer (the Moon moves)
+      x[7] *= 0.93;  // some propellant used
+      ddp::VectorXd u(3);
+      u << 0.7, 0.4, -0.3;
+      check_transition_derivatives(p, x, u, 5);
+    }
+  }
+}
+
+TEST_CASE("Many-revolution problems: GEO constraints' Jacobian and Hessians against finite differences",
+          "[manyrev][derivatives]") {
+  for (const char* file : {"manyrev_short_mee.toml", "manyrev_short_ijk.toml"}) {
+    const auto cfg = problems::load_manyrev_config(data(file));
+    const problems::ManyRevProblem p(cfg.spec);
+    ddp::VectorXd y = p.initial();
+    ddp::VectorExpansion e;
+    p.phase_constraints(0, y, e, true);
+    for (int a = 0; a < 8; ++a) {
+      const double h = 1e-6;
+      ddp::VectorXd yp = y, ym = y;
+      yp[a] += h;
+      ym[a] -= h;
+      ddp::VectorExpansion ep, em;
+      p.phase_constraints(0, yp, ep, true);
+      p.phase_constraints(0, ym, em, true);
+      const Eigen::VectorXd col = (ep.value - em.value) / (2 * h);
+      INFO(file << " column " << a);
+      CHECK((col - e.jac.col(a)).norm() <= 1e-8);
+      for (int c = 0; c < 5; ++c) {
+        const Eigen::VectorXd hd = (ep.jac.row(c) - em.jac.row(c)).transpose() / (2 * h);
+        CHECK((hd - e.hess[static_cast<std::size_t>(c)].col(a)).norm() <= 1e-7);
+      }
+    }
+  }
+}
+
+TEST_CASE("Many-revolution problems: both representations start on the same orbit (eq. 4.25)", "[manyrev]") {
+  // The thesis' GTO (eq. 4.25a-b): the MEE config's Cartesian state must be
+  // eq. 4.25a to the printed digits.
+  const auto cfg = problems::load_manyrev_config(config_path("gto_geo_mee24_two_body.toml"));
+  const auto& rv = cfg.spec.initial_rv;
+  CHECK(rv[0] == Approx(6678.1363).margin(1e-4));
+  CHECK(std::abs(rv[1]) < 1e-6);
+  CHECK(std::abs(rv[2]) < 1e-6);
+  CHECK(std::abs(rv[3]) < 1e-9);
+  CHECK(rv[4] == Approx(8.92130624).margin(1e-8));
+  CHECK(rv[5] == Approx(4.84387407).margin(1e-8));
+  auto spec = cfg.spec;
+  spec.state = problems::StateRep::cartesian;
+  const problems::ManyRevProblem pc(spec);
+  const problems::ManyRevProblem pm(cfg.spec);
+  Eigen::Vector3d rc, vc, rm, vm;
+  pc.cartesian(pc.initial(), rc, vc);
+  pm.cartesian(pm.initial(), rm, vm);
+  CHECK((rc - rm).norm() < 1e-12);
+  CHECK((vc - vm).norm() < 1e-12);
+  // Units of eq. 4.27: FU = T_max is 1, MU = FU TU^2 / DU.
+  CHECK(pm.thrust() == Approx(1.0).epsilon(1e-14));
+  CHECK(pm.units().tu_s == Approx(10.0 * std::sqrt(std::pow(42164.0, 3) / 398600.44)).epsilon(1e-14));
+  CHECK(pm.stages() == 10812);
+}
+
+TEST_CASE("Many-revolution configs: bad input names the key and the value", "[manyrev][config]") {
+  const std::string base = read_text(data("manyrev_short_mee.toml"));
+  struct Case {
+    std::string from, to, must_mention;
+  };
+  const std::vector<Case> cases = {
+      {"mass_kg = 2000.0", "mass_kg = -5.0", "spacecraft.mass_kg = -5.0"},
+      {"thrust_n = 3.0", "thrust_n = 0.0", "spacecraft.thrust_n = 0.0"},
+      {"revolutions = 5.5", "revolutions = 5.51", "transfer.revolutions"},
+      {"anomaly = \"eccentric\"", "anomaly = \"hyperbolic\"", "transfer.anomaly"},
+      {"state = \"mee\"", "state = \"keplerian\"", "transfer.state"},
+      {"stages_per_revolution = 24", "stages_per_revolution = \"24\"", "transfer.stages_per_revolution"},
+      {"stages_per_revolution = 24", "stages_per_revolutions = 24", "stages_per_revolutions"},
+      {"epoch = \"2000-01-01T12:00:00\"", "epoch = \"2000-13-01\"", "transfer.epoch"},
+      {"p_km = 38000.0", "p_km = -1.0", "initial_orbit.p_km = -1.0"},
+      {"f = 0.05", "f = 1.5", "initial_orbit.f"},
+      {"radius_km = 42164.169972", "radius = 42164.169972", "target.radius"},
+      {"j2 = true", "j2 = 1", "perturbations.j2"},
+      {"penalty = 10.0", "penalty = [1.0, 2.0]", "solver.penalty"},
+  };
+  for (const auto& c : cases) {
+    INFO(c.to);
+    const std::string text = replace(base, c.from, c.to);
+    try {
+      (void)problems::parse_manyrev_config(text, "test.toml");
+      FAIL("accepted a bad config");
+    } catch (const problems::ConfigError& e) {
+      CHECK_THAT(std::string(e.what()), Catch::Contains(c.must_mention));
+    }
+  }
+  // A config with no initial orbit at all.
+  const auto pos = base.find("[initial_orbit]");
+  std::string cut = base.substr(0, pos) + base.substr(base.find("[target]"));
+  CHECK_THROWS_AS(problems::parse_manyrev_config(cut, "test.toml"), problems::ConfigError);
+}
+
+TEST_CASE("A short many-revolution MEE transfer with J2 and Moon converges and verifies in time",
+          "[manyrev][regression]") {
+  const auto cfg = problems::load_manyrev_config(data("manyrev_short_mee.toml"));
+  const problems::ManyRevProblem p(cfg.spec);
+  std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
+  ddp::Trajectory t = ddp::make_trajectory(p, u, w);
+  ddp::Solver s(p, cfg.solver);
+  const ddp::Summary sum = s.solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  CHECK(sum.constraint_norm <= 1e-8);
+  const auto j = problems::manyrev_solution_to_json(p, t[0], sum, cfg.text);
+  const double mf = j["final_mass_kg"].get<double>();
+  // A fuel-optimal transfer coasts part of the time: it must use less
+  // propellant than thrusting throughout its time of flight, and some (the
+  // orbit change needs roughly 0.2 km/s, about 20 kg at Isp 1950 s).
+  const double tof_s = j["tof_days"].get<double>() * 86400.0;
+  const double continuous = 3.0 / (1950.0 * 9.80665) * tof_s;
+  CHECK(cfg.spec.mass_kg - mf > 5.0);
+  CHECK(cfg.spec.mass_kg - mf < continuous);
+  // Independent check: the control schedule integrated in time, in Cartesian
+  // coordinates, with the adaptive RK8(7) at rtol 1e-11. MEE24 truncation
+  // error over a few revolutions is ~1e-10 (thesis Table 4.10 scale).
+  const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11);
+  CHECK(r.psi_norm <= 1e-7);
+  CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
+  CHECK(r.position_diff_km < 1e-2);
+
+  // The solution file round trip: the spec, and the guess from it (resampled
+  // to twice the stages per revolution).
+  const problems::ManyRevSpec back = problems::manyrev_spec_from_json(j, "in-memory");
+  const problems::ManyRevProblem p2(back);
+  CHECK((p2.initial() - p.initial()).norm() == 0.0);
+  CHECK(p2.stages() == p.stages());
+  auto spec2 = back;
+  spec2.stages_per_revolution = 48;
+  const problems::ManyRevProblem p3(spec2);
+  const ddp::PhaseTrajectory g = problems::manyrev_guess_from_json(j, "in-memory", p3);
+  REQUIRE(g.u.cols() == 2 * p.stages());
+  for (int k = 0; k < p.stages(); ++k) {
+    CHECK(g.u(0, 2 * k) == t[0].u(0, k));
+    CHECK(g.u(0, 2 * k + 1) == t[0].u(0, k));
+  }
+  for (int i = 0; i < 5; ++i) CHECK(g.lambda[i] == t[0].lambda[i]);
+}
+
+TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2 and writes nothing", "[manyrev][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_manyrev_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string base = read_text(data("manyrev_short_mee.toml"));
+  {
+    std::ofstream(dir / "bad.toml") << replace(base, "isp_s = 1950.0", "isp_s = 0.0");
+    const auto r = spiral_test::run_spiral("solve bad.toml -o out.json --quiet", dir);
+    CHECK(r.code == 2);
+    CHECK_THAT(r.err, Catch::Contains("spacecraft.isp_s = 0.0"));
+    CHECK(!fs::exists(dir / "out.json"));
+  }
+  {
+    std::ofstream(dir / "good.toml") << base;
+    const auto r = spiral_test::run_spiral("solve good.toml --stages 7 -o out.json --quiet", dir);
+    CHECK(r.code == 2);  // 5.5 revolutions x 7 stages is not whole
+    CHECK_THAT(r.err, Catch::Contains("--stages"));
+    CHECK(!fs::exists(dir / "out.json"));
+  }
+  {
+    std::ofstream(dir / "broken.json") << "{\"format\": \"spiral-manyrev-solution\", \"problem\": {}}";
+    const auto r = spiral_test::run_spiral("verify broken.json", dir);
+    CHECK(r.code == 2);
+    CHECK_THAT(r.err, Catch::Contains("broken.json"));
+  }
+  fs::remove_all(dir);
+}

@@ -1,0 +1,94 @@
+#include "manyrev_cmd.hpp"
+
+#include <spiral/ddp/solver.hpp>
+#include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <iostream>
+#include <stdexcept>
+
+namespace sp = spiral::problems;
+namespace dd = spiral::ddp;
+
+namespace spiral::tool {
+
+int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_per_rev, const std::string& guess_path,
+                      const std::string& output_path, bool quiet) {
+  sp::ManyRevConfig cfg = sp::load_manyrev_config(config_path);
+  if (stages_per_rev) {
+    // For many-revolution problems --stages sets the stages per revolution.
+    if (*stages_per_rev < 1)
+      throw sp::ConfigError("--stages", std::to_string(*stages_per_rev), "must be at least 1");
+    const double n = cfg.spec.revolutions * *stages_per_rev;
+    if (std::abs(n - std::round(n)) > 1e-9 * n)
+      throw sp::ConfigError("--stages", std::to_string(*stages_per_rev),
+                            fmt::format("{} revolutions x {} stages per revolution is not a whole number",
+                                        cfg.spec.revolutions, *stages_per_rev));
+    cfg.spec.stages_per_revolution = *stages_per_rev;
+  }
+  const std::filesystem::path out_dir = std::filesystem::absolute(output_path).parent_path();
+  if (!std::filesystem::is_directory(out_dir))
+    throw sp::ConfigError("--output", output_path, "directory " + out_dir.string() + " does not exist");
+
+  const sp::ManyRevProblem problem(cfg.spec);
+  const auto& s = problem.spec();
+  dd::PhaseTrajectory guess;
+  const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
+  if (!gfile.empty()) {
+    guess = sp::manyrev_guess_from_json(sp::read_json_file(gfile), gfile, problem);
+  } else {
+    guess.u.resize(3, problem.stages());
+    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
+    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
+    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
+    guess.w.resize(0);
+    guess.lambda.setZero(sp::ManyRevProblem::nc);
+  }
+  dd::Trajectory traj{guess};
+  dd::Solver solver(problem, cfg.solver);
+  if (!quiet) {
+    fmt::print("Spiral solve: {}\n", config_path);
+    fmt::print("  {}: {} revolutions, {} state, {} anomaly, {} stages ({} per revolution) x {} RK8 steps\n",
+               s.name.empty() ? "many-revolution transfer" : s.name, s.revolutions, sp::to_string(s.state),
+               sp::to_string(s.anomaly), problem.stages(), s.stages_per_revolution, s.steps_per_stage);
+    std::string pert;
+    for (auto [on, nm] : {std::pair{s.j2, "J2"}, {s.j3, "J3"}, {s.j4, "J4"}, {s.moon, "Moon"}})
+      if (on) pert += std::string(pert.empty() ? "" : "+") + nm;
+    fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s, perturbations: {}\n", s.mass_kg, s.thrust_n, s.isp_s,
+               pert.empty() ? "none (two-body)" : pert);
+    fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", solver.storage_bytes() / 1024.0 / problem.stages(),
+               solver.storage_bytes() / 1048576.0);
+  }
+  dd::TablePrinter printer(std::cout);
+  const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
+  const auto j = sp::manyrev_solution_to_json(problem, traj[0], sum, cfg.text);
+  sp::write_json_file(output_path, j);
+  fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), time of flight {:.4f} days, ||psi|| {:.3e}, {} iterations, "
+             "{:.1f} s -> {}\n",
+             j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), j["tof_days"].get<double>(),
+             sum.constraint_norm, sum.iterations, sum.total_seconds, output_path);
+  if (!sum.converged()) {
+    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    return 1;
+  }
+  return 0;
+}
+
+int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double rtol, double max_psi) {
+  const sp::ManyRevVerifyReport r = sp::verify_manyrev_solution(j, path, rtol);
+  fmt::print("verify {}: adaptive RK8(7) in time at rtol {:.0e}, Cartesian, {} steps\n", path, r.rtol, r.steps);
+  fmt::print("  true psi [{:.3e}, {:.3e}, {:.3e}, {:.3e}, {:.3e}], ||psi|| {:.3e} (solution file: {:.3e})\n", r.psi[0],
+             r.psi[1], r.psi[2], r.psi[3], r.psi[4], r.psi_norm, r.claimed_psi_norm);
+  fmt::print("  final state differs from the solution's by {:.4f} km, {:.4f} mm/s\n", r.position_diff_km,
+             r.velocity_diff_kms * 1e6);
+  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg), time of flight {:.4f} days\n", r.final_mass_kg,
+             r.claimed_final_mass_kg, r.tof_days);
+  const bool ok = r.psi_norm <= max_psi;
+  fmt::print("  {} (limit ||psi|| <= {:.1e})\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_psi);
+  return ok ? 0 : 1;
+}
+
+}  // namespace spiral::tool
