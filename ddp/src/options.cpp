@@ -72,6 +72,8 @@ std::string Options::validate() const {
     return bad("max_feedback_gain", num(max_feedback_gain), "must be finite and non-negative");
   if (!(multiplier_step_cap >= 0.0) || !std::isfinite(multiplier_step_cap))
     return bad("multiplier_step_cap", num(multiplier_step_cap), "must be finite and non-negative (0: no cap)");
+  if (!(model_error_floor >= 0.0 && model_error_floor <= 1.0))
+    return bad("model_error_floor", num(model_error_floor), "must be in [0, 1]");
   if (max_stall_iterations < 1)
     return bad("max_stall_iterations", num(max_stall_iterations), "must be at least 1");
   return {};

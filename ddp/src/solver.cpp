@@ -685,7 +685,12 @@ struct Solver::Impl {
         // A sweep whose predicted changes dwarf the cost itself has a broken
         // model (cancelling huge terms) and is rejected whatever dJ is.
         const bool sane = er.scale <= 1e3 * std::max(1.0, std::abs(cur.cost));
-        accept = sane && std::abs(dj - er.value) <= opt.trust_region_epsilon * er.scale + noise;
+        // The model error is measured against |ER| (rho in [1 - eps, 1 + eps],
+        // eq. 3.40), floored at a fraction of the predicted changes' total
+        // size so that a step whose control decrease and multiplier increase
+        // cancel is still judged (rho alone is then noise).
+        const double ref = std::max(std::abs(er.value), opt.model_error_floor * er.scale);
+        accept = sane && std::abs(dj - er.value) <= opt.trust_region_epsilon * ref + noise;
       }
       info.ratio = rho;
       info.accepted = accept;

@@ -19,6 +19,10 @@ struct Options {
   double trust_region_max = 10.0;
   double trust_region_kappa = 0.5;        // kappa of eq. 3.40
   double trust_region_epsilon = 0.5;      // epsilon_1 of eq. 3.40: accept rho in [1-eps, 1+eps]
+  // Acceptance measures |dJ - ER| against max(|ER|, model_error_floor * S),
+  // S the sum of the absolute predicted changes (control decreases and
+  // multiplier increases); 1 judges against S alone.
+  double model_error_floor = 0.05;
   // Penalty matrix Sigma (eq. 3.8), diagonal; one entry per constraint, or one
   // entry used for all. Held constant over the iterations (sec. 3.4).
   std::vector<double> penalty = {1.0};
