@@ -193,9 +193,11 @@ TEST_CASE("Many-revolution configs: bad input names the key and the value", "[ma
   CHECK_THROWS_AS(problems::parse_manyrev_config(cut, "test.toml"), problems::ConfigError);
 }
 
-TEST_CASE("A short many-revolution MEE transfer with J2 and Moon converges and verifies in time",
+TEST_CASE("Short many-revolution transfers (MEE with J2 and Moon; Cartesian) converge and verify in time",
           "[manyrev][regression]") {
-  const auto cfg = problems::load_manyrev_config(data("manyrev_short_mee.toml"));
+ for (const char* file : {"manyrev_short_mee.toml", "manyrev_short_ijk.toml"}) {
+  INFO(file);
+  const auto cfg = problems::load_manyrev_config(data(file));
   const problems::ManyRevProblem p(cfg.spec);
   std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
   ddp::Trajectory t = ddp::make_trajectory(p, u, w);
@@ -215,7 +217,8 @@ TEST_CASE("A short many-revolution MEE transfer with J2 and Moon converges and v
   CHECK(cfg.spec.mass_kg - mf < continuous);
   // Independent check: the control schedule integrated in time, in Cartesian
   // coordinates, with the adaptive RK8(7) at rtol 1e-11. MEE24 truncation
-  // error over a few revolutions is ~1e-10 (thesis Table 4.10 scale).
+  // error over a few revolutions is ~1e-10 (thesis Table 4.10 scale); the
+  // Cartesian 50 stages per revolution in true anomaly are about as accurate.
   const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11);
   CHECK(r.psi_norm <= 1e-7);
   CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
@@ -228,7 +231,7 @@ TEST_CASE("A short many-revolution MEE transfer with J2 and Moon converges and v
   CHECK((p2.initial() - p.initial()).norm() == 0.0);
   CHECK(p2.stages() == p.stages());
   auto spec2 = back;
-  spec2.stages_per_revolution = 48;
+  spec2.stages_per_revolution = 2 * back.stages_per_revolution;
   const problems::ManyRevProblem p3(spec2);
   const ddp::PhaseTrajectory g = problems::manyrev_guess_from_json(j, "in-memory", p3);
   REQUIRE(g.u.cols() == 2 * p.stages());
@@ -237,6 +240,7 @@ TEST_CASE("A short many-revolution MEE transfer with J2 and Moon converges and v
     CHECK(g.u(0, 2 * k + 1) == t[0].u(0, k));
   }
   for (int i = 0; i < 5; ++i) CHECK(g.lambda[i] == t[0].lambda[i]);
+ }
 }
 
 TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2 and writes nothing", "[manyrev][cli]") {

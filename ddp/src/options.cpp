@@ -74,6 +74,8 @@ std::string Options::validate() const {
     return bad("multiplier_step_cap", num(multiplier_step_cap), "must be finite and non-negative (0: no cap)");
   if (!(model_error_floor >= 0.0 && model_error_floor <= 1.0))
     return bad("model_error_floor", num(model_error_floor), "must be in [0, 1]");
+  if (!(max_constraint_growth == 0.0 || max_constraint_growth > 1.0) || !std::isfinite(max_constraint_growth))
+    return bad("max_constraint_growth", num(max_constraint_growth), "must be 0 (off) or above 1");
   if (max_stall_iterations < 1)
     return bad("max_stall_iterations", num(max_stall_iterations), "must be at least 1");
   return {};

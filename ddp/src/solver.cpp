@@ -691,6 +691,13 @@ struct Solver::Impl {
         // cancel is still judged (rho alone is then noise).
         const double ref = std::max(std::abs(er.value), opt.model_error_floor * er.scale);
         accept = sane && std::abs(dj - er.value) <= opt.trust_region_epsilon * ref + noise;
+        // Feasibility guard: a trial that multiplies ||psi|| by more than
+        // max_constraint_growth (above 100x the feasibility tolerance) is
+        // rejected whatever its cost. The augmented Lagrangian can lower J by
+        // moving psi against a too-large lambda, a runaway the model accepts.
+        if (accept && opt.max_constraint_growth > 0.0 &&
+            tc.cnorm > opt.max_constraint_growth * std::max(cur.cnorm, 100.0 * opt.feasibility_tolerance))
+          accept = false;
       }
       info.ratio = rho;
       info.accepted = accept;
@@ -756,7 +763,7 @@ void TablePrinter::on_iteration(const IterationInfo& r) {
   std::snprintf(buf, sizeof buf, "%5d %16.9e %16.9e %10.3e %11.3e %10.3e %9.2e %9.3f%s\n", r.iteration, r.cost,
                 r.objective, r.constraint_norm, r.expected_reduction, r.ratio, r.trust_region, r.seconds,
                 r.accepted ? "" : " r");
-  os_ << buf;
+  os_ << buf << std::flush;  // rows appear as they happen, also in a redirected log
 }
 
 void TablePrinter::on_finish(const Summary& s) { os_ << s.brief_report() << "\n"; }

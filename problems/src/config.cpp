@@ -522,6 +522,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.max_feedback_gain = s.number_or("max_feedback_gain", o.max_feedback_gain);
   o.multiplier_step_cap = s.number_or("multiplier_step_cap", o.multiplier_step_cap);
   o.model_error_floor = s.number_or("model_error_floor", o.model_error_floor);
+  o.max_constraint_growth = s.number_or("max_constraint_growth", o.max_constraint_growth);
   s.reject_unknown();
 
   // Semantic checks live in Options::validate(), whose messages read

@@ -77,6 +77,7 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
   }
   dd::Solver solver(problem, cfg.solver);
   if (!quiet) fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
+  std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
   const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
 

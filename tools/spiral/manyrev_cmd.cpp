@@ -6,6 +6,7 @@
 
 #include <fmt/core.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <stdexcept>
@@ -62,6 +63,7 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
     fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", solver.storage_bytes() / 1024.0 / problem.stages(),
                solver.storage_bytes() / 1048576.0);
   }
+  std::fflush(stdout);  // the header before the table, also when redirected
   dd::TablePrinter printer(std::cout);
   const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
   const auto j = sp::manyrev_solution_to_json(problem, traj[0], sum, cfg.text);

@@ -22,7 +22,10 @@ struct Options {
   // Acceptance measures |dJ - ER| against max(|ER|, model_error_floor * S),
   // S the sum of the absolute predicted changes (control decreases and
   // multiplier increases); 1 judges against S alone.
-  double model_error_floor = 0.05;
+  double model_error_floor = 1.0;
+  // A trial with ||psi|| above max_constraint_growth x max(||psi||, 100 x
+  // feasibility_tolerance) is rejected; 0 disables.
+  double max_constraint_growth = 0.0;
   // Penalty matrix Sigma (eq. 3.8), diagonal; one entry per constraint, or one
   // entry used for all. Held constant over the iterations (sec. 3.4).
   std::vector<double> penalty = {1.0};

@@ -97,6 +97,15 @@ template <int N> Dual2<N> log(const Dual2<N>& a) {
 }
 // Value of a double or a Dual2, for code templated on the scalar type.
 inline double value(double x) { return x; }
+// The value of any scalar of the models (double, Dual2, jet::SymJet2) without
+// overload resolution between namespaces (an unqualified value(x) is
+// ambiguous for SymJet2 when both ad::value and jet::value are visible).
+template <class T>
+double primal(const T& a) {
+  if constexpr (requires { a.val(); }) return a.val();
+  else if constexpr (requires { a.v; }) return a.v;
+  else return static_cast<double>(a);
+}
 template <int N> double value(const Dual2<N>& x) { return x.v; }
 
 }  // namespace spiral::ad

@@ -140,8 +140,7 @@ struct TimeScaledStage {
     const T& tf = p[Inner::np + 1];
     const T delta = (tf - t0) * (1.0 / stages);
     // The inner model ignores its time argument (autonomous); pass t(s) anyway.
-    using ad::value;
-    inner.rhs(x, pin, value(t0) + s * value(delta), dx);
+    inner.rhs(x, pin, ad::primal(t0) + s * ad::primal(delta), dx);
     for (int i = 0; i < nx; ++i) dx[i] = delta * dx[i];
   }
 };
