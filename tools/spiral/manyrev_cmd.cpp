@@ -80,16 +80,24 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
 }
 
 int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double rtol, double max_psi) {
+  // The adaptive integration's own global error grows with the number of steps
+  // (tens of thousands over a 300-day GTO transfer): a second pass at rtol/100
+  // tells how much of the first pass' psi is the verifier's error. Feasibility
+  // is judged on the tighter pass.
   const sp::ManyRevVerifyReport r = sp::verify_manyrev_solution(j, path, rtol);
-  fmt::print("verify {}: adaptive RK8(7) in time at rtol {:.0e}, Cartesian, {} steps\n", path, r.rtol, r.steps);
-  fmt::print("  true psi [{:.3e}, {:.3e}, {:.3e}, {:.3e}, {:.3e}], ||psi|| {:.3e} (solution file: {:.3e})\n", r.psi[0],
-             r.psi[1], r.psi[2], r.psi[3], r.psi[4], r.psi_norm, r.claimed_psi_norm);
-  fmt::print("  final state differs from the solution's by {:.4f} km, {:.4f} mm/s\n", r.position_diff_km,
-             r.velocity_diff_kms * 1e6);
-  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg), time of flight {:.4f} days\n", r.final_mass_kg,
-             r.claimed_final_mass_kg, r.tof_days);
-  const bool ok = r.psi_norm <= max_psi;
-  fmt::print("  {} (limit ||psi|| <= {:.1e})\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_psi);
+  const sp::ManyRevVerifyReport t = sp::verify_manyrev_solution(j, path, rtol * 1e-2);
+  fmt::print("verify {}: adaptive RK8(7) in time, Cartesian, the solution's control schedule\n", path);
+  for (const auto* x : {&r, &t})
+    fmt::print("  rtol {:.0e} ({} steps): true psi [{:.3e}, {:.3e}, {:.3e}, {:.3e}, {:.3e}], ||psi|| {:.3e}\n", x->rtol,
+               x->steps, x->psi[0], x->psi[1], x->psi[2], x->psi[3], x->psi[4], x->psi_norm);
+  fmt::print("  solution file: ||psi|| {:.3e}; the two passes differ by {:.3e} (verifier error at rtol {:.0e})\n",
+             r.claimed_psi_norm, (r.psi - t.psi).norm(), r.rtol);
+  fmt::print("  final state differs from the solution's by {:.4f} km, {:.4f} mm/s (rtol {:.0e})\n", t.position_diff_km,
+             t.velocity_diff_kms * 1e6, t.rtol);
+  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg), time of flight {:.4f} days\n", t.final_mass_kg,
+             t.claimed_final_mass_kg, t.tof_days);
+  const bool ok = t.psi_norm <= max_psi;
+  fmt::print("  {} (limit ||psi|| <= {:.1e} at rtol {:.0e})\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_psi, t.rtol);
   return ok ? 0 : 1;
 }
 
