@@ -9,6 +9,8 @@
 // tolerances sit one to two orders of magnitude above the resulting error.
 #include <catch2/catch.hpp>
 
+#include "model_eval.hpp"
+
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -51,8 +53,7 @@ struct DualOnly {
   }
 };
 
-template <class M>
-using Z = Eigen::Matrix<double, M::nx + M::np, 1>;
+using spiral_test::Z;
 
 // Heliocentric state near 1-1.6 AU, nearly circular, inclined up to ~0.3 rad;
 // mass 0.5-1; throttle 0.05-1 and arbitrary angles.
@@ -73,24 +74,8 @@ Eigen::Vector3d random_controls(std::mt19937& rng) {
   return {0.525 + 0.475 * U(rng), kPi * U(rng), 1.2 * U(rng)};
 }
 
-template <class M>
-typename ModelTypes<M>::State rhs_of(const M& m, const Z<M>& z, double tau) {
-  std::array<double, M::nx> x, f;
-  std::array<double, M::np> p;
-  for (int i = 0; i < M::nx; ++i) x[i] = z[i];
-  for (int j = 0; j < M::np; ++j) p[j] = z[M::nx + j];
-  m.rhs(x, p, tau, f);
-  typename ModelTypes<M>::State out;
-  for (int i = 0; i < M::nx; ++i) out[i] = f[i];
-  return out;
-}
-template <class M>
-typename ModelTypes<M>::State flow_of(const M& m, const Z<M>& z, double t0, double t1, int steps) {
-  typename ModelTypes<M>::State x1;
-  rk8_propagate(m, typename ModelTypes<M>::State(z.template head<M::nx>()),
-                typename ModelTypes<M>::Inputs(z.template tail<M::np>()), t0, t1, steps, x1);
-  return x1;
-}
+using spiral_test::flow_of;
+using spiral_test::rhs_of;
 
 // Central first and second differences of a vector function g(z):
 // jac(i, a) = dg^i/dz^a, hess[i](a, b) = d2g^i/dz^a dz^b.

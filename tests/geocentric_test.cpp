@@ -21,6 +21,8 @@
 // trajectory tests use the physical values.
 #include <catch2/catch.hpp>
 
+#include "model_eval.hpp"
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -113,8 +115,7 @@ State8 mee_state(const Classical& c, double t = 0.3, double m = kMass) {
   return x;
 }
 
-template <class M>
-using Z = Eigen::Matrix<double, M::nx + M::np, 1>;
+using spiral_test::Z;
 
 // Variable scales s_a (see the header comment).
 template <class M>
@@ -135,24 +136,8 @@ Z<M> scales(const Z<M>& z) {
   return s;
 }
 
-template <class M>
-typename ModelTypes<M>::State rhs_of(const M& m, const Z<M>& z, double tau) {
-  std::array<double, M::nx> x, f;
-  std::array<double, M::np> p;
-  for (int i = 0; i < M::nx; ++i) x[i] = z[i];
-  for (int j = 0; j < M::np; ++j) p[j] = z[M::nx + j];
-  m.rhs(x, p, tau, f);
-  typename ModelTypes<M>::State out;
-  for (int i = 0; i < M::nx; ++i) out[i] = f[i];
-  return out;
-}
-template <class M>
-typename ModelTypes<M>::State flow_of(const M& m, const Z<M>& z, double t0, double t1, int steps) {
-  typename ModelTypes<M>::State x1;
-  rk8_propagate(m, typename ModelTypes<M>::State(z.template head<M::nx>()),
-                typename ModelTypes<M>::Inputs(z.template tail<M::np>()), t0, t1, steps, x1);
-  return x1;
-}
+using spiral_test::flow_of;
+using spiral_test::rhs_of;
 
 // Central differences with per-variable steps h1 (first) and h2 (second
 // derivatives), Richardson-extrapolated from steps h and 2h: D = (4 D(h) -

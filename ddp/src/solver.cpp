@@ -248,8 +248,6 @@ struct Solver::Impl {
   };
   std::vector<PhaseData> ph;
   std::vector<Eigen::VectorXd> sigma;  // penalty diagonal per phase
-  double lam_cap = 0.0;       // Options::multiplier_step_cap
-  bool lam_capped = false;    // the last sweep's multiplier step was limited by it
 
   // Workspaces.
   ScalarExpansion scratch_phi;
@@ -417,9 +415,8 @@ struct Solver::Impl {
   }
 
   // Backward sweep (sec. 3.5) for trust-region radius delta; returns ER_{0,0}.
-  bool backward_sweep(const Trajectory& t, double delta, bool with_multipliers, Reduction& er) {
+  bool backward_sweep(const Trajectory& t, double delta, Reduction& er) {
     er = Reduction{};
-    lam_capped = false;
     for (int i = M - 1; i >= 0; --i) {
       auto& P = ph[static_cast<std::size_t>(i)];
       const auto& a = t[static_cast<std::size_t>(i)];
@@ -510,17 +507,16 @@ struct Solver::Impl {
       for (int j = 0; j < nx; ++j) S.H.block(nc, nc, nw, nw) += C.g[j] * P.gamma.hess[static_cast<std::size_t>(j)];
       // Multiplier update as a maximizer (eq. 3.33-3.35).
       Quadratic R1;
-      if (with_multipliers && nc > 0) {
+      if (opt.update_multipliers && nc > 0) {
         // The multipliers' own radius (sec. 3.6 allows one per variable
         // block): at most multiplier_step_cap times the first-order
         // method-of-multipliers step 2 Sigma psi (see Options).
         double dl = delta;
         if (opt.multiplier_step_cap > 0.0) {
           const double mm = 2.0 * sigma[static_cast<std::size_t>(i)].cwiseProduct(P.psi.value).norm();
-          dl = std::min(dl, std::max(lam_cap * mm, opt.trust_region_min));
+          dl = std::min(dl, std::max(opt.multiplier_step_cap * mm, opt.trust_region_min));
         }
         if (!eliminate_block(S, nc, true, nullptr, nullptr, dl, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
-        if (dl < delta && P.lam.A.norm() >= 0.99 * dl) lam_capped = true;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -628,7 +624,6 @@ struct Solver::Impl {
 
     Trajectory trial = traj;
     double delta = opt.trust_region_initial;
-    lam_cap = opt.multiplier_step_cap;
     bool need_stm = true;
     int stall = 0;
     for (int it = 1; it <= opt.max_iterations; ++it) {
@@ -645,7 +640,7 @@ struct Solver::Impl {
       }
       Reduction er;
       const auto tb = Clock::now();
-      const bool bok = backward_sweep(traj, delta, opt.update_multipliers, er);
+      const bool bok = backward_sweep(traj, delta, er);
       sum.backward_seconds += seconds_since(tb);
       IterationInfo info;
       info.iteration = it;

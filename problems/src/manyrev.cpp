@@ -11,6 +11,7 @@
 namespace spiral::problems {
 
 using nlohmann::json;
+using solution_io::field;
 
 const char* to_string(StateRep s) { return s == StateRep::mee ? "mee" : "cartesian"; }
 const char* to_string(geo::Anomaly a) {
@@ -361,15 +362,6 @@ std::string config_kind(const std::string& path) {
 // Solution files
 
 namespace {
-template <class T>
-T field(const json& j, const char* key, const std::string& src) {
-  if (!j.contains(key)) throw SolutionError(src + ": missing field '" + key + "'");
-  try {
-    return j.at(key).get<T>();
-  } catch (const json::exception& e) {
-    throw SolutionError(src + ": field '" + key + "' has the wrong type (" + e.what() + ")");
-  }
-}
 json arr3(const Eigen::Vector3d& v) { return json::array({v[0], v[1], v[2]}); }
 }  // namespace
 
@@ -459,16 +451,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
   j["psi"] = std::vector<double>(psi.data(), psi.data() + 5);
   j["constraint_norm"] = psi.norm();
   j["multipliers"] = std::vector<double>(t.lambda.data(), t.lambda.data() + t.lambda.size());
-  j["summary"] = {{"termination", ddp::to_string(sum.termination)},
-                  {"message", sum.message},
-                  {"iterations", sum.iterations},
-                  {"accepted_iterations", sum.accepted_iterations},
-                  {"objective", sum.objective},
-                  {"constraint_norm", sum.constraint_norm},
-                  {"total_seconds", sum.total_seconds},
-                  {"stm_seconds", sum.stm_seconds},
-                  {"backward_seconds", sum.backward_seconds},
-                  {"forward_seconds", sum.forward_seconds}};
+  j["summary"] = summary_to_json(sum);
   j["config"] = config_text;
   return j;
 }

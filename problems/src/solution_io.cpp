@@ -10,21 +10,13 @@
 namespace spiral::problems {
 
 using nlohmann::json;
+using solution_io::field;
 
 namespace {
 json vec(const Eigen::Ref<const Eigen::VectorXd>& v) {
   json a = json::array();
   for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
   return a;
-}
-template <class T>
-T field(const json& j, const char* key, const std::string& src) {
-  if (!j.contains(key)) throw SolutionError(src + ": missing field '" + key + "'");
-  try {
-    return j.at(key).get<T>();
-  } catch (const json::exception& e) {
-    throw SolutionError(src + ": field '" + key + "' has the wrong type (" + e.what() + ")");
-  }
 }
 Vec6 state6(const json& j, const char* key, const std::string& src) {
   const auto v = field<std::vector<double>>(j, key, src);
@@ -37,6 +29,19 @@ Vec6 state6(const json& j, const char* key, const std::string& src) {
   return s;
 }
 }  // namespace
+
+json summary_to_json(const ddp::Summary& sum) {
+  return {{"termination", ddp::to_string(sum.termination)},
+          {"message", sum.message},
+          {"iterations", sum.iterations},
+          {"accepted_iterations", sum.accepted_iterations},
+          {"objective", sum.objective},
+          {"constraint_norm", sum.constraint_norm},
+          {"total_seconds", sum.total_seconds},
+          {"stm_seconds", sum.stm_seconds},
+          {"backward_seconds", sum.backward_seconds},
+          {"forward_seconds", sum.forward_seconds}};
+}
 
 json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,
                       const std::string& config_text) {
@@ -87,16 +92,7 @@ json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t,
   j["miss_position_km"] = u.length_km(psi.head(3).norm());
   j["miss_velocity_kms"] = u.speed_km_s(psi.tail(3).norm());
   j["multipliers"] = vec(t.lambda);
-  j["summary"] = {{"termination", ddp::to_string(sum.termination)},
-                  {"message", sum.message},
-                  {"iterations", sum.iterations},
-                  {"accepted_iterations", sum.accepted_iterations},
-                  {"objective", sum.objective},
-                  {"constraint_norm", sum.constraint_norm},
-                  {"total_seconds", sum.total_seconds},
-                  {"stm_seconds", sum.stm_seconds},
-                  {"backward_seconds", sum.backward_seconds},
-                  {"forward_seconds", sum.forward_seconds}};
+  j["summary"] = summary_to_json(sum);
   j["config"] = config_text;
   return j;
 }

@@ -23,22 +23,8 @@ import os
 import sys
 
 
-def _ensure_matplotlib():
-    """`#!/usr/bin/env python3` may find an interpreter without matplotlib (a
-    pyenv or venv one). Falls back to the system interpreter, which has the
-    Debian package python3-matplotlib (tools/setup.sh installs it)."""
-    try:
-        import matplotlib  # noqa: F401
-        import numpy  # noqa: F401
-    except ImportError:
-        system = "/usr/bin/python3"
-        if (os.environ.get("SPIRAL_PLOT_REEXEC") != "1" and os.path.exists(system)
-                and os.path.realpath(sys.executable) != os.path.realpath(system)):
-            os.environ["SPIRAL_PLOT_REEXEC"] = "1"
-            os.execv(system, [system] + sys.argv)
-        sys.stderr.write("%s: matplotlib and numpy are required (Debian: apt-get install "
-                         "python3-matplotlib)\n" % os.path.basename(sys.argv[0]))
-        sys.exit(2)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _plot_common import InputError, hermite_points, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
 
 
 _ensure_matplotlib()
@@ -58,10 +44,6 @@ FORMAT = "spiral-manyrev-solution"
 # allows, and the drawing is decimated to it beyond.
 POINT_BUDGET = 1_000_000
 MAX_SUBSTEPS = 8
-
-
-class InputError(Exception):
-    pass
 
 
 def load_solution(path):
@@ -142,23 +124,6 @@ def osculating_elements(r, v, mu):
         rp = p / (1.0 + e)
         ra = np.where(e < 1.0, p / (1.0 - e), np.nan)
     return a, e, inc, rp, ra
-
-
-def hermite_points(t_s, r, v, sub):
-    """Positions at `sub` equal substeps of each stage (cubic Hermite from the
-    stage's end positions and velocities), plus the final point. Returns an
-    array of N*sub+1 rows; row k*sub is the stage boundary k."""
-    n = r.shape[0] - 1
-    if sub <= 1:
-        return r.copy()
-    dt = np.diff(t_s)[:, None, None]
-    s = (np.arange(sub) / sub)[None, :, None]
-    h00 = 2 * s**3 - 3 * s**2 + 1
-    h10 = s**3 - 2 * s**2 + s
-    h01 = -2 * s**3 + 3 * s**2
-    h11 = s**3 - s**2
-    p = (h00 * r[:-1, None, :] + h10 * dt * v[:-1, None, :] + h01 * r[1:, None, :] + h11 * dt * v[1:, None, :])
-    return np.vstack([p.reshape(n * sub, 3), r[-1:]])
 
 
 def swept_revolutions(pts, normal=None):

@@ -24,22 +24,8 @@ import os
 import sys
 
 
-def _ensure_matplotlib():
-    """`#!/usr/bin/env python3` may find an interpreter without matplotlib (a
-    pyenv or venv one). Falls back to the system interpreter, which has the
-    Debian package python3-matplotlib (tools/setup.sh installs it)."""
-    try:
-        import matplotlib  # noqa: F401
-        import numpy  # noqa: F401
-    except ImportError:
-        system = "/usr/bin/python3"
-        if (os.environ.get("SPIRAL_PLOT_REEXEC") != "1" and os.path.exists(system)
-                and os.path.realpath(sys.executable) != os.path.realpath(system)):
-            os.environ["SPIRAL_PLOT_REEXEC"] = "1"
-            os.execv(system, [system] + sys.argv)
-        sys.stderr.write("%s: matplotlib and numpy are required (Debian: apt-get install "
-                         "python3-matplotlib)\n" % os.path.basename(sys.argv[0]))
-        sys.exit(2)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _plot_common import InputError, hermite_points, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
 
 
 if __name__ == "__main__":
@@ -58,10 +44,6 @@ THRUST_COLOR = "tab:orange"
 COAST_COLOR = "tab:blue"
 FORMAT = "spiral-solution"
 SUBSTEPS = 16  # cubic Hermite points per stage for a smooth curve
-
-
-class InputError(Exception):
-    pass
 
 
 def read_json(path):
@@ -137,17 +119,6 @@ def load_solution(path):
     return parse_solution(read_json(path), path)
 
 
-def hermite_curve(t_s, r, v, sub):
-    """Positions at `sub` substeps of every stage (cubic Hermite from the end
-    states) and the final point: N*sub+1 rows, row k*sub is boundary k."""
-    n = r.shape[0] - 1
-    dt = np.diff(t_s)[:, None, None]
-    x = (np.arange(sub) / sub)[None, :, None]
-    p = ((2 * x**3 - 3 * x**2 + 1) * r[:-1, None, :] + (x**3 - 2 * x**2 + x) * dt * v[:-1, None, :]
-         + (-2 * x**3 + 3 * x**2) * r[1:, None, :] + (x**3 - x**2) * dt * v[1:, None, :])
-    return np.vstack([p.reshape(n * sub, 3), r[-1:]])
-
-
 def thrust_directions(r, v, yaw, pitch):
     """Unit thrust directions (inertial) of each stage at its initial state:
     [cos b sin a, cos b cos a, sin b] in RSW (thesis eq. 2.10-2.11)."""
@@ -212,7 +183,7 @@ def plot_trajectory(s, plt, threshold, orbits=True, arrows=40):
     r, v, u = s["r"], s["v"], s["throttle"]
     n = u.size
     sub = SUBSTEPS if n <= 20000 else 1
-    pts = hermite_curve(s["t_days"] * DAY_S, r, v, sub)[:, :2] / au
+    pts = hermite_points(s["t_days"] * DAY_S, r, v, sub)[:, :2] / au
     thrust = u > threshold
     starts, ends = stage_runs(thrust)
     segs = [pts[a * sub:b * sub + 1] for a, b in zip(starts, ends)]

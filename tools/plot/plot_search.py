@@ -27,22 +27,8 @@ import os
 import sys
 
 
-def _ensure_matplotlib():
-    """`#!/usr/bin/env python3` may find an interpreter without matplotlib (a
-    pyenv or venv one). Falls back to the system interpreter, which has the
-    Debian package python3-matplotlib (tools/setup.sh installs it)."""
-    try:
-        import matplotlib  # noqa: F401
-        import numpy  # noqa: F401
-    except ImportError:
-        system = "/usr/bin/python3"
-        if (os.environ.get("SPIRAL_PLOT_REEXEC") != "1" and os.path.exists(system)
-                and os.path.realpath(sys.executable) != os.path.realpath(system)):
-            os.environ["SPIRAL_PLOT_REEXEC"] = "1"
-            os.execv(system, [system] + sys.argv)
-        sys.stderr.write("%s: matplotlib and numpy are required (Debian: apt-get install "
-                         "python3-matplotlib)\n" % os.path.basename(sys.argv[0]))
-        sys.exit(2)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _plot_common import InputError, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
 
 
 _ensure_matplotlib()
@@ -58,10 +44,6 @@ import numpy as np  # noqa: E402
 SCHEMA_VERSION = "1"  # archive/src/archive.cpp, kSchemaVersion
 J2000_JD = 2451545.0
 J2000 = datetime.datetime(2000, 1, 1, 12, 0, 0)
-
-
-class InputError(Exception):
-    pass
 
 
 def jd_to_datetime(jd):

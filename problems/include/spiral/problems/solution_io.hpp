@@ -18,6 +18,23 @@ struct SolutionError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+namespace solution_io {
+// A typed field of a solution file, or a SolutionError naming the file (`src`)
+// and the field. Shared by the rendezvous and many-revolution readers.
+template <class T>
+T field(const nlohmann::json& j, const char* key, const std::string& src) {
+  if (!j.contains(key)) throw SolutionError(src + ": missing field '" + key + "'");
+  try {
+    return j.at(key).get<T>();
+  } catch (const nlohmann::json::exception& e) {
+    throw SolutionError(src + ": field '" + key + "' has the wrong type (" + e.what() + ")");
+  }
+}
+}  // namespace solution_io
+
+// The solver summary as written into every solution file ("summary").
+nlohmann::json summary_to_json(const ddp::Summary& summary);
+
 nlohmann::json solution_to_json(const RendezvousProblem& problem, const ddp::PhaseTrajectory& traj,
                                 const ddp::Summary& summary, const std::string& config_text);
 
