@@ -131,6 +131,57 @@ TEST_CASE("Many-revolution problems: GEO constraints' Jacobian and Hessians agai
   }
 }
 
+TEST_CASE("Many-revolution problems: energy-to-fuel stage cost against finite differences and the Sundman factor",
+          "[manyrev][derivatives]") {
+  for (const char* file : {"manyrev_short_mee.toml", "manyrev_short_ijk.toml"}) {
+    auto cfg = problems::load_manyrev_config(data(file));
+    cfg.spec.j2 = cfg.spec.moon = true;
+    for (auto an : {problems::geo::Anomaly::true_anomaly, problems::geo::Anomaly::eccentric,
+                    problems::geo::Anomaly::mean}) {
+      cfg.spec.anomaly = an;
+      problems::ManyRevProblem p(cfg.spec);
+      INFO(file << " anomaly " << problems::to_string(an));
+      CHECK_FALSE(p.has_stage_cost(0));  // epsilon = 0: the fuel-optimal problem, no stage cost
+      p.set_energy_homotopy(0.6);
+      REQUIRE(p.has_stage_cost(0));
+      ddp::VectorXd x = p.initial();
+      x[0] = 0.37;
+      x[7] *= 0.93;
+      ddp::VectorXd u(3);
+      u << 0.3, 0.4, -0.3;
+      const ddp::VectorXd w(0);
+      ddp::ScalarExpansion L, Lv;
+      p.stage_cost(0, 5, x, u, w, L, true);
+      p.stage_cost(0, 5, x, u, w, Lv, false);
+      CHECK(std::abs(L.value - Lv.value) <= 1e-15 * std::abs(L.value));
+      // Independent value: -epsilon (T_max/c) T (1 - T) (dt/dtau) dtau, with
+      // dt/dtau from the transition itself: (t_{k+1} - t_k)/dtau over a tiny
+      // stage is eta to O(dtau). Here a full stage: eta varies over it, so
+      // compare with the stage's duration only to 20 %, a check of units and
+      // sign (the O(h^2) finite differences below check the derivatives).
+      ddp::VectorXd xn(8);
+      p.transition(0, 5, x, u, w, xn);
+      const double approx = -0.6 * (p.thrust() / p.exhaust_velocity()) * 0.3 * 0.7 * (xn[0] - x[0]);
+      CHECK(L.value < 0.0);
+      CHECK(std::abs(L.value - approx) <= 0.2 * std::abs(approx));
+      for (int a = 0; a < 11; ++a) {
+        const double h = 1e-6 * (a < 8 ? std::max(1.0, std::abs(x[a])) : 1.0);
+        ddp::VectorXd xp = x, xm = x, up = u, um = u;
+        if (a < 8) { xp[a] += h; xm[a] -= h; } else { up[a - 8] += h; um[a - 8] -= h; }
+        ddp::ScalarExpansion Lp, Lm;
+        p.stage_cost(0, 5, xp, up, w, Lp, true);
+        p.stage_cost(0, 5, xm, um, w, Lm, true);
+        const double g = (Lp.value - Lm.value) / (2 * h);
+        const Eigen::VectorXd hc = (Lp.grad - Lm.grad) / (2 * h);
+        INFO("variable " << a);
+        // O(h^2) truncation and O(eps/h) rounding, both far below 1e-7 here.
+        CHECK(std::abs(g - L.grad[a]) <= 1e-7 * std::max(1.0, std::abs(g)));
+        CHECK((hc - L.hess.col(a)).norm() <= 1e-6 * std::max(1.0, hc.norm()));
+      }
+    }
+  }
+}
+
 TEST_CASE("Many-revolution problems: both representations start on the same orbit (eq. 4.25)", "[manyrev]") {
   // The thesis' GTO (eq. 4.25a-b): the MEE config's Cartesian state must be
   // eq. 4.25a to the printed digits.
@@ -187,6 +238,24 @@ TEST_CASE("Many-revolution configs: bad input names the key and the value", "[ma
       CHECK_THAT(std::string(e.what()), Catch::Contains(c.must_mention));
     }
   }
+  // The continuation schedule: decreasing epsilons in [0, 1] ending at 0.
+  for (const auto& [sched, mention] : std::vector<std::pair<std::string, std::string>>{
+           {"energy_to_fuel = [1.0, 0.3]", "must end at 0"},
+           {"energy_to_fuel = [1.5, 0.0]", "epsilon 1.5"},
+           {"energy_to_fuel = [0.3, 1.0, 0.0]", "must decrease"},
+           {"energy_to_fuel = []", "at least one"},
+           {"energy_to_fuel = \"yes\"", "continuation.energy_to_fuel"},
+           {"energy_to_fuel = [1.0, 0.0]\nsteps = 3", "continuation.steps"}}) {
+    INFO(sched);
+    try {
+      (void)problems::parse_manyrev_config(base + "\n[continuation]\n" + sched + "\n", "test.toml");
+      FAIL("accepted a bad continuation");
+    } catch (const problems::ConfigError& e) {
+      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
+    }
+  }
+  CHECK(problems::parse_manyrev_config(base + "\n[continuation]\nenergy_to_fuel = [1.0, 0.1, 0.0]\n", "t.toml")
+            .energy_to_fuel == std::vector<double>{1.0, 0.1, 0.0});
   // A config with no initial orbit at all.
   const auto pos = base.find("[initial_orbit]");
   std::string cut = base.substr(0, pos) + base.substr(base.find("[target]"));
@@ -241,6 +310,42 @@ TEST_CASE("Short many-revolution transfers (MEE with J2 and Moon; Cartesian) con
   }
   for (int i = 0; i < 5; ++i) CHECK(g.lambda[i] == t[0].lambda[i]);
  }
+}
+
+TEST_CASE("Energy-to-fuel continuation on the short MEE transfer converges to a verified fuel-optimal transfer",
+          "[manyrev][regression]") {
+  const auto cfg = problems::load_manyrev_config(data("manyrev_short_mee.toml"));
+  problems::ManyRevProblem p(cfg.spec);
+  std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
+  // The direct fuel-optimal solve, for comparison.
+  ddp::Trajectory direct = ddp::make_trajectory(p, u, w);
+  const ddp::Summary sd = problems::solve_manyrev(p, {}, cfg.solver, direct);
+  REQUIRE(sd.converged());
+  // Storage is what the solver allocates, with and without the stage cost.
+  CHECK(ddp::Solver::storage_bytes(p) == ddp::Solver(p, cfg.solver).storage_bytes());
+  p.set_energy_homotopy(0.5);
+  CHECK(ddp::Solver::storage_bytes(p) == ddp::Solver(p, cfg.solver).storage_bytes());
+
+  ddp::Trajectory t = ddp::make_trajectory(p, u, w);
+  std::ostringstream log;
+  const ddp::Summary sum = problems::solve_manyrev(p, {1.0, 0.3, 0.0}, cfg.solver, t, nullptr, &log);
+  INFO(log.str());
+  REQUIRE(sum.converged());
+  CHECK(p.energy_homotopy() == 0.0);  // left at the fuel-optimal problem
+  CHECK_THAT(log.str(), Catch::Contains("continuation 3/3: epsilon = 0 (fuel-optimal)"));
+  CHECK(sum.constraint_norm <= 1e-8);
+  const auto j = problems::manyrev_solution_to_json(p, t[0], sum, cfg.text);
+  const double mf = j["final_mass_kg"].get<double>();
+  // The reported objective is the fuel-optimal one, -m_f, with no stage cost left in it.
+  CHECK(sum.objective == Approx(-p.units().mass_nd(mf)).epsilon(1e-12));
+  // The epsilon = 1 solve is the energy-optimal transfer, a different problem;
+  // the continuation must still end at a fuel optimum at least as good as the
+  // direct solve's, up to 0.5 kg (two local optima of a 5.5-revolution
+  // transfer; measured: 1978.11 kg after the continuation, 1978.04 kg direct).
+  const auto jd = problems::manyrev_solution_to_json(p, direct[0], sd, cfg.text);
+  CHECK(mf >= jd["final_mass_kg"].get<double>() - 0.5);
+  const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11);
+  CHECK(r.psi_norm <= 1e-7);
 }
 
 TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2 and writes nothing", "[manyrev][cli]") {

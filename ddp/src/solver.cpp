@@ -728,6 +728,20 @@ Solver::Solver(const Problem& problem, Options options) : impl_(std::make_unique
 Solver::~Solver() = default;
 Summary Solver::solve(Trajectory& traj, Observer* observer) { return impl_->solve(traj, observer); }
 std::size_t Solver::storage_bytes() const { return impl_->storage_bytes(); }
+std::size_t Solver::storage_bytes(const Problem& problem) {
+  // Mirrors the allocations of Impl's constructor (stm, stt, ff, fb, ulo, uhi, Lg, LH).
+  std::size_t b = 0;
+  for (int i = 0; i < problem.num_phases(); ++i) {
+    const PhaseDims d = problem.dims(i);
+    const std::size_t nz = static_cast<std::size_t>(d.nz()), nx = static_cast<std::size_t>(d.nx),
+                      nu = static_cast<std::size_t>(d.nu), nr = static_cast<std::size_t>(d.nx + d.nw + d.nc),
+                      N = static_cast<std::size_t>(d.stages);
+    std::size_t per = nx * nz + nz * nx * nz + nu + nu * nr + 2 * nu;
+    if (problem.has_stage_cost(i)) per += nz + nz * nz;
+    b += sizeof(double) * per * N;
+  }
+  return b;
+}
 int Solver::total_stages() const {
   int n = 0;
   for (const auto& P : impl_->ph) n += P.d.stages;

@@ -1,4 +1,5 @@
 #include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/dual2.hpp>
 #include <spiral/problems/rk8.hpp>
 #include <spiral/problems/solution_io.hpp>
 
@@ -6,6 +7,7 @@
 
 #include <cmath>
 #include <limits>
+#include <ostream>
 #include <stdexcept>
 
 namespace spiral::problems {
@@ -211,6 +213,91 @@ void ManyRevProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorE
   }
 }
 
+void ManyRevProblem::set_energy_homotopy(double epsilon) {
+  if (!(epsilon >= 0.0 && epsilon <= 1.0))
+    throw std::invalid_argument(fmt::format("energy homotopy epsilon {} is outside [0, 1]", epsilon));
+  homotopy_ = epsilon;
+}
+
+namespace {
+// eta(x) = dt/dtau is the first component of the transformed rhs (eq. 4.3, 4.6).
+template <class M, class T>
+T sundman_factor(const M& model, const std::array<T, 8>& x, const std::array<T, 3>& u, double tau) {
+  std::array<T, 8> dx;
+  model.rhs(x, u, tau, dx);
+  return dx[0];
+}
+}  // namespace
+
+void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,
+                                ddp::ScalarExpansion& out, bool derivs) const {
+  constexpr int nz = nx + nu;
+  out.resize(nz);
+  const double w = -homotopy_ * (thrust_ / c_) * dtau_;
+  const double tau = k * dtau_;
+  const auto eta_of = [&](const auto& xs, const auto& us) {
+    return spec_.state == StateRep::mee ? sundman_factor(mee_, xs, us, tau) : sundman_factor(cart_, xs, us, tau);
+  };
+  if (!derivs) {
+    std::array<double, nx> xs;
+    std::array<double, nu> us;
+    for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
+    for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
+    const double T = u[0];
+    out.value = w * T * (1.0 - T) * eta_of(xs, us);
+    return;
+  }
+  using D = ad::Dual2<nz>;
+  std::array<D, nx> xs;
+  std::array<D, nu> us;
+  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = D::variable(x[i], i);
+  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = D::variable(u[i], nx + i);
+  const D T = us[0];
+  const D L = w * (T * (1.0 - T) * eta_of(xs, us));
+  out.value = L.v;
+  out.grad = L.g;
+  out.hess = L.h;
+}
+
+ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,
+                           const ddp::Options& options, ddp::Trajectory& traj, ddp::Observer* observer,
+                           std::ostream* log) {
+  const std::vector<double> eps = energy_to_fuel.empty() ? std::vector<double>{0.0} : energy_to_fuel;
+  if (eps.back() != 0.0) throw std::invalid_argument("solve_manyrev: the continuation must end at epsilon = 0");
+  ddp::Summary sum;
+  int iterations = 0, accepted = 0;
+  double seconds = 0.0, stm = 0.0, backward = 0.0, forward = 0.0;
+  for (std::size_t step = 0; step < eps.size(); ++step) {
+    problem.set_energy_homotopy(eps[step]);
+    if (log && eps.size() > 1)
+      *log << fmt::format("continuation {}/{}: epsilon = {} ({})\n", step + 1, eps.size(), eps[step],
+                          eps[step] == 0.0 ? "fuel-optimal" : "energy-to-fuel homotopy")
+           << std::flush;
+    ddp::Solver solver(problem, options);
+    sum = solver.solve(traj, observer);
+    iterations += sum.iterations;
+    accepted += sum.accepted_iterations;
+    seconds += sum.total_seconds;
+    stm += sum.stm_seconds;
+    backward += sum.backward_seconds;
+    forward += sum.forward_seconds;
+    if (log && eps.size() > 1)
+      *log << fmt::format("  epsilon {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n",
+                          eps[step], problem.units().mass_kg(traj[0].x(7, problem.stages())), sum.constraint_norm,
+                          sum.iterations, sum.total_seconds, ddp::to_string(sum.termination))
+           << std::flush;
+    // An unconverged intermediate step still gives the next one its start;
+    // only the last (fuel-optimal) solve decides the outcome.
+  }
+  sum.iterations = iterations;
+  sum.accepted_iterations = accepted;
+  sum.total_seconds = seconds;
+  sum.stm_seconds = stm;
+  sum.backward_seconds = backward;
+  sum.forward_seconds = forward;
+  return sum;
+}
+
 void ManyRevProblem::control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const {
   // Throttle T in [0, 1] (eq. 4.20); RSW angles free.
   lo << 0.0, -std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity();
@@ -341,6 +428,22 @@ ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_nam
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
   if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess, c.source);
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
+  if (auto h = root.optional_table("continuation")) {
+    // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy): a
+    // decreasing list of epsilon in [0, 1] ending at 0, one solve each.
+    const auto eps = h->numbers("energy_to_fuel");
+    if (eps.empty()) h->fail("energy_to_fuel", "must list at least one epsilon");
+    for (std::size_t i = 0; i < eps.size(); ++i) {
+      if (!(eps[i] >= 0.0 && eps[i] <= 1.0))
+        h->fail("energy_to_fuel", fmt::format("epsilon {} is outside [0, 1]", eps[i]));
+      if (i > 0 && !(eps[i] < eps[i - 1]))
+        h->fail("energy_to_fuel", fmt::format("must decrease strictly ({} follows {})", eps[i], eps[i - 1]));
+    }
+    if (eps.back() != 0.0)
+      h->fail("energy_to_fuel", fmt::format("must end at 0 (the fuel-optimal problem), not {}", eps.back()));
+    c.energy_to_fuel = eps;
+    h->reject_unknown();
+  }
   root.reject_unknown();
   if (c.solver.penalty.size() != 1 && c.solver.penalty.size() != 5)
     throw ConfigError("solver.penalty", fmt::format("{} entries", c.solver.penalty.size()),

@@ -34,7 +34,7 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
   if (!std::filesystem::is_directory(out_dir))
     throw sp::ConfigError("--output", output_path, "directory " + out_dir.string() + " does not exist");
 
-  const sp::ManyRevProblem problem(cfg.spec);
+  sp::ManyRevProblem problem(cfg.spec);
   const auto& s = problem.spec();
   dd::PhaseTrajectory guess;
   const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
@@ -49,7 +49,6 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
     guess.lambda.setZero(sp::ManyRevProblem::nc);
   }
   dd::Trajectory traj{guess};
-  dd::Solver solver(problem, cfg.solver);
   if (!quiet) {
     fmt::print("Spiral solve: {}\n", config_path);
     fmt::print("  {}: {} revolutions, {} state, {} anomaly, {} stages ({} per revolution) x {} RK8 steps\n",
@@ -60,12 +59,17 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
       if (on) pert += std::string(pert.empty() ? "" : "+") + nm;
     fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s, perturbations: {}\n", s.mass_kg, s.thrust_n, s.isp_s,
                pert.empty() ? "none (two-body)" : pert);
-    fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", solver.storage_bytes() / 1024.0 / problem.stages(),
-               solver.storage_bytes() / 1048576.0);
+  }
+  if (!quiet) {
+    const double bytes = static_cast<double>(dd::Solver::storage_bytes(problem));
+    fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", bytes / 1024.0 / problem.stages(),
+               bytes / 1048576.0);
   }
   std::fflush(stdout);  // the header before the table, also when redirected
   dd::TablePrinter printer(std::cout);
-  const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
+  // Energy-to-fuel continuation if the config asks for it ([continuation]).
+  const dd::Summary sum =
+      sp::solve_manyrev(problem, cfg.energy_to_fuel, cfg.solver, traj, quiet ? nullptr : &printer, quiet ? nullptr : &std::cout);
   const auto j = sp::manyrev_solution_to_json(problem, traj[0], sum, cfg.text);
   sp::write_json_file(output_path, j);
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), time of flight {:.4f} days, ||psi|| {:.3e}, {} iterations, "

@@ -67,6 +67,8 @@ class Solver {
 
   // Bytes of preallocated per-stage storage (STMs, STTs, gains, trial states).
   [[nodiscard]] std::size_t storage_bytes() const;
+  // The same figure for `problem` without allocating it.
+  [[nodiscard]] static std::size_t storage_bytes(const Problem& problem);
   [[nodiscard]] int total_stages() const;
 
  private:

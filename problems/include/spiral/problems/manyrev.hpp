@@ -22,7 +22,9 @@
 #include <nlohmann/json.hpp>
 
 #include <array>
+#include <iosfwd>
 #include <string>
+#include <vector>
 
 namespace spiral::problems {
 
@@ -99,6 +101,19 @@ class ManyRevProblem final : public ddp::Problem {
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
   void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
 
+  // Energy-to-fuel continuation: with epsilon > 0 every stage adds
+  //   L_k = -epsilon (T_max / c) T_k (1 - T_k) eta(x_k) dtau,
+  // so that J = -m_f + sum L_k ~ (T_max/c) int [(1 - epsilon) T + epsilon T^2] dt
+  // (epsilon = 1: the quadratic "energy" cost, smooth in the throttle;
+  // epsilon = 0: the fuel-optimal problem of eq. 4.16a). eta(x_k) dtau is
+  // the stage's duration to first order (eq. 4.6). Only a path to the
+  // fuel-optimal problem: results are reported at epsilon = 0.
+  void set_energy_homotopy(double epsilon);
+  [[nodiscard]] double energy_homotopy() const { return homotopy_; }
+  bool has_stage_cost(int) const override { return homotopy_ > 0.0; }
+  void stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                  ddp::ScalarExpansion& out, bool derivs) const override;
+
  private:
   void constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const;
   ManyRevSpec spec_;
@@ -110,8 +125,18 @@ class ManyRevProblem final : public ddp::Problem {
   int n_ = 0;
   double dtau_ = 0.0;
   double p_target_ = 0.0, r_target_ = 0.0, v_target_ = 0.0;
+  double homotopy_ = 0.0;
   State x0_;
 };
+
+// Solves `traj` once per epsilon of `energy_to_fuel` (empty: {0}), each
+// solve warm-started from the last one's controls and multipliers, and leaves
+// the problem at epsilon = 0 (fuel-optimal). Returns the last solve's summary
+// with iterations and seconds totalled over the steps. `log`, if given,
+// receives a line per step; `observer` sees every iteration.
+ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,
+                           const ddp::Options& options, ddp::Trajectory& traj, ddp::Observer* observer = nullptr,
+                           std::ostream* log = nullptr);
 
 // ---------------------------------------------------------------------------
 // Config (kind = "manyrev"): [problem], [spacecraft], [transfer], [earth],
@@ -122,6 +147,9 @@ struct ManyRevConfig {
   ManyRevSpec spec;
   InitialGuessConfig initial_guess;
   ddp::Options solver;
+  // [continuation] energy_to_fuel: epsilons of successive solves, ending at
+  // 0; empty: one fuel-optimal solve.
+  std::vector<double> energy_to_fuel;
 };
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name);
 ManyRevConfig load_manyrev_config(const std::string& path);
