@@ -4,6 +4,8 @@
 // ddp::Problem interface (what the solver actually consumes).
 #include <catch2/catch.hpp>
 
+#include "problem_fd.hpp"
+
 #include <spiral/ddp/solver.hpp>
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/rendezvous.hpp>
@@ -71,48 +73,22 @@ TEST_CASE("Earth-Mars with 400 stages converges from a coast guess and keeps mor
 TEST_CASE("Earth-Mars problem derivatives match finite differences through ddp::Problem", "[earth_mars][derivatives]") {
   const auto cfg = em_config();
   const problems::RendezvousProblem p(problems::make_rendezvous_spec(cfg));
-  constexpr int nx = 7, nu = 3, nz = 10;
+  constexpr int nx = 7, nu = 3;
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   ddp::VectorXd x(nx), u(nu), w(0);
   x.head(6) = p.departure_nd();
   x[6] = 0.8;
-  ddp::VectorXd xn(nx), stm_store(nx * nz), stt_store(nz * nx * nz);
+  // Steps of 1e-6 on O(1) nondimensional variables: truncation O(h^2 f''') ~
+  // 1e-12 and rounding ~1e-16/h ~ 1e-10, hence 1e-8 on STM columns and 1e-7 on
+  // the STT's (a difference of differences).
+  spiral_test::TransitionFdTolerances tol;
+  tol.value = 1e-14;
+  tol.stm = 1e-8;
+  tol.stt = 1e-7;
   for (int trial = 0; trial < 4; ++trial) {
     u << uni(rng), 6.28 * uni(rng), 1.0 * (uni(rng) - 0.5);
-    const int k = trial * 9;
-    ddp::TransitionOut out{Eigen::Map<ddp::VectorXd>(xn.data(), nx), Eigen::Map<ddp::MatrixXd>(stm_store.data(), nx, nz),
-                           Eigen::Map<ddp::MatrixXd>(stt_store.data(), nz, nx * nz)};
-    p.transition_derivatives(0, k, x, u, w, out);
-    ddp::VectorXd f0(nx);
-    p.transition(0, k, x, u, w, f0);
-    CHECK((f0 - xn).norm() <= 1e-14 * f0.norm());  // same discrete map as the forward pass
-    // Central differences of the STM columns give the STT; of the transition, the STM.
-    const double h = 1e-6;
-    for (int a = 0; a < nz; ++a) {
-      ddp::VectorXd xp = x, xm = x, up = u, um = u;
-      if (a < nx) { xp[a] += h; xm[a] -= h; } else { up[a - nx] += h; um[a - nx] -= h; }
-      ddp::VectorXd fp(nx), fm(nx);
-      p.transition(0, k, xp, up, w, fp);
-      p.transition(0, k, xm, um, w, fm);
-      const ddp::VectorXd col = (fp - fm) / (2 * h);
-      // Truncation O(h^2 f''') ~ 1e-12 and rounding ~1e-16/h ~ 1e-10 in units of O(1) states.
-      CHECK((col - out.stm.col(a)).norm() <= 1e-8 * std::max(1.0, col.norm()));
-      ddp::VectorXd sp(nx * nz), sm(nx * nz), ns(nz * nx * nz);
-      ddp::VectorXd xnp(nx), xnm(nx);
-      ddp::TransitionOut op{Eigen::Map<ddp::VectorXd>(xnp.data(), nx), Eigen::Map<ddp::MatrixXd>(sp.data(), nx, nz),
-                            Eigen::Map<ddp::MatrixXd>(ns.data(), nz, nx * nz)};
-      p.transition_derivatives(0, k, xp, up, w, op);
-      ddp::VectorXd ns2(nz * nx * nz);
-      ddp::TransitionOut om{Eigen::Map<ddp::VectorXd>(xnm.data(), nx), Eigen::Map<ddp::MatrixXd>(sm.data(), nx, nz),
-                            Eigen::Map<ddp::MatrixXd>(ns2.data(), nz, nx * nz)};
-      p.transition_derivatives(0, k, xm, um, w, om);
-      const ddp::MatrixXd dstm = (op.stm - om.stm) / (2 * h);
-      for (int i = 0; i < nx; ++i) {
-        const ddp::VectorXd col2 = out.stt.middleCols(i * nz, nz).col(a);
-        CHECK((dstm.row(i).transpose() - col2).norm() <= 1e-7 * std::max(1.0, col2.norm()));
-      }
-    }
+    spiral_test::check_transition_fd(p, 0, trial * 9, x, u, w, tol);
   }
   // Terminal functions: phi = -m_f and psi = [r - r_M, v - v_M] (eq. 3.47).
   ddp::ScalarExpansion phi;

@@ -3,6 +3,7 @@
 // transfer that converges, and its independent re-verification in time.
 #include <catch2/catch.hpp>
 
+#include "problem_fd.hpp"
 #include "spiral_cli.hpp"
 
 #include <spiral/ddp/solver.hpp>
@@ -33,53 +34,18 @@ std::string replace(std::string s, const std::string& from, const std::string& t
   return s.replace(pos, from.size(), to);
 }
 
-// Central-difference check of the STM and STT returned through ddp::Problem
-// against the problem's own transition (what the forward pass evaluates).
+// Central-difference check of the STM and STT through ddp::Problem. Steps
+// scale with the state; truncation O(h^2) and rounding O(eps |f| / h) ~ 1e-10
+// relative to a column, so 1e-6 (STM) and 1e-5 (STT, a difference of
+// differences) leave a wide margin yet catch any wrong term.
 void check_transition_derivatives(const problems::ManyRevProblem& p, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                   int k) {
-  constexpr int nx = 8, nz = 11;
-  const ddp::VectorXd w(0);
-  ddp::VectorXd xn(nx), stm(nx * nz), stt(nz * nx * nz);
-  ddp::TransitionOut out{Eigen::Map<ddp::VectorXd>(xn.data(), nx), Eigen::Map<ddp::MatrixXd>(stm.data(), nx, nz),
-                         Eigen::Map<ddp::MatrixXd>(stt.data(), nz, nx * nz)};
-  p.transition_derivatives(0, k, x, u, w, out);
-  ddp::VectorXd f0(nx);
-  p.transition(0, k, x, u, w, f0);
-  // Same discrete map: the jets' values are the double evaluation up to rounding.
-  CHECK((f0 - xn).norm() <= 1e-13 * f0.norm());
-  const auto perturbed = [&](int a, double h, ddp::VectorXd& xo, ddp::VectorXd& uo) {
-    xo = x;
-    uo = u;
-    if (a < nx) xo[a] += h; else uo[a - nx] += h;
-  };
-  for (int a = 0; a < nz; ++a) {
-    const double scale = a < nx ? std::max(1.0, std::abs(x[a])) : 1.0;
-    const double h = 1e-6 * scale;
-    ddp::VectorXd xp, up, xm, um, fp(nx), fm(nx);
-    perturbed(a, h, xp, up);
-    perturbed(a, -h, xm, um);
-    p.transition(0, k, xp, up, w, fp);
-    p.transition(0, k, xm, um, w, fm);
-    const ddp::VectorXd col = (fp - fm) / (2 * h);
-    // Truncation O(h^2) and rounding O(eps |f| / h) ~ 1e-10 relative to the
-    // column; 1e-6 relative leaves a wide margin yet catches any wrong term.
-    INFO("STM column " << a);
-    CHECK((col - out.stm.col(a)).norm() <= 1e-6 * std::max(1.0, col.norm()));
-    // STT column a: central differences of the STM.
-    ddp::VectorXd xnp(nx), xnm(nx), sp(nx * nz), sm(nx * nz), tp(nz * nx * nz), tm(nz * nx * nz);
-    ddp::TransitionOut op{Eigen::Map<ddp::VectorXd>(xnp.data(), nx), Eigen::Map<ddp::MatrixXd>(sp.data(), nx, nz),
-                          Eigen::Map<ddp::MatrixXd>(tp.data(), nz, nx * nz)};
-    ddp::TransitionOut om{Eigen::Map<ddp::VectorXd>(xnm.data(), nx), Eigen::Map<ddp::MatrixXd>(sm.data(), nx, nz),
-                          Eigen::Map<ddp::MatrixXd>(tm.data(), nz, nx * nz)};
-    p.transition_derivatives(0, k, xp, up, w, op);
-    p.transition_derivatives(0, k, xm, um, w, om);
-    for (int i = 0; i < nx; ++i) {
-      const Eigen::VectorXd d = (op.stm.row(i) - om.stm.row(i)).transpose() / (2 * h);
-      const Eigen::VectorXd an = out.stt.col(i * nz + a);
-      INFO("STT component " << i << " column " << a);
-      CHECK((d - an).norm() <= 1e-5 * std::max(1.0, d.norm()));
-    }
-  }
+  spiral_test::TransitionFdTolerances tol;
+  tol.value = 1e-13;
+  tol.stm = 1e-6;
+  tol.stt = 1e-5;
+  tol.relative_step = true;
+  spiral_test::check_transition_fd(p, 0, k, x, u, ddp::VectorXd(0), tol);
 }
 }  // namespace
 
