@@ -8,6 +8,7 @@
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/search_config.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <filesystem>
@@ -339,4 +340,26 @@ TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2
     CHECK_THAT(r.err, Catch::Contains("broken.json"));
   }
   fs::remove_all(dir);
+}
+
+TEST_CASE("Every shipped config parses under its own schema", "[config]") {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(std::string(SPIRAL_SOURCE_DIR) + "/configs")) {
+    if (e.path().extension() != ".toml") continue;
+    const std::string path = e.path().string();
+    INFO(path);
+    const std::string kind = problems::config_kind(path);
+    if (kind == "manyrev") {
+      const auto c = problems::load_manyrev_config(path);
+      CHECK_NOTHROW(problems::ManyRevProblem(c.spec));
+      CHECK(c.solver.validate().empty());
+    } else if (kind == "search") {
+      CHECK_NOTHROW(problems::load_search_config(path));
+    } else {
+      CHECK(kind == "rendezvous");
+      CHECK_NOTHROW(problems::load_rendezvous_config(path));
+    }
+    ++n;
+  }
+  CHECK(n >= 12);  // the configs shipped today
 }
