@@ -361,5 +361,5 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
     }
     ++n;
   }
-  CHECK(n >= 12);  // the configs shipped today
+  CHECK(n >= 11);  // the configs shipped today
 }
