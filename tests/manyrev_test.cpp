@@ -251,14 +251,29 @@ TEST_CASE("Short many-revolution transfers (MEE with J2 and Moon; Cartesian) con
   const double continuous = 3.0 / (1950.0 * 9.80665) * tof_s;
   CHECK(cfg.spec.mass_kg - mf > 5.0);
   CHECK(cfg.spec.mass_kg - mf < continuous);
-  // Independent check: the control schedule integrated in time, in Cartesian
-  // coordinates, with the adaptive RK8(7) at rtol 1e-11. MEE24 truncation
-  // error over a few revolutions is ~1e-10 (thesis Table 4.10 scale); the
-  // Cartesian 50 stages per revolution in true anomaly are about as accurate.
-  const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11);
-  CHECK(r.psi_norm <= 1e-7);
-  CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
-  CHECK(r.position_diff_km < 1e-2);
+  // Independent checks: the control schedule integrated in Cartesian
+  // coordinates with the adaptive RK8(7) at rtol 1e-11, in the anomaly (the
+  // thesis' check) and in time. MEE24 truncation error over a few
+  // revolutions is ~1e-10 (thesis Table 4.10 scale); the Cartesian 50 stages
+  // per revolution in true anomaly are about as accurate.
+  for (const auto dom : {problems::VerifyDomain::anomaly, problems::VerifyDomain::time}) {
+    INFO("domain " << problems::to_string(dom));
+    const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11, dom);
+    CHECK(r.psi_norm <= 1e-7);
+    CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
+    CHECK(r.position_diff_km < 1e-2);
+    CHECK(r.tof_days == Approx(j["tof_days"].get<double>()).margin(1e-6));
+  }
+  // ... and they catch a schedule that does not produce the claimed states:
+  // one stage's throttle flipped (0.1 revolution of thrust or coast, about
+  // 1e-3 in psi) without re-propagating the solution file.
+  {
+    auto bad = j;
+    auto& th = bad["trajectory"]["throttle"];
+    th[10] = 1.0 - th[10].get<double>();
+    for (const auto dom : {problems::VerifyDomain::anomaly, problems::VerifyDomain::time})
+      CHECK(problems::verify_manyrev_solution(bad, "in-memory", 1e-11, dom).psi_norm > 1e-5);
+  }
 
   // The solution file round trip: the spec, and the guess from it (resampled
   // to twice the stages per revolution).
@@ -311,8 +326,8 @@ TEST_CASE("Energy-to-fuel continuation on the short MEE transfer converges to a 
   // transfer; measured: 1978.11 kg after the continuation, 1978.04 kg direct).
   const auto jd = problems::manyrev_solution_to_json(p, direct[0], sd, cfg.text);
   CHECK(mf >= jd["final_mass_kg"].get<double>() - 0.5);
-  const auto r = problems::verify_manyrev_solution(j, "in-memory", 1e-11);
-  CHECK(r.psi_norm <= 1e-7);
+  for (const auto dom : {problems::VerifyDomain::anomaly, problems::VerifyDomain::time})
+    CHECK(problems::verify_manyrev_solution(j, "in-memory", 1e-11, dom).psi_norm <= 1e-7);
 }
 
 TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2 and writes nothing", "[manyrev][cli]") {

@@ -635,7 +635,9 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
   return g;
 }
 
-ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& src, double rtol) {
+const char* to_string(VerifyDomain d) { return d == VerifyDomain::anomaly ? "anomaly" : "time"; }
+
+ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& src, double rtol, VerifyDomain domain) {
   const ManyRevSpec spec = manyrev_spec_from_json(j, src);
   const ManyRevProblem p(spec);
   const auto& u = p.units();
@@ -652,43 +654,72 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
       vk.size() != N + 1 || mk.size() != N + 1)
     throw SolutionError(src + ": trajectory arrays do not match " + std::to_string(N) + " stages");
 
-  geo::CartesianTime model;
-  model.mu = p.mu();
-  model.thrust = p.thrust();
-  model.exhaust_velocity = p.exhaust_velocity();
-  model.perturbations = p.perturbations();
   // Start from the spec's initial orbit in Cartesian form, independent of the
   // representation the solve used.
-  Eigen::Matrix<double, 7, 1> x;
+  Eigen::Vector3d r, v;
   for (int i = 0; i < 3; ++i) {
-    x[i] = u.length_nd(spec.initial_rv[static_cast<std::size_t>(i)]);
-    x[3 + i] = u.speed_nd(spec.initial_rv[static_cast<std::size_t>(3 + i)]);
+    r[i] = u.length_nd(spec.initial_rv[static_cast<std::size_t>(i)]);
+    v[i] = u.speed_nd(spec.initial_rv[static_cast<std::size_t>(3 + i)]);
   }
-  x[6] = u.mass_nd(spec.mass_kg);
+  double m = u.mass_nd(spec.mass_kg), t = 0.0;
   ManyRevVerifyReport rep;
+  rep.domain = domain;
   rep.rtol = rtol;
   const double atol = rtol * 1e-3;
-  for (std::size_t k = 0; k < N; ++k) {
-    const Eigen::Vector3d c(th[k], al[k], be[k]);
-    const double t0 = u.days_nd(td[k]), t1 = u.days_nd(td[k + 1]);
-    if (!(t1 > t0)) throw SolutionError(src + ": stage times must increase (stage " + std::to_string(k) + ")");
-    Eigen::Matrix<double, 7, 1> x1;
-    AdaptiveStats stats;
-    rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
-    rep.steps += stats.accepted;
-    x = x1;
+  if (domain == VerifyDomain::time) {
+    geo::CartesianTime model;
+    model.mu = p.mu();
+    model.thrust = p.thrust();
+    model.exhaust_velocity = p.exhaust_velocity();
+    model.perturbations = p.perturbations();
+    Eigen::Matrix<double, 7, 1> x, x1;
+    x << r, v, m;
+    for (std::size_t k = 0; k < N; ++k) {
+      const Eigen::Vector3d c(th[k], al[k], be[k]);
+      const double t0 = u.days_nd(td[k]), t1 = u.days_nd(td[k + 1]);
+      if (!(t1 > t0)) throw SolutionError(src + ": stage times must increase (stage " + std::to_string(k) + ")");
+      AdaptiveStats stats;
+      rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
+      rep.steps += stats.accepted;
+      x = x1;
+    }
+    r = x.head<3>();
+    v = x.segment<3>(3);
+    m = x[6];
+    t = u.days_nd(td[N]);
+  } else {
+    // eq. 4.13: dx/dtau = eta [1, v, a, mdot] with the solution's anomaly.
+    geo::CartesianSundman model;
+    model.mu = p.mu();
+    model.thrust = p.thrust();
+    model.exhaust_velocity = p.exhaust_velocity();
+    model.anomaly = spec.anomaly;
+    model.perturbations = p.perturbations();
+    Eigen::Matrix<double, 8, 1> x, x1;
+    x << 0.0, r, v, m;
+    for (std::size_t k = 0; k < N; ++k) {
+      const Eigen::Vector3d c(th[k], al[k], be[k]);
+      AdaptiveStats stats;
+      rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
+                    atol, x1, &stats);
+      rep.steps += stats.accepted;
+      x = x1;
+    }
+    t = x[0];
+    r = x.segment<3>(1);
+    v = x.segment<3>(4);
+    m = x[7];
   }
-  const Eigen::Vector3d r = x.head<3>(), v = x.segment<3>(3);
-  const ManyRevProblem::State xs = p.from_cartesian(u.days_nd(td[N]), r, v, x[6]);
+  const ManyRevProblem::State xs = p.from_cartesian(t, r, v, m);
   rep.psi = p.terminal_constraints(xs);
   rep.psi_norm = rep.psi.norm();
   rep.claimed_psi_norm = field<double>(j, "constraint_norm", src);
   const Eigen::Vector3d rf(rk[N][0], rk[N][1], rk[N][2]), vf(vk[N][0], vk[N][1], vk[N][2]);
   rep.position_diff_km = (r * u.du_km - rf).norm();
   rep.velocity_diff_kms = (v * u.vu_km_s() - vf).norm();
-  rep.final_mass_kg = u.mass_kg(x[6]);
+  rep.final_mass_kg = u.mass_kg(m);
   rep.claimed_final_mass_kg = mk[N];
-  rep.tof_days = td[N];
+  rep.tof_days = u.time_days(t);
   return rep;
 }
 

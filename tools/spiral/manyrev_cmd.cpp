@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <stdexcept>
 
 namespace sp = spiral::problems;
@@ -84,24 +85,40 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
 }
 
 int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double rtol, double max_psi) {
-  // The adaptive integration's own global error grows with the number of steps
-  // (tens of thousands over a 300-day GTO transfer): a second pass at rtol/100
-  // tells how much of the first pass' psi is the verifier's error. Feasibility
-  // is judged on the tighter pass.
-  const sp::ManyRevVerifyReport r = sp::verify_manyrev_solution(j, path, rtol);
-  const sp::ManyRevVerifyReport t = sp::verify_manyrev_solution(j, path, rtol * 1e-2);
-  fmt::print("verify {}: adaptive RK8(7) in time, Cartesian, the solution's control schedule\n", path);
-  for (const auto* x : {&r, &t})
-    fmt::print("  rtol {:.0e} ({} steps): true psi [{:.3e}, {:.3e}, {:.3e}, {:.3e}, {:.3e}], ||psi|| {:.3e}\n", x->rtol,
-               x->steps, x->psi[0], x->psi[1], x->psi[2], x->psi[3], x->psi[4], x->psi_norm);
-  fmt::print("  solution file: ||psi|| {:.3e}; the two passes differ by {:.3e} (verifier error at rtol {:.0e})\n",
-             r.claimed_psi_norm, (r.psi - t.psi).norm(), r.rtol);
-  fmt::print("  final state differs from the solution's by {:.4f} km, {:.4f} mm/s (rtol {:.0e})\n", t.position_diff_km,
-             t.velocity_diff_kms * 1e6, t.rtol);
-  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg), time of flight {:.4f} days\n", t.final_mass_kg,
-             t.claimed_final_mass_kg, t.tof_days);
-  const bool ok = t.psi_norm <= max_psi;
-  fmt::print("  {} (limit ||psi|| <= {:.1e} at rtol {:.0e})\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_psi, t.rtol);
+  // Adaptive RK8(7), Cartesian, the solution's perturbations and controls
+  // (see sp::VerifyDomain). The integrator's own global error grows with the
+  // number of steps (tens of thousands over a 300-day transfer), so each
+  // domain runs at rtol and at rtol/100: their difference is the verifier's
+  // error. Feasibility is judged in the anomaly domain at rtol/100, the
+  // thesis' check (variable-step re-integration of the transformed
+  // equations); the time-domain re-integration is reported beside it.
+  using D = sp::VerifyDomain;
+  const double tight = rtol * 1e-2;
+  fmt::print("verify {}: adaptive RK8(7), Cartesian, the solution's control schedule\n", path);
+  std::optional<sp::ManyRevVerifyReport> judged;
+  for (const D dom : {D::anomaly, D::time}) {
+    const sp::ManyRevVerifyReport a = sp::verify_manyrev_solution(j, path, rtol, dom);
+    const sp::ManyRevVerifyReport b = sp::verify_manyrev_solution(j, path, tight, dom);
+    fmt::print("  {} domain ({}):\n", sp::to_string(dom),
+               dom == D::anomaly ? "transformed equations in tau, controls over the solution's tau stages"
+                                 : "equations in time, controls over the solution's stage times");
+    for (const auto* x : {&a, &b})
+      fmt::print("    rtol {:.0e} ({} steps): true psi [{:.3e}, {:.3e}, {:.3e}, {:.3e}, {:.3e}], ||psi|| {:.3e}\n",
+                 x->rtol, x->steps, x->psi[0], x->psi[1], x->psi[2], x->psi[3], x->psi[4], x->psi_norm);
+    fmt::print("    the two passes differ by {:.3e} (verifier error at rtol {:.0e}); final state differs from the "
+               "solution's by {:.4f} km, {:.4f} mm/s; final mass {:.4f} kg, time of flight {:.4f} days\n",
+               (a.psi - b.psi).norm(), rtol, b.position_diff_km, b.velocity_diff_kms * 1e6, b.final_mass_kg,
+               b.tof_days);
+    if (dom == D::anomaly) judged = b;
+    else if (b.psi_norm > max_psi)
+      fmt::print("    time domain: ||psi|| {:.1e} above {:.1e} (the clock-fixed schedule is sensitive to phase "
+                 "errors; informational)\n", b.psi_norm, max_psi);
+  }
+  fmt::print("  solution file: ||psi|| {:.3e}, final mass {:.4f} kg\n", judged->claimed_psi_norm,
+             judged->claimed_final_mass_kg);
+  const bool ok = judged->psi_norm <= max_psi;
+  fmt::print("  {} (limit ||psi|| <= {:.1e}, anomaly domain at rtol {:.0e})\n", ok ? "FEASIBLE" : "NOT FEASIBLE",
+             max_psi, tight);
   return ok ? 0 : 1;
 }
 

@@ -169,7 +169,24 @@ bool is_manyrev_solution(const nlohmann::json& j);
 ddp::PhaseTrajectory manyrev_guess_from_json(const nlohmann::json& j, const std::string& source,
                                              const ManyRevProblem& p);
 
+// Two independent re-integrations of a solution's control schedule with the
+// adaptive RK8(7), both in Cartesian coordinates with the solution's
+// perturbations, so independent of the MEE representation and of the
+// fixed-step discretization the solve used:
+//  - anomaly: the Sundman-transformed equations (eq. 4.13) in tau, the
+//    controls held over the solution's tau stages; the thesis' check (sec.
+//    4.2.5, Fig. 4.5, Table 4.5: variable-step re-integration at rtol 1e-11).
+//  - time: the untransformed equations in time, the controls held over the
+//    solution's stage times. Stricter than the thesis: the schedule is then
+//    tied to the clock instead of the orbit position, so a phase error moves
+//    the thrust arcs; for trajectories with many low-perigee thrust arcs this
+//    re-integration is ill-conditioned (its own error decreases slowly with
+//    rtol) and may disagree where the anomaly-domain one agrees.
+enum class VerifyDomain { anomaly, time };
+const char* to_string(VerifyDomain d);
+
 struct ManyRevVerifyReport {
+  VerifyDomain domain = VerifyDomain::anomaly;
   double rtol = 0.0;
   long steps = 0;
   Eigen::Matrix<double, 5, 1> psi;  // true terminal constraints (nondimensional, the solve's units)
@@ -178,12 +195,9 @@ struct ManyRevVerifyReport {
   double position_diff_km = 0.0;   // |r_f(adaptive) - r_f(solution)|
   double velocity_diff_kms = 0.0;
   double final_mass_kg = 0.0, claimed_final_mass_kg = 0.0;
-  double tof_days = 0.0;
+  double tof_days = 0.0;           // of the re-integration (anomaly) or of the solution (time)
 };
-// Re-integrates the solution's control schedule in time (Cartesian, the
-// solution's perturbations) with the adaptive RK8(7) at `rtol`, stage by stage
-// over the solution's stage times, and evaluates the true psi (thesis Fig. 4.5,
-// Table 4.5). Independent of the representation and of the Sundman transition.
-ManyRevVerifyReport verify_manyrev_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-11);
+ManyRevVerifyReport verify_manyrev_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-11,
+                                            VerifyDomain domain = VerifyDomain::anomaly);
 
 }  // namespace spiral::problems
