@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the thesis' chapter-4 tables with the shipped configs: solves each
 # transfer from the ballistic guess, re-verifies it in time (`spiral verify`,
-# adaptive RK8(7) at rtol 1e-11 and 1e-13) and prints one line per case beside
+# adaptive RK8(7) at rtol 1e-11 and 1e-13, anomaly domain) and prints one line per case beside
 # the thesis' figure (Table 4.4, 4.11, 4.12).
 #
 #   tools/bench/reproduce_ch4.sh            MEE24 450.5 rev (two-body, J2, J2+Moon); ~5 min on 2 cores
@@ -52,7 +52,7 @@ for c in "${cases[@]}"; do
   mp=$(sed -E 's/.*propellant ([0-9.]+) kg.*/\1/' <<<"$line")
   tf=$(sed -E 's/.*time of flight ([0-9.]+) days.*/\1/' <<<"$line")
   it=$(sed -E 's/.* ([0-9]+) iterations.*/\1/' <<<"$line")
-  psi=$(grep '^  rtol 1e-13 (' "$out/$name.verify" | sed -E 's/.*\|\|psi\|\| ([0-9.e+-]+).*/\1/')
+  psi=$(grep -m1 '^    rtol 1e-13 (' "$out/$name.verify" | sed -E 's/.*\|\|psi\|\| ([0-9.e+-]+).*/\1/')
   val=$mf
   [ "$kind" = propellant ] && val=$mp
   printf '%-20s %-10s %11s %11s %9s %9s %6s %8.0f %10s\n' "$name" "${kind% *}" "$val" "$fig" "$tf" "$tof" "$it" "$wall" "$psi"
