@@ -2,7 +2,7 @@
 // two cases of the thesis' timing table (Table 4.8):
 //   (a) Cartesian (IJK), true anomaly, two-body   (configs/case_b_500_true_ijk100.toml)
 //   (b) MEE, eccentric anomaly, J2 + Moon          (configs/gto_geo_mee24_j2_moon.toml)
-// For each it prints
+// with one RK8 step per stage, as in the thesis' table. For each it prints
 //   1. STM+STT throughput of ManyRevProblem::transition_derivatives, serial
 //      (no OpenMP region), in us per stage per core, median of repetitions,
 //      and the same sweep with T OpenMP threads;
@@ -165,7 +165,10 @@ Args parse(int argc, char** argv) {
 
 void run_case(const Case& c, const Args& args, double& sink) {
   const std::string path = std::string(SPIRAL_SOURCE_DIR_BENCH) + "/" + c.config;
-  const sp::ManyRevConfig cfg = sp::load_manyrev_config(path);
+  sp::ManyRevConfig cfg = sp::load_manyrev_config(path);
+  // One fixed RK8 step per stage, as in the thesis' Table 4.8 (the shipped
+  // MEE24 configs take two for accuracy; the cost per stage then doubles).
+  cfg.spec.steps_per_stage = 1;
   const sp::ManyRevSpec& base = cfg.spec;
   const int T = args.threads;
   std::string pert;
