@@ -94,6 +94,10 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   };
   setup(cart_);
   setup(mee_);
+  eta_cart_ = cart_;
+  eta_mee_ = mee_;
+  for (auto* pert : {&eta_cart_.perturbations, &eta_mee_.perturbations}) *pert = geo::Perturbations{};
+  eta_cart_.thrust = eta_mee_.thrust = 0.0;
   p_target_ = units_.length_nd(spec_.target_radius_km);
   r_target_ = p_target_;
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
@@ -236,7 +240,7 @@ void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::V
   const double w = -homotopy_ * (thrust_ / c_) * dtau_;
   const double tau = k * dtau_;
   const auto eta_of = [&](const auto& xs, const auto& us) {
-    return spec_.state == StateRep::mee ? sundman_factor(mee_, xs, us, tau) : sundman_factor(cart_, xs, us, tau);
+    return spec_.state == StateRep::mee ? sundman_factor(eta_mee_, xs, us, tau) : sundman_factor(eta_cart_, xs, us, tau);
   };
   if (!derivs) {
     std::array<double, nx> xs;
@@ -667,11 +671,12 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
   rep.rtol = rtol;
   const double atol = rtol * 1e-3;
   if (domain == VerifyDomain::time) {
+    const geo::CartesianSundman& cm = p.cartesian_model();
     geo::CartesianTime model;
-    model.mu = p.mu();
-    model.thrust = p.thrust();
-    model.exhaust_velocity = p.exhaust_velocity();
-    model.perturbations = p.perturbations();
+    model.mu = cm.mu;
+    model.thrust = cm.thrust;
+    model.exhaust_velocity = cm.exhaust_velocity;
+    model.perturbations = cm.perturbations;
     Eigen::Matrix<double, 7, 1> x, x1;
     x << r, v, m;
     for (std::size_t k = 0; k < N; ++k) {
@@ -689,12 +694,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
     t = u.days_nd(td[N]);
   } else {
     // eq. 4.13: dx/dtau = eta [1, v, a, mdot] with the solution's anomaly.
-    geo::CartesianSundman model;
-    model.mu = p.mu();
-    model.thrust = p.thrust();
-    model.exhaust_velocity = p.exhaust_velocity();
-    model.anomaly = spec.anomaly;
-    model.perturbations = p.perturbations();
+    const geo::CartesianSundman& model = p.cartesian_model();
     Eigen::Matrix<double, 8, 1> x, x1;
     x << 0.0, r, v, m;
     for (std::size_t k = 0; k < N; ++k) {

@@ -83,6 +83,9 @@ class ManyRevProblem final : public ddp::Problem {
   [[nodiscard]] double mu() const { return mu_; }
   [[nodiscard]] double thrust() const { return thrust_; }
   [[nodiscard]] double exhaust_velocity() const { return c_; }
+  // The Sundman-transformed Cartesian model of this problem (eq. 4.13): its
+  // constants, anomaly and perturbations, whatever the state representation.
+  [[nodiscard]] const geo::CartesianSundman& cartesian_model() const { return cart_; }
   // Position and velocity (nondimensional) of a state of this representation.
   void cartesian(const State& x, Eigen::Vector3d& r, Eigen::Vector3d& v) const;
   // psi of eq. 4.16b / 4.26a at a state (nondimensional).
@@ -121,6 +124,11 @@ class ManyRevProblem final : public ddp::Problem {
   geo::Perturbations pert_;
   geo::CartesianSundman cart_;
   geo::MeeSundman mee_;
+  // The same models without thrust and perturbations, for the stage cost's
+  // eta(x) = dt/dtau: eta depends on the state alone (eq. 4.2, 4.18), and
+  // these skip the thrust and perturbation terms the full rhs would compute.
+  geo::CartesianSundman eta_cart_;
+  geo::MeeSundman eta_mee_;
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
   double dtau_ = 0.0;
