@@ -60,8 +60,6 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
       if (on) pert += std::string(pert.empty() ? "" : "+") + nm;
     fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s, perturbations: {}\n", s.mass_kg, s.thrust_n, s.isp_s,
                pert.empty() ? "none (two-body)" : pert);
-  }
-  if (!quiet) {
     const double bytes = static_cast<double>(dd::Solver::storage_bytes(problem));
     fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", bytes / 1024.0 / problem.stages(),
                bytes / 1048576.0);
