@@ -662,6 +662,9 @@ TEST_CASE("ddp::Options::validate, to_string and brief_report", "[config][ddp]")
   o.penalty = {1.0, std::nan("")};
   CHECK(o.validate() == "penalty = [1, nan]: entry 1 (nan) must be finite and non-negative");
   o = Options{};
+  o.control_scaling = {1.0, 0.0, 0.1};
+  CHECK(o.validate() == "control_scaling = [1, 0, 0.1]: entry 1 (0) must be finite and positive");
+  o = Options{};
   o.trust_region_min = 0.0;
   CHECK(o.validate() == "trust_region_min = 0: must be finite and positive");
   o = Options{};

@@ -198,6 +198,19 @@ TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)"
   INFO(sum.brief_report());
   REQUIRE(sum.converged());
   CHECK(sum.accepted_iterations == 1);
+  // The same with a scaled trust region (eq. 3.38, D = 0.2 and 5): the one
+  // exact step needs gains mapped correctly out of the D-scaled coordinates.
+  for (double d : {0.2, 5.0}) {
+    Options od = o;
+    od.control_scaling = {d};
+    Trajectory td = toy_guess(p);
+    Solver sd(p, od);
+    const Summary sumd = sd.solve(td);
+    INFO("d = " << d << ": " << sumd.brief_report());
+    REQUIRE(sumd.converged());
+    CHECK(sumd.accepted_iterations == 1);
+    for (int j = 0; j < p.N0; ++j) CHECK(td[0].u(0, j) == Approx(t[0].u(0, j)).margin(1e-8));
+  }
   CHECK(sum.constraint_norm < 1e-10);
   const double w0 = toy_reference_w0(p);
   Eigen::VectorXd v;
@@ -234,6 +247,38 @@ TEST_CASE("two-phase problem with static parameters reaches the known optimum", 
     CHECK(t[1].w[1] == Approx(v[p.N0 + 1]).margin(1e-6));
     for (int j = 0; j < p.N1; ++j) CHECK(t[1].u(0, j) == Approx(v[p.N0 + 2 + j]).margin(1e-6));
   }
+}
+
+TEST_CASE("a scaled control trust region (eq. 3.38, D != I) reaches the same optimum", "[ddp]") {
+  // D shapes the trust region and so the path, never the stationary point.
+  // Also: a scaling of the wrong length is refused when the solver is built.
+  for (double d : {0.2, 5.0}) {
+    TwoPhaseToy p;
+    p.c = 0.8;
+    Options o;
+    o.trust_region_initial = 1.0;
+    o.trust_region_max = 100.0;
+    o.penalty = {10.0};
+    o.feasibility_tolerance = 1e-10;
+    o.optimality_tolerance = 1e-13;
+    o.max_iterations = 300;
+    o.control_scaling = {d};
+    Trajectory t = toy_guess(p);
+    Solver s(p, o);
+    const Summary sum = s.solve(t);
+    INFO("d = " << d << ": " << sum.brief_report());
+    REQUIRE(sum.converged());
+    const double w0 = toy_reference_w0(p);
+    Eigen::VectorXd v;
+    const double jref = toy_inner(p, w0, &v);
+    CHECK(t[0].w[0] == Approx(w0).margin(1e-7));
+    CHECK(sum.objective == Approx(jref).epsilon(1e-8));
+    for (int j = 0; j < p.N0; ++j) CHECK(t[0].u(0, j) == Approx(v[j]).margin(1e-6));
+  }
+  TwoPhaseToy p;
+  Options o;
+  o.control_scaling = {1.0, 2.0};
+  CHECK_THROWS_WITH(Solver(p, o), Catch::Matchers::Contains("control_scaling has 2 entries"));
 }
 
 TEST_CASE("control bounds are honoured in the backward sweep and the forward pass", "[ddp]") {

@@ -47,6 +47,30 @@ TEST_CASE("Earth-Mars 2007 rendezvous reproduces Table 3.1 from a coast guess", 
   CHECK(r.final_mass_kg == Approx(mf).margin(1e-6));
 }
 
+TEST_CASE("Earth-Mars converges to the same optimum with an anisotropic control trust region",
+          "[earth_mars][regression]") {
+  // D = diag(1, 0.9, 1.1) in eq. 3.38 changes every step and feedback gain
+  // (gains are formed in D-scaled coordinates and mapped back); a mistake in
+  // that mapping shows as a stall or a different point. D shapes the path, so
+  // far from I it may end in another local optimum of this problem (measured:
+  // D = 2 I reaches 583.46 kg, D = I / 2 580.84 kg); this D stays on the
+  // path to Table 3.1's.
+  const auto cfg = em_config();
+  const problems::RendezvousProblem p(problems::make_rendezvous_spec(cfg));
+  std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
+  ddp::Trajectory t = ddp::make_trajectory(p, u, w);
+  ddp::Options o = cfg.solver;
+  o.control_scaling = {1.0, 0.9, 1.1};
+  ddp::Solver s(p, o);
+  const ddp::Summary sum = s.solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  const double mf = t[0].x(6, p.spec().stages) * p.spec().mass_kg;
+  CHECK(mf == Approx(603.29).margin(0.3));
+  const double lam[6] = {0.4326, -1.0663, -0.2380, 0.0727, 1.7121, 0.1064};
+  for (int i = 0; i < 6; ++i) CHECK(t[0].lambda[i] == Approx(lam[i]).margin(6e-4));
+}
+
 TEST_CASE("Earth-Mars with 400 stages converges from a coast guess and keeps more mass than 40",
           "[earth_mars][regression]") {
   // Issue 2, item 2. The finer control mesh can only do better than 40

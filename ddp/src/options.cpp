@@ -67,6 +67,10 @@ std::string Options::validate() const {
                                       : "entry " + std::to_string(i) + " (" + num(penalty[i]) +
                                             ") must be") +
                      " finite and non-negative");
+  for (std::size_t i = 0; i < control_scaling.size(); ++i)
+    if (!(control_scaling[i] > 0.0) || !std::isfinite(control_scaling[i]))
+      return bad("control_scaling", penalty_text(control_scaling),
+                 "entry " + std::to_string(i) + " (" + num(control_scaling[i]) + ") must be finite and positive");
   if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: all)");
   if (!(max_feedback_gain >= 0.0) || !std::isfinite(max_feedback_gain))
     return bad("max_feedback_gain", num(max_feedback_gain), "must be finite and non-negative");

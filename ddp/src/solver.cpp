@@ -79,7 +79,8 @@ struct BlockElimination {
 
 // Eliminates the leading nb variables b of the model (g, H) over [b; r] by
 // minimizing (or maximizing, for multipliers: eq. 3.33) within the trust
-// region ||b|| <= delta and the box lower <= b <= upper; writes the gains and the
+// region ||D b|| <= delta (D = diag(scaling), identity when scaling is null;
+// eq. 3.38) and the box lower <= b <= upper; writes the gains and the
 // model over r alone (eq. 3.27, 3.35, 3.37) and adds the expected reduction
 // of the step (eq. 3.27a, 3.35a, 3.37a). Returns false on numerical failure.
 // Scratch storage of eliminate_block, sized on first use and reused: the
@@ -91,8 +92,8 @@ struct EliminationWorkspace {
 };
 
 bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
-                     double delta, double max_gain, BlockElimination& out, Quadratic& rest, Reduction& er,
-                     EliminationWorkspace& ws) {
+                     const VectorXd* scaling, double delta, double max_gain, BlockElimination& out, Quadratic& rest,
+                     Reduction& er, EliminationWorkspace& ws) {
   const int n = static_cast<int>(in.g.size());
   const int nr = n - nb;
   if (nb == 0) {
@@ -107,7 +108,7 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   if (!gb.allFinite() || !Hbb.allFinite()) return false;
   ws.gs = sgn * gb;
   ws.Hbs = sgn * Hbb;
-  ws.d.setOnes(nb);
+  if (scaling) ws.d = *scaling; else ws.d.setOnes(nb);
   if (lower) ws.lo = *lower; else ws.lo.setConstant(nb, -std::numeric_limits<double>::infinity());
   if (upper) ws.hi = *upper; else ws.hi.setConstant(nb, std::numeric_limits<double>::infinity());
 
@@ -124,10 +125,14 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   if (nf > 0 && nr > 0) {
     ws.S.resize(nf, nf);
     ws.R.resize(nf, nr);
+    // Gains in the trust region's coordinates b~ = D b, where the shift is
+    // nu I and the curvature floors below are stated: S~ = D^-1 (H + nu D^2) D^-1,
+    // R~ = D^-1 R, and K = D^-1 K~.
     for (int a = 0; a < nf; ++a) {
-      for (int b = 0; b < nf; ++b) ws.S(a, b) = ws.Hbs(free_idx[a], free_idx[b]);
+      const double da = ws.d[free_idx[a]];
+      for (int b = 0; b < nf; ++b) ws.S(a, b) = ws.Hbs(free_idx[a], free_idx[b]) / (da * ws.d[free_idx[b]]);
       ws.S(a, a) += tr.nu;
-      ws.R.row(a) = -sgn * Hbr.row(free_idx[a]);
+      ws.R.row(a) = (-sgn / da) * Hbr.row(free_idx[a]);
     }
     ws.Kf.resize(nf, nr);
     // Curvature below |g_f| / Delta is raised to it for the gains: a direction
@@ -137,11 +142,11 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
     // Curvature below ||J_ur|| / max_gain is raised likewise, which bounds
     // every gain by max_gain (Options::max_feedback_gain).
     double gf2 = 0.0;
-    for (int a = 0; a < nf; ++a) gf2 += gb[free_idx[a]] * gb[free_idx[a]];
+    for (int a = 0; a < nf; ++a) gf2 += std::pow(gb[free_idx[a]] / ws.d[free_idx[a]], 2);
     double min_curvature = std::sqrt(gf2) / delta;
     if (max_gain > 0.0) min_curvature = std::max(min_curvature, ws.R.norm() / max_gain);
     solve_gains(ws.S, ws.R, min_curvature, ws.Kf);
-    for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = ws.Kf.row(a);
+    for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = ws.Kf.row(a) / ws.d[free_idx[a]];
   }
 
   // Substitute b = A + K r into the model (eq. 3.27b-j in block form). The
@@ -153,7 +158,7 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   const auto gr = in.g.tail(nr);
   const auto Hrr = in.H.bottomRightCorner(nr, nr);
   ws.Hs = Hbb;
-  for (int a = 0; a < nf; ++a) ws.Hs(free_idx[a], free_idx[a]) += sgn * tr.nu;
+  for (int a = 0; a < nf; ++a) ws.Hs(free_idx[a], free_idx[a]) += sgn * tr.nu * ws.d[free_idx[a]] * ws.d[free_idx[a]];
   ws.HbbA.noalias() = Hbb * out.A;
   ws.HsA.noalias() = ws.Hs * out.A;
   ws.HsA += gb;
@@ -235,6 +240,7 @@ struct Solver::Impl {
     MatrixXd fb;    // nu x (nr N): feedback [B_k C_k D_k] on [dx, dw, dlambda] (eq. 3.15)
     MatrixXd ulo, uhi;  // control bounds, nu x N
     VectorXd wlo, whi;
+    VectorXd uscale;     // trust-region scaling D of the controls (eq. 3.38); empty: identity
     MatrixXd Lg;    // nz x N stage-cost gradients (if any)
     MatrixXd LH;    // nz x (nz N) stage-cost Hessians (if any)
     bool stage_cost = false;
@@ -286,6 +292,16 @@ struct Solver::Impl {
       P.wlo.resize(d.nw);
       P.whi.resize(d.nw);
       prob.parameter_bounds(i, P.wlo, P.whi);
+      if (!opt.control_scaling.empty()) {
+        if (opt.control_scaling.size() == 1)
+          P.uscale.setConstant(d.nu, opt.control_scaling[0]);
+        else if (static_cast<int>(opt.control_scaling.size()) == d.nu)
+          P.uscale = Eigen::Map<const VectorXd>(opt.control_scaling.data(), d.nu);
+        else
+          throw std::invalid_argument("control_scaling has " + std::to_string(opt.control_scaling.size()) +
+                                      " entries; phase " + std::to_string(i) + " has " + std::to_string(d.nu) +
+                                      " controls (give 1 or " + std::to_string(d.nu) + ")");
+      }
       P.stage_cost = prob.has_stage_cost(i);
       if (P.stage_cost) {
         P.Lg.setZero(P.nz, N);
@@ -431,6 +447,7 @@ struct Solver::Impl {
       G.block(nx + nw, nz, nc, nc).setIdentity();
       VectorXd lo(nu), hi(nu);
       BlockElimination el;
+      const VectorXd* uscale = P.uscale.size() > 0 ? &P.uscale : nullptr;
       for (int k = P.d.stages - 1; k >= 0; --k) {
         const auto stm = P.stm.middleCols(static_cast<Eigen::Index>(k) * nz, nz);
         // Lifted Jacobian of r' = [f(z), w, lambda] with respect to q = [u, x, w, lambda].
@@ -461,7 +478,7 @@ struct Solver::Impl {
         hi = P.uhi.col(k) - a.u.col(k);
         lo = lo.cwiseMin(0.0);
         hi = hi.cwiseMax(0.0);
-        if (!eliminate_block(Q, nu, false, &lo, &hi, delta, opt.max_feedback_gain, el, V, er, ews)) return false;
+        if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, el, V, er, ews)) return false;
         P.ff.col(k) = el.A;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
       }
@@ -516,7 +533,7 @@ struct Solver::Impl {
           const double mm = 2.0 * sigma[static_cast<std::size_t>(i)].cwiseProduct(P.psi.value).norm();
           dl = std::min(dl, std::max(opt.multiplier_step_cap * mm, opt.trust_region_min));
         }
-        if (!eliminate_block(S, nc, true, nullptr, nullptr, dl, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
+        if (!eliminate_block(S, nc, true, nullptr, nullptr, nullptr, dl, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -525,7 +542,7 @@ struct Solver::Impl {
       }
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
-      if (!eliminate_block(R1, nw, false, &wlo, &whi, delta, opt.max_feedback_gain, P.par, V, er, ews)) return false;
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, nullptr, delta, opt.max_feedback_gain, P.par, V, er, ews)) return false;
       if (nw == 0) {
         P.par.A.resize(0);
         P.par.K.resize(0, nprev);

@@ -516,6 +516,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.trust_region_kappa = s.number_or("trust_region_kappa", o.trust_region_kappa);
   o.trust_region_epsilon = s.number_or("trust_region_epsilon", o.trust_region_epsilon);
   if (auto p = s.optional_number_or_numbers("penalty")) o.penalty = std::move(*p);
+  if (auto c = s.optional_number_or_numbers("control_scaling")) o.control_scaling = std::move(*c);
   o.threads = s.integer_or("threads", o.threads);
   o.update_multipliers = s.boolean_or("update_multipliers", o.update_multipliers);
   o.max_stall_iterations = s.integer_or("max_stall_iterations", o.max_stall_iterations);

@@ -29,6 +29,12 @@ struct Options {
   // Penalty matrix Sigma (eq. 3.8), diagonal; one entry per constraint, or one
   // entry used for all. Held constant over the iterations (sec. 3.4).
   std::vector<double> penalty = {1.0};
+  // Trust-region scaling D = diag(control_scaling) of the stage controls
+  // (eq. 3.38: ||D du|| <= Delta); one entry per control or one for all;
+  // empty is the identity. The thesis scales the throttle by its maximum and
+  // the steering angles by 1/pi (eq. 7.7) so that the angles may take
+  // larger steps.
+  std::vector<double> control_scaling;
   int threads = 0;                        // OpenMP threads for the STM sweep; 0: all
   bool update_multipliers = true;         // eq. 3.33
   // Trust radius of the multiplier step (eq. 3.33, TRQP(-J_l, -J_ll, D) of
