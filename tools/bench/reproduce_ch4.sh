@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Reproduces the thesis' chapter-4 tables with the shipped configs: solves each
-# transfer from the ballistic guess, re-verifies it in time (`spiral verify`,
+# transfer from the config's first iterate, re-verifies it in time (`spiral verify`,
 # adaptive RK8(7) at rtol 1e-11 and 1e-13, anomaly domain) and prints one line per case beside
 # the thesis' figure (Table 4.4, 4.11, 4.12).
 #
-#   tools/bench/reproduce_ch4.sh            MEE24 450.5 rev (two-body, J2, J2+Moon); ~5 min on 2 cores
+#   tools/bench/reproduce_ch4.sh            MEE24 450.5 rev (two-body, J2, J2+Moon); ~15 min on 2 cores
 #   tools/bench/reproduce_ch4.sh caseb      + Case B, 500 rev Cartesian (~20 min)
 #   tools/bench/reproduce_ch4.sh all        + MEE24 1000.5 rev and MEE100 450.5 rev (~1 h more)
 #
