@@ -514,6 +514,9 @@ max_stall_iterations = 7
 
   CHECK(parse_rendezvous_config(kBase + "\n[solver]\npenalty = 10\n", "t").solver.penalty ==
         std::vector<double>{10.0});
+  CHECK(parse_rendezvous_config(kBase + "\n[solver]\ncontrol_scaling = [1, 0.1, 0.1]\n", "t").solver.control_scaling ==
+        std::vector<double>{1.0, 0.1, 0.1});
+  CHECK(parse_rendezvous_config(kBase, "t").solver.control_scaling.empty());
 
   SECTION("Options::validate messages land on the key, with the value as written") {
     CHECK(message_of(kBase + "\n[solver]\nmax_iterations = 0\n") ==
@@ -531,6 +534,9 @@ max_stall_iterations = 7
           "config error: solver.penalty = -2: must be finite and non-negative");
     CHECK(message_of(kBase + "\n[solver]\npenalty = []\n") ==
           "config error: solver.penalty = []: must have at least one entry");
+    CHECK(message_of(kBase + "\n[solver]\ncontrol_scaling = [1.0, 0.0, 0.1]\n") ==
+          "config error: solver.control_scaling = [1.0, 0.0, 0.1]: entry 1 (0) must be finite and "
+          "positive");
     CHECK(message_of(kBase + "\n[solver]\nthreads = -1\n") ==
           "config error: solver.threads = -1: must be non-negative (0: all)");
     CHECK(message_of(kBase + "\n[solver]\nmax_stall_iterations = 0\n") ==
