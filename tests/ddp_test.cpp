@@ -220,9 +220,15 @@ TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)"
 }
 
 TEST_CASE("two-phase problem with static parameters reaches the known optimum", "[ddp]") {
-  for (double c : {0.0, 0.8}) {
+  // Also with a scaled control trust region (eq. 3.38, D = 0.2 and 5): D
+  // shapes the trust region and so the path, never the stationary point.
+  struct Case {
+    double c;
+    std::vector<double> scaling;
+  };
+  for (const Case& cs : {Case{0.0, {}}, Case{0.8, {}}, Case{0.8, {0.2}}, Case{0.8, {5.0}}}) {
     TwoPhaseToy p;
-    p.c = c;
+    p.c = cs.c;
     Options o;
     o.trust_region_initial = 1.0;
     o.trust_region_max = 100.0;
@@ -230,10 +236,11 @@ TEST_CASE("two-phase problem with static parameters reaches the known optimum", 
     o.feasibility_tolerance = 1e-10;
     o.optimality_tolerance = 1e-13;
     o.max_iterations = 300;
+    o.control_scaling = cs.scaling;
     Trajectory t = toy_guess(p);
     Solver s(p, o);
     const Summary sum = s.solve(t);
-    INFO("c = " << c << ": " << sum.brief_report());
+    INFO("c = " << cs.c << ", D = " << (cs.scaling.empty() ? 1.0 : cs.scaling[0]) << ": " << sum.brief_report());
     REQUIRE(sum.converged());
     const double w0 = toy_reference_w0(p);
     Eigen::VectorXd v;
@@ -249,32 +256,7 @@ TEST_CASE("two-phase problem with static parameters reaches the known optimum", 
   }
 }
 
-TEST_CASE("a scaled control trust region (eq. 3.38, D != I) reaches the same optimum", "[ddp]") {
-  // D shapes the trust region and so the path, never the stationary point.
-  // Also: a scaling of the wrong length is refused when the solver is built.
-  for (double d : {0.2, 5.0}) {
-    TwoPhaseToy p;
-    p.c = 0.8;
-    Options o;
-    o.trust_region_initial = 1.0;
-    o.trust_region_max = 100.0;
-    o.penalty = {10.0};
-    o.feasibility_tolerance = 1e-10;
-    o.optimality_tolerance = 1e-13;
-    o.max_iterations = 300;
-    o.control_scaling = {d};
-    Trajectory t = toy_guess(p);
-    Solver s(p, o);
-    const Summary sum = s.solve(t);
-    INFO("d = " << d << ": " << sum.brief_report());
-    REQUIRE(sum.converged());
-    const double w0 = toy_reference_w0(p);
-    Eigen::VectorXd v;
-    const double jref = toy_inner(p, w0, &v);
-    CHECK(t[0].w[0] == Approx(w0).margin(1e-7));
-    CHECK(sum.objective == Approx(jref).epsilon(1e-8));
-    for (int j = 0; j < p.N0; ++j) CHECK(t[0].u(0, j) == Approx(v[j]).margin(1e-6));
-  }
+TEST_CASE("a control scaling of the wrong length is refused when the solver is built", "[ddp]") {
   TwoPhaseToy p;
   Options o;
   o.control_scaling = {1.0, 2.0};
