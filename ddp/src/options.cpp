@@ -27,7 +27,7 @@ std::string bad(const char* name, const std::string& value, const std::string& r
   return std::string(name) + " = " + value + ": " + reason;
 }
 
-std::string penalty_text(const std::vector<double>& p) {
+std::string list_text(const std::vector<double>& p) {
   std::string s = "[";
   for (std::size_t i = 0; i < p.size(); ++i) {
     if (i) s += ", ";
@@ -62,14 +62,14 @@ std::string Options::validate() const {
   if (penalty.empty()) return bad("penalty", "[]", "must have at least one entry");
   for (std::size_t i = 0; i < penalty.size(); ++i)
     if (!std::isfinite(penalty[i]) || penalty[i] < 0.0)
-      return bad("penalty", penalty.size() == 1 ? num(penalty[0]) : penalty_text(penalty),
+      return bad("penalty", penalty.size() == 1 ? num(penalty[0]) : list_text(penalty),
                  (penalty.size() == 1 ? std::string("must be")
                                       : "entry " + std::to_string(i) + " (" + num(penalty[i]) +
                                             ") must be") +
                      " finite and non-negative");
   for (std::size_t i = 0; i < control_scaling.size(); ++i)
     if (!(control_scaling[i] > 0.0) || !std::isfinite(control_scaling[i]))
-      return bad("control_scaling", penalty_text(control_scaling),
+      return bad("control_scaling", list_text(control_scaling),
                  "entry " + std::to_string(i) + " (" + num(control_scaling[i]) + ") must be finite and positive");
   if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: all)");
   if (!(max_feedback_gain >= 0.0) || !std::isfinite(max_feedback_gain))

@@ -142,7 +142,10 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
     // Curvature below ||J_ur|| / max_gain is raised likewise, which bounds
     // every gain by max_gain (Options::max_feedback_gain).
     double gf2 = 0.0;
-    for (int a = 0; a < nf; ++a) gf2 += std::pow(gb[free_idx[a]] / ws.d[free_idx[a]], 2);
+    for (int a = 0; a < nf; ++a) {
+      const double ga = gb[free_idx[a]] / ws.d[free_idx[a]];
+      gf2 += ga * ga;
+    }
     double min_curvature = std::sqrt(gf2) / delta;
     if (max_gain > 0.0) min_curvature = std::max(min_curvature, ws.R.norm() / max_gain);
     solve_gains(ws.S, ws.R, min_curvature, ws.Kf);
