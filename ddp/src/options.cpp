@@ -67,6 +67,17 @@ std::string Options::validate() const {
                                       : "entry " + std::to_string(i) + " (" + num(penalty[i]) +
                                             ") must be") +
                      " finite and non-negative");
+  if (!(penalty_growth >= 1.0) || !std::isfinite(penalty_growth))
+    return bad("penalty_growth", num(penalty_growth), "must be finite and at least 1 (1: constant penalty)");
+  for (double p : penalty)
+    if (!(penalty_max >= p) || !std::isfinite(penalty_max))
+      return bad("penalty_max", num(penalty_max), "must be finite and at least every penalty entry (" + num(p) + ")");
+  if (!(penalty_decrease > 0.0 && penalty_decrease < 1.0))
+    return bad("penalty_decrease", num(penalty_decrease), "must be in (0, 1)");
+  if (penalty_check_iterations < 1)
+    return bad("penalty_check_iterations", num(penalty_check_iterations), "must be at least 1");
+  if (infeasibility_checks < 1)
+    return bad("infeasibility_checks", num(infeasibility_checks), "must be at least 1");
   for (std::size_t i = 0; i < control_scaling.size(); ++i)
     if (!(control_scaling[i] > 0.0) || !std::isfinite(control_scaling[i]))
       return bad("control_scaling", list_text(control_scaling),
@@ -92,6 +103,7 @@ const char* to_string(Termination t) {
     case Termination::TimeLimit: return "time_limit";
     case Termination::Stalled: return "stalled";
     case Termination::NumericalFailure: return "numerical_failure";
+    case Termination::LocallyInfeasible: return "locally_infeasible";
   }
   return "unknown";
 }

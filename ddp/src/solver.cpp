@@ -246,6 +246,7 @@ struct Solver::Impl {
     VectorXd uscale;     // trust-region scaling D of the controls (eq. 3.38); empty: identity
     MatrixXd Lg;    // nz x N stage-cost gradients (if any)
     MatrixXd LH;    // nz x (nz N) stage-cost Hessians (if any)
+    MatrixXd vx;    // nx x N: V_x at x_{k+1} of the last backward sweep (for orient_idle_controls)
     bool stage_cost = false;
     // Inter-phase gains (eq. 3.33, 3.36): dlambda = A_l + K_l [dw, prev]; dw = A_w + K_w prev.
     BlockElimination lam, par;
@@ -289,6 +290,7 @@ struct Solver::Impl {
       P.stt.setZero(P.nz, d.nx * P.nz * N);
       P.ff.setZero(d.nu, N);
       P.fb.setZero(d.nu, P.nr * N);
+      P.vx.setZero(d.nx, N);
       P.ulo.resize(d.nu, N);
       P.uhi.resize(d.nu, N);
       for (int k = 0; k < N; ++k) prob.control_bounds(i, k, P.ulo.col(k), P.uhi.col(k));
@@ -453,6 +455,7 @@ struct Solver::Impl {
       const VectorXd* uscale = P.uscale.size() > 0 ? &P.uscale : nullptr;
       for (int k = P.d.stages - 1; k >= 0; --k) {
         const auto stm = P.stm.middleCols(static_cast<Eigen::Index>(k) * nz, nz);
+        P.vx.col(k) = V.g.head(nx);  // V_x at x_{k+1}
         // Lifted Jacobian of r' = [f(z), w, lambda] with respect to q = [u, x, w, lambda].
         G.block(0, 0, nx, nu) = stm.middleCols(nx, nu);
         G.block(0, nu, nx, nx) = stm.leftCols(nx);
@@ -600,8 +603,9 @@ struct Solver::Impl {
         uk = a.u.col(k) + P.ff.col(k);
         uk.noalias() += P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) * rr;
         uk = uk.cwiseMax(P.ulo.col(k)).cwiseMin(P.uhi.col(k));
-        b.u.col(k) = uk;
         xk = b.x.col(k);
+        prob.orient_idle_controls(i, k, xk, b.w, P.vx.col(k), uk);
+        b.u.col(k) = uk;
         prob.transition(i, k, xk, uk, b.w, b.x.col(k + 1));
         if (!b.x.col(k + 1).allFinite()) return false;
       }
@@ -636,6 +640,7 @@ struct Solver::Impl {
       sum.constraint_norm = cur.cnorm;
       sum.multipliers.clear();
       for (const auto& a : traj) sum.multipliers.push_back(a.lambda);
+      sum.penalty = max_penalty();
       sum.total_seconds = seconds_since(t0);
       if (obs) obs->on_finish(sum);
       return sum;
@@ -646,6 +651,9 @@ struct Solver::Impl {
     double delta = opt.trust_region_initial;
     bool need_stm = true;
     int stall = 0;
+    // Penalty update (Options::penalty_growth): ||psi|| at the last check.
+    double check_cnorm = cur.cnorm;
+    int since_check = 0, checks_at_max = 0;
     for (int it = 1; it <= opt.max_iterations; ++it) {
       if (opt.time_limit_s > 0 && seconds_since(t0) > opt.time_limit_s)
         return finish(Termination::TimeLimit, "time limit reached");
@@ -668,6 +676,7 @@ struct Solver::Impl {
       info.objective = cur.objective;
       info.constraint_norm = cur.cnorm;
       info.trust_region = delta;
+      info.penalty = max_penalty();
       if (!bok) {
         info.seconds = seconds_since(t0);
         if (obs) obs->on_iteration(info);
@@ -725,6 +734,22 @@ struct Solver::Impl {
         ++sum.accepted_iterations;
         stall = 0;
         delta = std::min((1.0 + opt.trust_region_kappa) * delta, opt.trust_region_max);
+        if (opt.penalty_growth > 1.0 && ++since_check >= opt.penalty_check_iterations) {
+          since_check = 0;
+          if (cur.cnorm > opt.feasibility_tolerance && cur.cnorm > opt.penalty_decrease * check_cnorm) {
+            if (raise_penalty()) {
+              ++sum.penalty_updates;
+              checks_at_max = 0;
+            } else if (max_penalty() >= opt.penalty_max && ++checks_at_max >= opt.infeasibility_checks) {
+              return finish(Termination::LocallyInfeasible,
+                            "||psi|| stopped decreasing at the largest penalty: the constraints look locally "
+                            "infeasible (e.g. a time of flight too short for the thrust)");
+            }
+          } else {
+            checks_at_max = 0;
+          }
+          check_cnorm = cur.cnorm;
+        }
       } else {
         if (delta <= opt.trust_region_min && ++stall >= opt.max_stall_iterations)
           return finish(Termination::Stalled, "no acceptable step at the minimum trust-region radius");
@@ -734,11 +759,33 @@ struct Solver::Impl {
     return finish(Termination::IterationLimit, "iteration limit reached");
   }
 
+  double max_penalty() const {
+    double m = 0.0;
+    for (const auto& s : sigma)
+      if (s.size() > 0) m = std::max(m, s.maxCoeff());
+    return m;
+  }
+
+  // Sigma <- min(penalty_growth Sigma, penalty_max); false if every entry was
+  // at the maximum already. The cost of the nominal is re-evaluated with the
+  // new Sigma before the next backward sweep (need_stm is set on acceptance).
+  bool raise_penalty() {
+    bool raised = false;
+    for (auto& s : sigma)
+      for (Eigen::Index c = 0; c < s.size(); ++c) {
+        const double v = std::min(s[c] * opt.penalty_growth, opt.penalty_max);
+        raised = raised || v > s[c];
+        s[c] = v;
+      }
+    return raised;
+  }
+
   std::size_t storage_bytes() const {
     std::size_t b = 0;
     for (const auto& P : ph) {
       b += sizeof(double) * static_cast<std::size_t>(P.stm.size() + P.stt.size() + P.ff.size() + P.fb.size() +
-                                                     P.ulo.size() + P.uhi.size() + P.Lg.size() + P.LH.size());
+                                                     P.ulo.size() + P.uhi.size() + P.Lg.size() + P.LH.size() +
+                                                     P.vx.size());
     }
     return b;
   }
@@ -749,14 +796,14 @@ Solver::~Solver() = default;
 Summary Solver::solve(Trajectory& traj, Observer* observer) { return impl_->solve(traj, observer); }
 std::size_t Solver::storage_bytes() const { return impl_->storage_bytes(); }
 std::size_t Solver::storage_bytes(const Problem& problem) {
-  // Mirrors the allocations of Impl's constructor (stm, stt, ff, fb, ulo, uhi, Lg, LH).
+  // Mirrors the allocations of Impl's constructor (stm, stt, ff, fb, vx, ulo, uhi, Lg, LH).
   std::size_t b = 0;
   for (int i = 0; i < problem.num_phases(); ++i) {
     const PhaseDims d = problem.dims(i);
     const std::size_t nz = static_cast<std::size_t>(d.nz()), nx = static_cast<std::size_t>(d.nx),
                       nu = static_cast<std::size_t>(d.nu), nr = static_cast<std::size_t>(d.nx + d.nw + d.nc),
                       N = static_cast<std::size_t>(d.stages);
-    std::size_t per = nx * nz + nz * nx * nz + nu + nu * nr + 2 * nu;
+    std::size_t per = nx * nz + nz * nx * nz + nu + nu * nr + nx + 2 * nu;
     if (problem.has_stage_cost(i)) per += nz + nz * nz;
     b += sizeof(double) * per * N;
   }
@@ -788,6 +835,11 @@ void TablePrinter::on_iteration(const IterationInfo& r) {
                   "exp.red.", "rho", "radius", "time[s]");
     os_ << buf;
   }
+  if (rows_ > 0 && r.penalty != last_penalty_) {
+    std::snprintf(buf, sizeof buf, "      penalty raised to %.1e (||psi|| fell too slowly)\n", r.penalty);
+    os_ << buf;
+  }
+  last_penalty_ = r.penalty;
   ++rows_;
   std::snprintf(buf, sizeof buf, "%5d %16.9e %16.9e %10.3e %11.3e %10.3e %9.2e %9.3f%s\n", r.iteration, r.cost,
                 r.objective, r.constraint_norm, r.expected_reduction, r.ratio, r.trust_region, r.seconds,

@@ -517,6 +517,11 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.trust_region_epsilon = s.number_or("trust_region_epsilon", o.trust_region_epsilon);
   if (auto p = s.optional_number_or_numbers("penalty")) o.penalty = std::move(*p);
   if (auto c = s.optional_number_or_numbers("control_scaling")) o.control_scaling = std::move(*c);
+  o.penalty_growth = s.number_or("penalty_growth", o.penalty_growth);
+  o.penalty_max = s.number_or("penalty_max", o.penalty_max);
+  o.penalty_decrease = s.number_or("penalty_decrease", o.penalty_decrease);
+  o.penalty_check_iterations = s.integer_or("penalty_check_iterations", o.penalty_check_iterations);
+  o.infeasibility_checks = s.integer_or("infeasibility_checks", o.infeasibility_checks);
   o.threads = s.integer_or("threads", o.threads);
   o.update_multipliers = s.boolean_or("update_multipliers", o.update_multipliers);
   o.max_stall_iterations = s.integer_or("max_stall_iterations", o.max_stall_iterations);

@@ -1,4 +1,5 @@
 #include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/steering.hpp>
 #include <spiral/problems/dual2.hpp>
 #include <spiral/problems/rk8.hpp>
 #include <spiral/problems/solution_io.hpp>
@@ -300,6 +301,13 @@ ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& e
   sum.backward_seconds = backward;
   sum.forward_seconds = forward;
   return sum;
+}
+
+bool ManyRevProblem::orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                                          const Eigen::Ref<const ddp::VectorXd>& vx_next,
+                                          Eigen::Ref<ddp::VectorXd> u) const {
+  if (spec_.state == StateRep::mee) return orient_coasting_steering(mee_, x, w, k * dtau_, dtau_, vx_next, u);
+  return orient_coasting_steering(cart_, x, w, k * dtau_, dtau_, vx_next, u);
 }
 
 void ManyRevProblem::control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const {

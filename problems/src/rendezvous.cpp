@@ -1,6 +1,7 @@
 #include <spiral/problems/rendezvous.hpp>
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/rk8.hpp>
+#include <spiral/problems/steering.hpp>
 
 #include <stdexcept>
 
@@ -95,6 +96,12 @@ void RendezvousProblem::control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, E
   // Throttle in [0, 1] (sec. 2.1, sec. 6); the RSW angles are left unbounded (sec. 2.1.2).
   lo << 0.0, -std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity();
   hi << 1.0, std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity();
+}
+
+bool RendezvousProblem::orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                                             const Eigen::Ref<const ddp::VectorXd>& vx_next,
+                                             Eigen::Ref<ddp::VectorXd> u) const {
+  return orient_coasting_steering(model_, x, w, k * h_, h_, vx_next, u);
 }
 
 }  // namespace spiral::problems

@@ -1,5 +1,6 @@
 // Variable-date heliocentric rendezvous (thesis sec. 3.9.1, eq. 3.47-3.50).
 #include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/problems/steering.hpp>
 #include <spiral/problems/rk8.hpp>
 
 #include <cctype>
@@ -212,6 +213,12 @@ RendezvousSpec VariableTimeRendezvousProblem::fixed_spec(const ddp::VectorXd& w)
   s.departure_body = spec_.departure_body;
   s.arrival_body = spec_.arrival_body;
   return s;
+}
+
+bool VariableTimeRendezvousProblem::orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                                                         const Eigen::Ref<const ddp::VectorXd>& vx_next,
+                                                         Eigen::Ref<ddp::VectorXd> u) const {
+  return orient_coasting_steering(model_, x, w, static_cast<double>(k), 1.0, vx_next, u);
 }
 
 }  // namespace spiral::problems

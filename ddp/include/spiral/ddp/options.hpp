@@ -29,6 +29,23 @@ struct Options {
   // Penalty matrix Sigma (eq. 3.8), diagonal; one entry per constraint, or one
   // entry used for all. Held constant over the iterations (sec. 3.4).
   std::vector<double> penalty = {1.0};
+  // Penalty update, as the method of multipliers does between its outer
+  // iterations (Bertsekas 1982, sec. 2.2; Conn, Gould & Toint's LANCELOT):
+  // every penalty_check_iterations accepted iterations, if ||psi|| is above the
+  // feasibility tolerance and has not fallen below penalty_decrease times its
+  // value at the previous check, every entry of Sigma is multiplied by
+  // penalty_growth, up to penalty_max. penalty_growth = 1 holds Sigma
+  // constant, as the thesis does (sec. 3.4). Why: with Sigma too small for
+  // the problem's scaling the multipliers grow for hundreds of iterations
+  // while ||psi|| stalls; with it too large the first steps are tiny.
+  double penalty_growth = 10.0;
+  double penalty_max = 1e6;
+  double penalty_decrease = 0.5;
+  int penalty_check_iterations = 25;
+  // Local infeasibility: this many consecutive checks without that decrease
+  // while Sigma is at penalty_max end the solve (Termination::LocallyInfeasible):
+  // the iterate is then near a stationary point of the constraint violation.
+  int infeasibility_checks = 2;
   // Trust-region scaling D = diag(control_scaling) of the stage controls
   // (eq. 3.38: ||D du|| <= Delta); one entry per control or one for all;
   // empty is the identity. The thesis scales the throttle by its maximum and
@@ -59,7 +76,7 @@ struct Options {
   [[nodiscard]] std::string validate() const;
 };
 
-enum class Termination { Converged, IterationLimit, TimeLimit, Stalled, NumericalFailure };
+enum class Termination { Converged, IterationLimit, TimeLimit, Stalled, NumericalFailure, LocallyInfeasible };
 const char* to_string(Termination t);
 
 struct IterationInfo {
@@ -70,6 +87,7 @@ struct IterationInfo {
   double expected_reduction = 0.0;
   double ratio = 0.0;           // rho (eq. 3.39)
   double trust_region = 0.0;    // Delta
+  double penalty = 0.0;         // largest entry of Sigma
   bool accepted = false;
   double seconds = 0.0;         // since the start of the solve
 };
@@ -83,6 +101,8 @@ struct Summary {
   double cost = 0.0;
   double constraint_norm = 0.0;
   std::vector<Eigen::VectorXd> multipliers;  // lambda_i per phase
+  double penalty = 0.0;           // largest entry of Sigma at the end
+  int penalty_updates = 0;        // times Sigma was raised
   double total_seconds = 0.0;
   double stm_seconds = 0.0;       // STM/STT sweeps
   double backward_seconds = 0.0;  // backward sweeps

@@ -95,6 +95,19 @@ class Problem {
   virtual void phase_objective(int phase, const VectorXd& y, ScalarExpansion& out, bool derivs) const = 0;
   virtual void phase_constraints(int phase, const VectorXd& y, VectorExpansion& out, bool derivs) const = 0;
 
+  // Controls that have no effect on stage k's transition at u (the steering
+  // angles of a coasting stage) get no gradient, so the solver would never
+  // move them, yet they can decide whether the other controls (the throttle)
+  // have a descent direction. The forward pass offers every trial control
+  // here, with x the trial state x_k and vx_next the gradient V_x of the
+  // nominal's cost-to-go at x_{k+1} (eq. 3.17b); a problem may set such idle
+  // controls, leaving the transition and the stage cost unchanged, and
+  // returns true if it did. Default: no change.
+  virtual bool orient_idle_controls(int phase, int k, const VectorXd& x, const VectorXd& w,
+                                    const Eigen::Ref<const VectorXd>& vx_next, Eigen::Ref<VectorXd> u) const {
+    return false;
+  }
+
   // Bounds on controls (sec. 6: throttle in [0, 1]) and parameters.
   virtual void control_bounds(int phase, int k, Eigen::Ref<VectorXd> lower, Eigen::Ref<VectorXd> upper) const {
     lower.setConstant(-std::numeric_limits<double>::infinity());

@@ -52,6 +52,7 @@ class TablePrinter final : public Observer {
   std::ostream& os_;
   int header_every_;
   int rows_ = 0;
+  double last_penalty_ = 0.0;
 };
 
 class Solver {

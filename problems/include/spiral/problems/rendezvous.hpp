@@ -58,6 +58,9 @@ class RendezvousProblem final : public ddp::Problem {
   void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
   void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
+  // Coasting stages steer along the primer vector (steering.hpp).
+  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override;
 
  private:
   RendezvousSpec spec_;

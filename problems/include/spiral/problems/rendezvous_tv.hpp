@@ -53,6 +53,9 @@ class VariableTimeRendezvousProblem final : public ddp::Problem {
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
   void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
   void parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
+  // Coasting stages steer along the primer vector (steering.hpp).
+  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override;
 
   // The equivalent fixed-date problem at dates w (for JSON output and `spiral verify`).
   [[nodiscard]] RendezvousSpec fixed_spec(const ddp::VectorXd& w) const;
