@@ -106,7 +106,9 @@ if(SPIRAL_TESTS)
   target_compile_definitions(spiral_tests PRIVATE
     SPIRAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SPIRAL_BINARY="$<TARGET_FILE:spiral>")
   add_dependencies(spiral_tests spiral)
-  catch_discover_tests(spiral_tests PROPERTIES TIMEOUT 900)
+  # OMP_WAIT_POLICY is read when libgomp loads: the tests' solves must not spin
+  # (the spiral program sets it itself; see tools/spiral/main.cpp).
+  catch_discover_tests(spiral_tests PROPERTIES TIMEOUT 900 ENVIRONMENT OMP_WAIT_POLICY=PASSIVE)
   # The plot scripts on synthetic solutions and archives (Debian's python3-matplotlib).
   add_test(NAME plot_selftest COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/plot/selftest.py)
   set_tests_properties(plot_selftest PROPERTIES TIMEOUT 300)

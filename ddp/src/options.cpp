@@ -82,7 +82,9 @@ std::string Options::validate() const {
     if (!(control_scaling[i] > 0.0) || !std::isfinite(control_scaling[i]))
       return bad("control_scaling", list_text(control_scaling),
                  "entry " + std::to_string(i) + " (" + num(control_scaling[i]) + ") must be finite and positive");
-  if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: all)");
+  if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: chosen from the problem size)");
+  if (!(parallel_work_per_thread_s >= 0.0) || !std::isfinite(parallel_work_per_thread_s))
+    return bad("parallel_work_per_thread_s", num(parallel_work_per_thread_s), "must be finite and non-negative");
   if (!(max_feedback_gain >= 0.0) || !std::isfinite(max_feedback_gain))
     return bad("max_feedback_gain", num(max_feedback_gain), "must be finite and non-negative");
   if (!(multiplier_step_cap >= 0.0) || !std::isfinite(multiplier_step_cap))

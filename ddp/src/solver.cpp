@@ -265,6 +265,7 @@ struct Solver::Impl {
   Quadratic V, Q, tmpq;
   EliminationWorkspace ews;
   std::vector<std::pair<int, int>> jobs;  // (phase, stage) of every stage, for the parallel sweep
+  int sweep_threads = 0;                  // Options::threads = 0: chosen after the first sweep
   MatrixXd G, VG;
 
   Impl(const Problem& p, Options o) : prob(p), opt(std::move(o)) {
@@ -400,13 +401,17 @@ struct Solver::Impl {
       for (int i = 0; i < M; ++i)
         for (int k = 0; k < ph[static_cast<std::size_t>(i)].d.stages; ++k) jobs.emplace_back(i, k);
     const int n = static_cast<int>(jobs.size());
-    const int threads = opt.threads > 0 ? opt.threads : omp_get_max_threads();
+    // Options::threads = 0: the first sweep runs serially and is timed.
+    const int threads = opt.threads > 0 ? opt.threads : (sweep_threads > 0 ? sweep_threads : 1);
+    const auto t_start = Clock::now();
+    // Dynamic chunks: a thread the scheduler holds back does not hold up the others.
+    const int chunk = std::max(1, n / (8 * threads));
     bool ok = true;
-#pragma omp parallel num_threads(threads) reduction(&& : ok)
+#pragma omp parallel num_threads(threads) reduction(&& : ok) if (threads > 1)
     {
       VectorXd xk, uk, xn;
       ScalarExpansion L;
-#pragma omp for schedule(static)
+#pragma omp for schedule(dynamic, chunk)
       for (int j = 0; j < n; ++j) {
         const auto [i, k] = jobs[static_cast<std::size_t>(j)];
         auto& P = ph[static_cast<std::size_t>(i)];
@@ -427,6 +432,12 @@ struct Solver::Impl {
           ok = ok && L.grad.allFinite() && L.hess.allFinite();
         }
       }
+    }
+    if (opt.threads == 0 && sweep_threads == 0) {
+      // Serial time of the sweep -> threads with at least parallel_work_per_thread_s each.
+      const double serial = seconds_since(t_start);
+      const double per = std::max(opt.parallel_work_per_thread_s, 1e-9);
+      sweep_threads = std::clamp(static_cast<int>(serial / per), 1, std::max(1, omp_get_max_threads()));
     }
     for (int i = 0; i < M; ++i) {
       auto& P = ph[static_cast<std::size_t>(i)];

@@ -523,6 +523,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.penalty_check_iterations = s.integer_or("penalty_check_iterations", o.penalty_check_iterations);
   o.infeasibility_checks = s.integer_or("infeasibility_checks", o.infeasibility_checks);
   o.threads = s.integer_or("threads", o.threads);
+  o.parallel_work_per_thread_s = s.number_or("parallel_work_per_thread_s", o.parallel_work_per_thread_s);
   o.update_multipliers = s.boolean_or("update_multipliers", o.update_multipliers);
   o.max_stall_iterations = s.integer_or("max_stall_iterations", o.max_stall_iterations);
   o.max_feedback_gain = s.number_or("max_feedback_gain", o.max_feedback_gain);

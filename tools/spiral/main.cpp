@@ -19,7 +19,10 @@
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <optional>
@@ -112,7 +115,18 @@ int run_verify(const std::string& path, std::optional<double> rtol_opt, double m
 
 }  // namespace
 
+// libgomp reads OMP_WAIT_POLICY once, when it is loaded, before main. Its
+// default spins at every barrier: on a busy machine the Earth-Mars solve took
+// 0.45-0.81 s on two threads instead of 0.14-0.21 s with PASSIVE (measured
+// beside a build). Unless the user chose a policy, run again with PASSIVE.
+void reexec_with_passive_openmp(char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
+  if (setenv("OMP_WAIT_POLICY", "PASSIVE", 1) != 0) return;
+  execv("/proc/self/exe", argv);  // returns only on failure: then carry on as we are
+}
+
 int main(int argc, char** argv) {
+  reexec_with_passive_openmp(argv);
   CLI::App app{"Spiral: low-thrust trajectory optimization by differential dynamic programming"};
   app.require_subcommand(1);
 

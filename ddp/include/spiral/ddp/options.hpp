@@ -52,7 +52,15 @@ struct Options {
   // the steering angles by 1/pi (eq. 7.7) so that the angles may take
   // larger steps.
   std::vector<double> control_scaling;
-  int threads = 0;                        // OpenMP threads for the STM sweep; 0: all
+  // OpenMP threads for the STM sweep. 0 chooses from the problem's size: the
+  // first sweep runs on one thread and is timed, and later sweeps use at most
+  // omp_get_max_threads() threads with at least parallel_work_per_thread_s
+  // seconds of that work each (one thread below it). Why: a parallel region
+  // costs a wake-up of every thread, up to a scheduler time slice on a busy
+  // machine; the 40-stage Earth-Mars sweep (about 1 ms) gains nothing from a
+  // second thread and lost up to 5x with one.
+  int threads = 0;
+  double parallel_work_per_thread_s = 2e-3;
   bool update_multipliers = true;         // eq. 3.33
   // Trust radius of the multiplier step (eq. 3.33, TRQP(-J_l, -J_ll, D) of
   // sec. 3.6): min(Delta, multiplier_step_cap * ||2 Sigma psi||), i.e. at most
