@@ -37,10 +37,13 @@ struct Options {
   // penalty_growth, up to penalty_max. penalty_growth = 1 holds Sigma
   // constant, as the thesis does (sec. 3.4). Why: with Sigma too small for
   // the problem's scaling the multipliers grow for hundreds of iterations
-  // while ||psi|| stalls; with it too large the first steps are tiny.
+  // while ||psi|| stalls; with it too large the first steps are tiny. The
+  // test is for stagnation (under 10 % in 25 accepted iterations), not for
+  // slow progress: asking for halving raised Sigma to 1e6 on an Earth-Mars
+  // solve that was converging, which then crawled (CHANGELOG.md).
   double penalty_growth = 10.0;
   double penalty_max = 1e6;
-  double penalty_decrease = 0.5;
+  double penalty_decrease = 0.9;
   int penalty_check_iterations = 25;
   // Local infeasibility: this many consecutive checks without that decrease
   // while Sigma is at penalty_max end the solve (Termination::LocallyInfeasible):

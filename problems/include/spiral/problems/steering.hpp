@@ -28,7 +28,8 @@ namespace spiral::problems {
 // stage's end, the stage spanning dtau of the model's independent variable from
 // x at tau. The directional effects are central differences of the rhs between
 // opposite unit directions at full throttle (the mass-flow term, the same for
-// every direction, cancels). Returns true if the angles changed. No allocation.
+// every direction, cancels), carried to the stage's end to second order in
+// dtau. Returns true if the angles changed. No allocation.
 template <class Model>
 bool orient_coasting_steering(const Model& model, const std::array<double, Model::nx>& x,
                               std::array<double, Model::np>& p, double tau, double dtau,
@@ -41,8 +42,10 @@ bool orient_coasting_steering(const Model& model, const std::array<double, Model
                                  {std::numbers::pi, 0.0}, {0.0, half_pi}, {0.0, -half_pi}};
   std::array<double, Model::np> q = p;
   q[0] = 1.0;
-  std::array<double, Model::nx> fp{}, fm{};
+  std::array<double, Model::nx> fp{}, fm{}, df{}, xe{}, ge{};
   double g[3];
+  double xscale = 1.0;
+  for (int i = 0; i < Model::nx; ++i) xscale = std::fmax(xscale, std::fabs(x[i]));
   for (int axis = 0; axis < 3; ++axis) {
     q[1] = dirs[2 * axis][0];
     q[2] = dirs[2 * axis][1];
@@ -50,9 +53,28 @@ bool orient_coasting_steering(const Model& model, const std::array<double, Model
     q[1] = dirs[2 * axis + 1][0];
     q[2] = dirs[2 * axis + 1][1];
     model.rhs(x, q, tau, fm);
+    // df: the rate a unit thrust acceleration along +axis adds. Its effect on
+    // x_{k+1} to second order in dtau: dtau df + dtau^2/2 (df/dx) df (so that a
+    // position-only V_x still sees it); (df/dx) df by a central difference of
+    // the thrust-free rhs.
+    double dn = 0.0;
+    for (int i = 0; i < Model::nx; ++i) {
+      df[i] = 0.5 * (fp[i] - fm[i]);
+      dn = std::fmax(dn, std::fabs(df[i]));
+    }
     double s = 0.0;
-    for (int i = 0; i < Model::nx; ++i) s += vx_next[i] * (fp[i] - fm[i]);
-    g[axis] = 0.5 * dtau * s;
+    for (int i = 0; i < Model::nx; ++i) s += vx_next[i] * df[i];
+    if (dn > 0.0) {
+      q[0] = 0.0;
+      const double eps = 1e-6 * xscale / dn;
+      for (int i = 0; i < Model::nx; ++i) xe[i] = x[i] + eps * df[i];
+      model.rhs(xe, q, tau, fp);
+      for (int i = 0; i < Model::nx; ++i) xe[i] = x[i] - eps * df[i];
+      model.rhs(xe, q, tau, ge);
+      for (int i = 0; i < Model::nx; ++i) s += 0.5 * dtau * vx_next[i] * (fp[i] - ge[i]) / (2.0 * eps);
+      q[0] = 1.0;
+    }
+    g[axis] = dtau * s;
   }
   const double norm = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
   if (!(norm > 0.0) || !std::isfinite(norm)) return false;
