@@ -538,7 +538,11 @@ max_stall_iterations = 7
           "config error: solver.control_scaling = [1.0, 0.0, 0.1]: entry 1 (0) must be finite and "
           "positive");
     CHECK(message_of(kBase + "\n[solver]\nthreads = -1\n") ==
-          "config error: solver.threads = -1: must be non-negative (0: all)");
+          "config error: solver.threads = -1: must be non-negative (0: chosen from the problem size)");
+    CHECK(message_of(kBase + "\n[solver]\npenalty_growth = 0.5\n") ==
+          "config error: solver.penalty_growth = 0.5: must be finite and at least 1 (1: constant penalty)");
+    CHECK(message_of(kBase + "\n[solver]\npenalty_growt = 2\n") ==
+          "config error: solver.penalty_growt: unknown key (did you mean 'penalty_growth'?)");
     CHECK(message_of(kBase + "\n[solver]\nmax_stall_iterations = 0\n") ==
           "config error: solver.max_stall_iterations = 0: must be at least 1");
     CHECK(message_of(kBase + "\n[solver]\ntime_limit_s = -1\n") ==
@@ -682,6 +686,26 @@ TEST_CASE("ddp::Options::validate, to_string and brief_report", "[config][ddp]")
   CHECK(std::string(to_string(Termination::TimeLimit)) == "time_limit");
   CHECK(std::string(to_string(Termination::Stalled)) == "stalled");
   CHECK(std::string(to_string(Termination::NumericalFailure)) == "numerical_failure");
+  CHECK(std::string(to_string(Termination::LocallyInfeasible)) == "locally_infeasible");
+  o = Options{};
+  o.penalty_growth = 0.5;
+  CHECK(o.validate() == "penalty_growth = 0.5: must be finite and at least 1 (1: constant penalty)");
+  o = Options{};
+  o.penalty = {10.0};
+  o.penalty_max = 5.0;
+  CHECK(o.validate() == "penalty_max = 5: must be finite and at least every penalty entry (10)");
+  o = Options{};
+  o.penalty_decrease = 1.0;
+  CHECK(o.validate() == "penalty_decrease = 1: must be in (0, 1)");
+  o = Options{};
+  o.penalty_check_iterations = 0;
+  CHECK(o.validate() == "penalty_check_iterations = 0: must be at least 1");
+  o = Options{};
+  o.infeasibility_checks = 0;
+  CHECK(o.validate() == "infeasibility_checks = 0: must be at least 1");
+  o = Options{};
+  o.parallel_work_per_thread_s = -1.0;
+  CHECK(o.validate() == "parallel_work_per_thread_s = -1: must be finite and non-negative");
 
   Summary s;
   s.termination = Termination::Converged;

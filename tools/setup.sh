@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs Spiral's build dependencies from Debian 12 packages and builds the
-# Release preset. Idempotent: a second run only rebuilds what changed.
+# release preset (-march=native: tuned for the machine it builds on; the portable
+# preset is for packaging). Idempotent: a second run only rebuilds what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 pkgs=(build-essential cmake pkg-config libeigen3-dev libtbb-dev libboost-dev libsqlite3-dev

@@ -114,9 +114,11 @@ std::string Summary::brief_report() const {
   char buf[512];
   std::snprintf(buf, sizeof buf,
                 "DDP %s after %d iterations (%d accepted): objective %.10g, cost %.10g, "
-                "||psi|| %.3e, %.3f s (STM %.3f s, backward %.3f s, forward %.3f s)",
+                "||psi|| %.3e, penalty %.0e, %.3f s (STM %.3f s on %d thread(s), backward %.3f s, "
+                "forward %.3f s)",
                 to_string(termination), iterations, accepted_iterations, objective, cost,
-                constraint_norm, total_seconds, stm_seconds, backward_seconds, forward_seconds);
+                constraint_norm, penalty, total_seconds, stm_seconds, sweep_threads, backward_seconds,
+                forward_seconds);
   std::string s = buf;
   if (!message.empty()) s += ": " + message;
   return s;

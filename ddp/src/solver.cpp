@@ -652,6 +652,7 @@ struct Solver::Impl {
       sum.multipliers.clear();
       for (const auto& a : traj) sum.multipliers.push_back(a.lambda);
       sum.penalty = max_penalty();
+      sum.sweep_threads = opt.threads > 0 ? opt.threads : std::max(sweep_threads, 1);
       sum.total_seconds = seconds_since(t0);
       if (obs) obs->on_finish(sum);
       return sum;

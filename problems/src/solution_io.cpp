@@ -40,7 +40,10 @@ json summary_to_json(const ddp::Summary& sum) {
           {"total_seconds", sum.total_seconds},
           {"stm_seconds", sum.stm_seconds},
           {"backward_seconds", sum.backward_seconds},
-          {"forward_seconds", sum.forward_seconds}};
+          {"forward_seconds", sum.forward_seconds},
+          {"penalty", sum.penalty},
+          {"penalty_updates", sum.penalty_updates},
+          {"sweep_threads", sum.sweep_threads}};
 }
 
 json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,

@@ -114,6 +114,7 @@ struct Summary {
   std::vector<Eigen::VectorXd> multipliers;  // lambda_i per phase
   double penalty = 0.0;           // largest entry of Sigma at the end
   int penalty_updates = 0;        // times Sigma was raised
+  int sweep_threads = 0;          // threads of the last STM sweep
   double total_seconds = 0.0;
   double stm_seconds = 0.0;       // STM/STT sweeps
   double backward_seconds = 0.0;  // backward sweeps
