@@ -25,95 +25,21 @@
 
 #include <nlohmann/json.hpp>
 
+#include "archive_fixtures.hpp"
 #include "spiral/archive/archive.hpp"
 
 namespace fs = std::filesystem;
 using namespace spiral::archive;
 using Kind = ArchiveError::Kind;
+using spiral_test::error_of;
+using spiral_test::make_record;
+using spiral_test::make_run;
+using spiral_test::raw_exec;
+using spiral_test::read_bytes;
+using spiral_test::TempDir;
+using spiral_test::write_bytes;
 
 namespace {
-
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    std::string t = (fs::temp_directory_path() / "spiral_archive_XXXXXX").string();
-    REQUIRE(mkdtemp(t.data()) != nullptr);
-    path = t;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-};
-
-std::string read_bytes(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-void write_bytes(const fs::path& p, const std::string& bytes) {
-  std::ofstream out(p, std::ios::binary);
-  out << bytes;
-}
-
-// Runs SQL through a plain SQLite connection, as a foreign program would.
-void raw_exec(const fs::path& p, const std::string& sql) {
-  sqlite3* db = nullptr;
-  REQUIRE(sqlite3_open(p.c_str(), &db) == SQLITE_OK);
-  char* err = nullptr;
-  const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err);
-  const std::string msg = err ? err : "";
-  sqlite3_free(err);
-  sqlite3_close(db);
-  INFO(msg);
-  REQUIRE(rc == SQLITE_OK);
-}
-
-template <class F>
-std::optional<ArchiveError> error_of(F&& f) {
-  try {
-    f();
-  } catch (const ArchiveError& e) {
-    return e;
-  }
-  return std::nullopt;
-}
-
-RunInfo make_run(std::string notes = "") {
-  RunInfo r;
-  r.config_text = "[problem]\nname = \"earth-mars\"\n# ψ ≤ 1e-8\n";
-  r.seed = 42;
-  r.program_version = "0.1.0-test";
-  r.notes = std::move(notes);
-  return r;
-}
-
-// A deterministic record for hop i, so a reader can check a row in full.
-SolutionRecord make_record(std::int64_t run, std::int64_t i) {
-  static const char* kinds[] = {"initial", "pareto", "cauchy", "uniform", "restart"};
-  SolutionRecord r;
-  r.run_id = run;
-  r.hop = i;
-  r.wall_time_s = 0.5 * static_cast<double>(i);
-  r.final_mass_kg = 1000.0 + 0.25 * static_cast<double>(i);
-  r.objective = -r.final_mass_kg;
-  r.t0_jd = 2460000.5 + static_cast<double>(i);
-  r.tof_days = 200.0 + 0.5 * static_cast<double>(i);
-  r.tf_jd = r.t0_jd + r.tof_days;
-  r.constraint_norm = 1e-9 * static_cast<double>(1 + i);
-  r.ddp_iterations = 40 + i % 13;
-  r.solve_time_s = 1.5 + 0.001 * static_cast<double>(i);
-  r.perturbation = kinds[i % 5];
-  r.synodic_hop = i % 3 == 0;
-  nlohmann::json j = {{"hop", i}, {"controls", std::vector<double>(16, 0.1 * static_cast<double>(i))},
-                      {"label", "sol-" + std::to_string(i)}};
-  r.solution_json = j.dump();
-  return r;
-}
 
 bool read_full(int fd, void* buf, std::size_t n) {
   auto* p = static_cast<char*>(buf);
@@ -215,19 +141,19 @@ TEST_CASE("archive: a full record survives close and reopen unchanged", "[archiv
 TEST_CASE("archive: another schema version is refused and the file left unchanged", "[archive]") {
   TempDir dir;
   // URI metacharacters in the name: the check must still find the file.
-  const auto path = dir.path / "v2 ?#%.db";
+  const auto path = dir.path / "v99 ?#%.db";
   {
     auto a = Archive::open(path);
     auto run = a.begin_run(make_run());
     a.insert_solution(make_record(run, 0));
     a.end_run(run, RunStatus::finished);
   }
-  raw_exec(path, "UPDATE meta SET value = '2' WHERE key = 'schema_version'");
-  REQUIRE_FALSE(fs::exists(dir.path / "v2 ?#%.db-wal"));  // checkpointed and removed by the last close
-  require_refused_unchanged(path, Kind::incompatible_version, "schema version 2");
+  raw_exec(path, "UPDATE meta SET value = '99' WHERE key = 'schema_version'");
+  REQUIRE_FALSE(fs::exists(dir.path / "v99 ?#%.db-wal"));  // checkpointed and removed by the last close
+  require_refused_unchanged(path, Kind::incompatible_version, "schema version 99");
   // Checked without leaving WAL side files behind the refused file.
-  CHECK_FALSE(fs::exists(dir.path / "v2 ?#%.db-wal"));
-  CHECK_FALSE(fs::exists(dir.path / "v2 ?#%.db-shm"));
+  CHECK_FALSE(fs::exists(dir.path / "v99 ?#%.db-wal"));
+  CHECK_FALSE(fs::exists(dir.path / "v99 ?#%.db-shm"));
 }
 
 TEST_CASE("archive: files that are not SQLite are refused and left unchanged", "[archive]") {
@@ -944,4 +870,117 @@ TEST_CASE("archive: only runs of dead processes on this host are stale", "[archi
   CHECK(runs[2].status == RunStatus::running);
   keeper.end_run(live, RunStatus::finished);
   CHECK(a.get_run(live)->status == RunStatus::finished);
+}
+
+TEST_CASE("archive: a version-1 archive is read as it is and migrated by the first writer", "[archive]") {
+  TempDir dir;
+  const auto path = dir.path / "v1.db";
+  // The version-1 layout: no duplicates column; solutions repeat their run's config text.
+  {
+    sqlite3* db = nullptr;
+    REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
+    sqlite3_close(db);
+  }
+  raw_exec(path, R"sql(
+    CREATE TABLE meta (key TEXT PRIMARY KEY NOT NULL, value TEXT NOT NULL);
+    CREATE TABLE runs (id INTEGER PRIMARY KEY AUTOINCREMENT, config_text TEXT NOT NULL, seed INTEGER NOT NULL,
+      program_version TEXT NOT NULL, started_at TEXT NOT NULL, ended_at TEXT, status TEXT NOT NULL,
+      hostname TEXT NOT NULL, pid INTEGER NOT NULL, notes TEXT NOT NULL DEFAULT '');
+    CREATE TABLE solutions (id INTEGER PRIMARY KEY AUTOINCREMENT, run_id INTEGER NOT NULL REFERENCES runs(id),
+      hop INTEGER NOT NULL, wall_time_s REAL NOT NULL, objective REAL NOT NULL, final_mass_kg REAL NOT NULL,
+      t0_jd REAL NOT NULL, tf_jd REAL NOT NULL, tof_days REAL NOT NULL, constraint_norm REAL NOT NULL,
+      ddp_iterations INTEGER NOT NULL, solve_time_s REAL NOT NULL, perturbation TEXT NOT NULL,
+      synodic_hop INTEGER NOT NULL, parent_id INTEGER REFERENCES solutions(id), created_at TEXT NOT NULL,
+      solution_json TEXT NOT NULL);
+    PRAGMA application_id = 1397772876;
+    INSERT INTO meta VALUES ('application', 'spiral'), ('schema_version', '1'), ('created_at', 'x');
+    INSERT INTO runs VALUES (1, 'CFG', 1, 'old', '2026-01-01T00:00:00Z', NULL, 'finished', 'h', 1, '');
+    INSERT INTO solutions VALUES (1, 1, 0, 0, -700, 700, 2454000.5, 2454300.5, 300, 1e-9, 10, 1, 'initial', 0,
+      NULL, '2026-01-01T00:00:00Z', '{"config":"CFG","x":1}');
+    PRAGMA journal_mode = WAL;
+  )sql");
+  {
+    const auto ro = Archive::open(path, OpenMode::read_only);
+    REQUIRE(ro.count() == 1);
+    CHECK(ro.get(1)->duplicates == 0);
+    CHECK(ro.query().size() == 1);
+    CHECK(nlohmann::json::parse(ro.get(1)->solution_json).at("config") == "CFG");
+  }
+  {
+    auto w = Archive::open(path);
+    const auto r = w.get(1);
+    REQUIRE(r);
+    CHECK(r->duplicates == 0);
+    CHECK(nlohmann::json::parse(r->solution_json) == nlohmann::json{{"x", 1}});  // stored once, in runs
+    CHECK(w.integrity_check());
+    auto rec = make_record(1, 5);
+    CHECK(w.insert_or_count(rec).duplicate == false);
+  }
+  const auto ro = Archive::open(path, OpenMode::read_only);
+  CHECK(ro.count() == 2);
+}
+
+TEST_CASE("archive: near-identical optima of a run are counted, not stored twice", "[archive]") {
+  TempDir dir;
+  auto a = Archive::open(dir.path / "dup.db");
+  const auto run = a.begin_run(make_run());
+  const auto other = a.begin_run(make_run());
+  const auto r0 = make_record(run, 0);
+  const auto first = a.insert_or_count(r0);
+  CHECK_FALSE(first.duplicate);
+  auto near = make_record(run, 7);
+  near.t0_jd = r0.t0_jd + 5e-4;
+  near.tf_jd = r0.tf_jd - 5e-4;
+  near.final_mass_kg = r0.final_mass_kg + 5e-4;
+  for (int i = 0; i < 3; ++i) {
+    const auto d = a.insert_or_count(near);
+    CHECK(d.duplicate);
+    CHECK(d.id == first.id);
+  }
+  CHECK(a.get(first.id)->duplicates == 3);
+  auto far = near;
+  far.final_mass_kg = r0.final_mass_kg + 0.1;  // another optimum at the same dates
+  CHECK_FALSE(a.insert_or_count(far).duplicate);
+  auto elsewhere = near;
+  elsewhere.run_id = other;  // other runs keep their own rows
+  CHECK_FALSE(a.insert_or_count(elsewhere).duplicate);
+  CHECK(a.count() == 3);
+  CHECK(a.export_json(first.id).at("duplicates") == 3);
+  CHECK(error_of([&] { a.insert_or_count(near, DuplicateTolerance{-1.0, 0.0}); }));
+}
+
+TEST_CASE("archive: reads create no file, and names are never URIs", "[archive]") {
+  TempDir dir;
+  // A name SQLite would take as a URI if it were handed over as it is.
+  const auto path = dir.path / "file:u.db?mode=memory";
+  {
+    auto a = Archive::open(path);
+    const auto run = a.begin_run(make_run());
+    a.insert_solution(make_record(run, 0));
+    a.end_run(run, RunStatus::finished);
+  }
+  REQUIRE(fs::is_regular_file(path));
+  const auto before = read_bytes(path);
+  {
+    const auto ro = Archive::open(path, OpenMode::read_only);
+    CHECK(ro.count() == 1);
+    CHECK(ro.integrity_check());
+    CHECK_FALSE(fs::exists(dir.path / "file:u.db?mode=memory-wal"));
+    CHECK_FALSE(fs::exists(dir.path / "file:u.db?mode=memory-shm"));
+  }
+  CHECK(read_bytes(path) == before);
+  CHECK_FALSE(fs::exists(dir.path / "file:u.db?mode=memory-wal"));
+  CHECK_FALSE(fs::exists(dir.path / "file:u.db?mode=memory-shm"));
+
+  // While a writer is open (a -wal file exists) a reader sees its commits.
+  auto w = Archive::open(path);
+  const auto run = w.begin_run(make_run());
+  w.insert_solution(make_record(run, 1));
+  const auto ro = Archive::open(path, OpenMode::read_only);
+  CHECK(ro.count() == 2);
+
+  // A writer needs a directory that exists.
+  const auto e = error_of([&] { (void)Archive::open(dir.path / "no-such-dir" / "a.db"); });
+  REQUIRE(e);
+  CHECK(e->kind() == Kind::not_found);
 }

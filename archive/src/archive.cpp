@@ -210,8 +210,9 @@ void check_header(const std::filesystem::path& path) {
                                    path.string(), app, static_cast<std::uint32_t>(kApplicationId)));
 }
 
-// Reads (never writes) the schema marks of an open connection.
-void verify_schema(sqlite3* db, const std::filesystem::path& path) {
+// Reads (never writes) the schema marks of an open connection; returns the
+// schema version (kSchemaVersion, or 1, which a writer migrates).
+int verify_schema(sqlite3* db, const std::filesystem::path& path) {
   const std::string where = fmt::format("checking '{}'", path.string());
   try {
     const auto app = std::stoll(one_value(db, "PRAGMA application_id", where));
@@ -228,11 +229,12 @@ void verify_schema(sqlite3* db, const std::filesystem::path& path) {
     if (version.empty())
       throw ArchiveError(Kind::not_an_archive,
                          fmt::format("'{}' has a meta table without a schema_version", path.string()));
-    if (version != std::to_string(kSchemaVersion))
+    if (version != std::to_string(kSchemaVersion) && version != "1")
       throw ArchiveError(Kind::incompatible_version,
                          fmt::format("'{}' is a Spiral archive of schema version {}; this program reads "
-                                     "version {} only",
+                                     "versions 1 to {} only",
                                      path.string(), version, kSchemaVersion));
+    return version == "1" ? 1 : kSchemaVersion;
   } catch (const ArchiveError& e) {
     // A header that looks like SQLite over a body that is not (truncated,
     // corrupt) surfaces here as NOTADB or CORRUPT.
@@ -240,17 +242,6 @@ void verify_schema(sqlite3* db, const std::filesystem::path& path) {
       throw ArchiveError(Kind::not_an_archive, e.what(), e.sqlite_code());
     throw;
   }
-}
-
-// `name` is the path or a URI for it; `path` is for messages.
-Db open_db(const std::string& name, int flags, std::chrono::milliseconds busy, const std::filesystem::path& path) {
-  sqlite3* raw = nullptr;
-  const int rc = sqlite3_open_v2(name.c_str(), &raw, flags, nullptr);
-  Db db(raw);
-  if (rc != SQLITE_OK) throw_sqlite(db.get(), rc, fmt::format("opening '{}'", path.string()));
-  sqlite3_extended_result_codes(db.get(), 1);
-  sqlite3_busy_timeout(db.get(), static_cast<int>(std::clamp<std::int64_t>(busy.count(), 0, INT32_MAX)));
-  return db;
 }
 
 // An SQLite URI naming `path`, for query parameters such as immutable=1.
@@ -262,6 +253,21 @@ std::string file_uri(const std::filesystem::path& path) {
     out += plain ? std::string(1, static_cast<char>(c)) : fmt::format("%{:02X}", c);
   }
   return out;
+}
+
+// Opens `path` always through a URI built from it, so that a file name such
+// as "file:u.db" is a file name whatever SQLite's compile-time URI default;
+// `query` ("immutable=1", "mode=ro") is appended to the URI.
+Db open_db(const std::filesystem::path& path, int flags, std::chrono::milliseconds busy, std::string_view query = {}) {
+  sqlite3* raw = nullptr;
+  std::string name = file_uri(path);
+  if (!query.empty()) name += fmt::format("?{}", query);
+  const int rc = sqlite3_open_v2(name.c_str(), &raw, flags | SQLITE_OPEN_URI, nullptr);
+  Db db(raw);
+  if (rc != SQLITE_OK) throw_sqlite(db.get(), rc, fmt::format("opening '{}'", path.string()));
+  sqlite3_extended_result_codes(db.get(), 1);
+  sqlite3_busy_timeout(db.get(), static_cast<int>(std::clamp<std::int64_t>(busy.count(), 0, INT32_MAX)));
+  return db;
 }
 
 // Checks the meta table of an existing file without creating anything next
@@ -277,15 +283,44 @@ void verify_read_only(const std::filesystem::path& path, std::chrono::millisecon
   std::error_code ec;
   if (!std::filesystem::exists(wal, ec) && !ec) {
     try {
-      Db db = open_db(file_uri(path) + "?immutable=1", SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, busy, path);
+      Db db = open_db(path, SQLITE_OPEN_READONLY, busy, "immutable=1");
       verify_schema(db.get(), path);
       return;
     } catch (const ArchiveError& e) {
       if (e.sqlite_code() == 0) throw;
     }
   }
-  Db db = open_db(path.string(), SQLITE_OPEN_READONLY, busy, path);
+  Db db = open_db(path, SQLITE_OPEN_READONLY, busy);
   verify_schema(db.get(), path);
+}
+
+// The connection of a read-only Archive, which never writes beside the file
+// either. Without a -wal file every committed page is in the main file and
+// an immutable connection reads it without creating -wal or -shm (the
+// directory may be read-only). With a -wal file a writer is active or died:
+// its pages are read through the existing -wal and -shm (SQLite opens the
+// -shm read-only when it cannot write it).
+Db open_reader(const std::filesystem::path& path, std::chrono::milliseconds busy) {
+  std::filesystem::path wal = path;
+  wal += "-wal";
+  std::error_code ec;
+  if (!std::filesystem::exists(wal, ec) && !ec) return open_db(path, SQLITE_OPEN_READONLY, busy, "immutable=1");
+  return open_db(path, SQLITE_OPEN_READONLY, busy);
+}
+
+// A writer creates -wal and -shm beside the archive: refuse a directory it
+// cannot write to, naming it, before SQLite fails with a vaguer message.
+void require_writable_directory(const std::filesystem::path& path) {
+  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
+  std::error_code ec;
+  if (!std::filesystem::is_directory(dir, ec))
+    throw ArchiveError(Kind::not_found,
+                       fmt::format("cannot write '{}': directory '{}' does not exist", path.string(), dir.string()));
+  if (::access(dir.c_str(), W_OK | X_OK) != 0)
+    throw ArchiveError(Kind::read_only,
+                       fmt::format("cannot write '{}': directory '{}' is not writable ({}); a reader needs no "
+                                   "write access, a writer needs it for the -wal and -shm files",
+                                   path.string(), dir.string(), std::strerror(errno)));
 }
 
 void exec(sqlite3* db, const char* sql, std::string_view context) {
@@ -295,7 +330,7 @@ void exec(sqlite3* db, const char* sql, std::string_view context) {
   if (rc != SQLITE_OK) throw_sqlite(db, rc, context);
 }
 
-// Version 1 layout. NaN binds as NULL in SQLite, so NOT NULL refuses it;
+// Version 2 layout (version 1 had no solutions.duplicates). NaN binds as NULL in SQLite, so NOT NULL refuses it;
 // x - x is NULL for +-Inf (Inf - Inf = NaN), so "(x - x) IS 0.0" refuses
 // infinities. These guard against writers other than this class.
 constexpr const char* kSchemaSql = R"sql(
@@ -332,13 +367,25 @@ CREATE TABLE solutions (
   synodic_hop     INTEGER NOT NULL CHECK (synodic_hop IN (0, 1)),
   parent_id       INTEGER REFERENCES solutions(id),
   created_at      TEXT NOT NULL,
-  solution_json   TEXT NOT NULL
+  solution_json   TEXT NOT NULL,
+  duplicates      INTEGER NOT NULL DEFAULT 0 CHECK (duplicates >= 0)
 );
 CREATE INDEX solutions_objective ON solutions(objective);
 CREATE INDEX solutions_final_mass ON solutions(final_mass_kg);
 CREATE INDEX solutions_t0 ON solutions(t0_jd);
 CREATE INDEX solutions_tof ON solutions(tof_days);
 CREATE INDEX solutions_run ON solutions(run_id);
+)sql";
+
+// Version 1 -> 2, in one transaction: the duplicates count, and solution
+// documents no longer repeat their run's configuration text (see
+// SolutionRecord::solution_json).
+constexpr const char* kMigrate1To2Sql = R"sql(
+ALTER TABLE solutions ADD COLUMN duplicates INTEGER NOT NULL DEFAULT 0 CHECK (duplicates >= 0);
+UPDATE solutions SET solution_json = json_remove(solution_json, '$.config')
+  WHERE json_valid(solution_json) AND json_type(solution_json, '$.config') = 'text'
+    AND json_extract(solution_json, '$.config') = (SELECT config_text FROM runs WHERE runs.id = solutions.run_id);
+UPDATE meta SET value = '2' WHERE key = 'schema_version';
 )sql";
 
 // Builds a complete archive under a unique name beside `path`, then
@@ -357,8 +404,13 @@ bool create_archive(const std::filesystem::path& path, std::chrono::milliseconds
       ::close(fd);
       break;
     }
-    if (errno != EEXIST || attempt == 8)
-      throw ArchiveError(Kind::database, fmt::format("{}: cannot create '{}': {}", where, tmp, std::strerror(errno)));
+    if (errno != EEXIST || attempt == 8) {
+      // A missing or read-only directory is the caller's input, not a fault of the archive.
+      const Kind k = errno == ENOENT || errno == ENOTDIR ? Kind::not_found
+                     : errno == EACCES || errno == EROFS || errno == EPERM ? Kind::read_only
+                                                                           : Kind::database;
+      throw ArchiveError(k, fmt::format("{}: cannot create '{}': {}", where, tmp, std::strerror(errno)));
+    }
   }
   struct Cleanup {
     const std::string& tmp;
@@ -367,7 +419,7 @@ bool create_archive(const std::filesystem::path& path, std::chrono::milliseconds
     }
   } cleanup{tmp};
   {
-    Db db = open_db(tmp, SQLITE_OPEN_READWRITE, busy, path);
+    Db db = open_db(tmp, SQLITE_OPEN_READWRITE, busy);
     exec(db.get(), "BEGIN", where);
     exec(db.get(), kSchemaSql, where);
     exec(db.get(), fmt::format("PRAGMA application_id = {}", kApplicationId).c_str(), where);
@@ -399,9 +451,14 @@ bool create_archive(const std::filesystem::path& path, std::chrono::milliseconds
   throw ArchiveError(Kind::database, fmt::format("{}: cannot publish '{}': {}", where, tmp, std::strerror(errno)));
 }
 
+// The record's columns, solution_json last; a version-1 archive read as
+// such has no duplicates column.
 constexpr const char* kRecordColumns =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates";
+constexpr const char* kRecordColumnsV1 =
+    "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, 0";
 
 SolutionRecord read_record(const Statement& s) {
   SolutionRecord r;
@@ -421,7 +478,8 @@ SolutionRecord read_record(const Statement& s) {
   r.synodic_hop = s.col_int(13) != 0;
   if (!s.col_null(14)) r.parent_id = s.col_int(14);
   r.created_at = s.col_text(15);
-  r.solution_json = s.col_text(16);
+  r.duplicates = s.col_int(16);
+  r.solution_json = s.col_text(17);
   return r;
 }
 
@@ -467,6 +525,7 @@ void validate(const SolutionRecord& r) {
   for (const auto& [name, v] : reals)
     if (!std::isfinite(v)) invalid(fmt::format("solution field {} is {}: NaN and Inf never enter the archive", name, v));
   if (r.hop < 0) invalid(fmt::format("hop is {}, must be >= 0", r.hop));
+  if (r.duplicates < 0) invalid(fmt::format("duplicates is {}, must be >= 0", r.duplicates));
   if (r.ddp_iterations < 0) invalid(fmt::format("ddp_iterations is {}, must be >= 0", r.ddp_iterations));
   if (r.wall_time_s < 0) invalid(fmt::format("wall_time_s is {}, must be >= 0", r.wall_time_s));
   if (r.solve_time_s < 0) invalid(fmt::format("solve_time_s is {}, must be >= 0", r.solve_time_s));
@@ -542,7 +601,8 @@ struct Archive::Impl {
   Db db;  // declared before the statements so that it is closed after them
   Statement begin, commit, rollback;
   Statement insert_run, end_run, get_run, list_runs, running_runs, mark_interrupted;
-  Statement insert_solution, get_solution;
+  Statement insert_solution, get_solution, find_duplicate, count_duplicate;
+  const char* record_columns = kRecordColumns;
   std::unordered_map<std::string, Statement> queries;  // keyed by SQL text
   std::vector<std::int64_t> open_runs;                  // begun here, not yet ended
 
@@ -583,14 +643,23 @@ struct Archive::Impl {
                                  "(SELECT max(created_at) FROM solutions WHERE run_id = ?1), started_at) "
                                  "WHERE id = ?1 AND status = 'running'",
                                  label("mark_stale_runs"));
+    get_solution = Statement(d, fmt::format("SELECT {}, solution_json FROM solutions WHERE id = ?1", record_columns),
+                             label("get"));
+    if (read_only) return;  // writes only; a version-1 archive read as such has no duplicates column
     insert_solution = Statement(d,
                                 "INSERT INTO solutions (run_id, hop, wall_time_s, objective, final_mass_kg, "
                                 "t0_jd, tf_jd, tof_days, constraint_norm, ddp_iterations, solve_time_s, "
-                                "perturbation, synodic_hop, parent_id, created_at, solution_json) VALUES "
-                                "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)",
+                                "perturbation, synodic_hop, parent_id, created_at, solution_json, duplicates) VALUES "
+                                "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17)",
                                 label("insert_solution"));
-    get_solution = Statement(d, fmt::format("SELECT {}, solution_json FROM solutions WHERE id = ?1", kRecordColumns),
-                             label("get"));
+    // The earliest row of the run within the tolerances (t0_jd is indexed).
+    find_duplicate = Statement(d,
+                               "SELECT id FROM solutions WHERE run_id = ?1 AND t0_jd BETWEEN ?2 - ?5 AND ?2 + ?5 "
+                               "AND tf_jd BETWEEN ?3 - ?5 AND ?3 + ?5 AND final_mass_kg BETWEEN ?4 - ?6 AND ?4 + ?6 "
+                               "ORDER BY id LIMIT 1",
+                               label("insert_solution"));
+    count_duplicate = Statement(d, "UPDATE solutions SET duplicates = duplicates + 1 WHERE id = ?1",
+                                label("insert_solution"));
   }
 
   void require_writable() const {
@@ -644,6 +713,9 @@ struct Archive::Impl {
     return it->second;
   }
 
+  // The INSERT of one validated record, inside a write transaction.
+  std::int64_t insert_row(const SolutionRecord& r);
+
   static void bind_args(Use& u, const Sql& q) {
     int i = 1;
     for (const auto& a : q.args) {
@@ -695,10 +767,12 @@ Archive Archive::open(const std::filesystem::path& path, const OpenOptions& opti
   check_header(path);
   verify_read_only(path, options.busy_timeout);
 
-  impl->db = open_db(path.string(), impl->read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE,
-                     options.busy_timeout, path);
+  if (!impl->read_only) require_writable_directory(path);
+  impl->db = impl->read_only ? open_reader(path, options.busy_timeout)
+                             : open_db(path, SQLITE_OPEN_READWRITE, options.busy_timeout);
   sqlite3* db = impl->db.get();
-  verify_schema(db, path);  // the file may have been replaced since the check
+  int version = verify_schema(db, path);  // the file may have been replaced since the check
+  if (impl->read_only && version == 1) impl->record_columns = kRecordColumnsV1;
   if (!impl->read_only) {
     exec(db, "PRAGMA foreign_keys = ON", where);
     // Archives are created in WAL mode; this is per file and a no-op here,
@@ -709,6 +783,17 @@ Archive Archive::open(const std::filesystem::path& path, const OpenOptions& opti
          options.durability == Durability::power_loss ? "PRAGMA synchronous = FULL"
                                                       : "PRAGMA synchronous = NORMAL",
          where);
+    if (version == 1) {
+      exec(db, "BEGIN IMMEDIATE", where);
+      try {
+        // Another writer may have migrated it while this one waited for the lock.
+        if (verify_schema(db, path) == 1) exec(db, kMigrate1To2Sql, fmt::format("migrating '{}' to schema version 2", path.string()));
+        exec(db, "COMMIT", where);
+      } catch (...) {
+        if (!sqlite3_get_autocommit(db)) sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
+        throw;
+      }
+    }
   }
   impl->prepare();
   return Archive(std::move(impl));
@@ -789,8 +874,43 @@ std::int64_t Archive::insert_solution(const SolutionRecord& r) {
   m.require_writable();
   validate(r);
   std::int64_t id = 0;
+  m.write([&] { id = m.insert_row(r); });
+  return id;
+}
+
+Archive::Insert Archive::insert_or_count(const SolutionRecord& r, const DuplicateTolerance& tol) {
+  auto& m = impl();
+  m.require_writable();
+  validate(r);
+  if (!(tol.date_days >= 0.0 && std::isfinite(tol.date_days) && tol.mass_kg >= 0.0 && std::isfinite(tol.mass_kg)))
+    throw ArchiveError(Kind::usage, fmt::format("duplicate tolerances {} d, {} kg: must be finite and >= 0",
+                                                tol.date_days, tol.mass_kg));
+  Insert out;
   m.write([&] {
-    Use u(m.insert_solution);
+    {
+      Use u(m.find_duplicate);
+      u->bind_int(1, r.run_id);
+      u->bind_double(2, r.t0_jd);
+      u->bind_double(3, r.tf_jd);
+      u->bind_double(4, r.final_mass_kg);
+      u->bind_double(5, tol.date_days);
+      u->bind_double(6, tol.mass_kg);
+      if (u->step()) out = {m.find_duplicate.col_int(0), true};
+    }
+    if (out.duplicate) {
+      Use u(m.count_duplicate);
+      u->bind_int(1, out.id);
+      u->run();
+    } else {
+      out.id = m.insert_row(r);
+    }
+  });
+  return out;
+}
+
+std::int64_t Archive::Impl::insert_row(const SolutionRecord& r) {
+  {
+    Use u(insert_solution);
     u->bind_int(1, r.run_id);
     u->bind_int(2, r.hop);
     u->bind_double(3, r.wall_time_s);
@@ -810,10 +930,10 @@ std::int64_t Archive::insert_solution(const SolutionRecord& r) {
       u->bind_null(14);
     u->bind_text(15, r.created_at.empty() ? utc_now_iso() : r.created_at);
     u->bind_text(16, r.solution_json);
+    u->bind_int(17, r.duplicates);
     u->run();
-    id = sqlite3_last_insert_rowid(m.db.get());
-  });
-  return id;
+  }
+  return sqlite3_last_insert_rowid(db.get());
 }
 
 std::optional<SolutionRecord> Archive::get(std::int64_t id) const {
@@ -827,7 +947,7 @@ std::optional<SolutionRecord> Archive::get(std::int64_t id) const {
 std::vector<SolutionRecord> Archive::query(const Filter& filter) const {
   auto& m = impl();
   const Sql q = where_clause(filter);
-  std::string sql = fmt::format("SELECT {}, {} FROM solutions{}{}", kRecordColumns,
+  std::string sql = fmt::format("SELECT {}, {} FROM solutions{}{}", m.record_columns,
                                 filter.with_solution_json ? "solution_json" : "NULL", q.where,
                                 order_by(filter.order));
   if (filter.limit) sql += " LIMIT ?";
@@ -918,7 +1038,8 @@ nlohmann::json export_json(const SolutionRecord& r) {
                       {"perturbation", r.perturbation},
                       {"synodic_hop", r.synodic_hop},
                       {"parent_id", r.parent_id ? nlohmann::json(*r.parent_id) : nlohmann::json(nullptr)},
-                      {"created_at", r.created_at}};
+                      {"created_at", r.created_at},
+                      {"duplicates", r.duplicates}};
   try {
     j["solution"] = nlohmann::json::parse(r.solution_json);
   } catch (const nlohmann::json::exception& e) {

@@ -41,7 +41,7 @@ import urllib.parse  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-SCHEMA_VERSION = "1"  # archive/src/archive.cpp, kSchemaVersion
+SCHEMA_VERSIONS = ("1", "2")  # archive/src/archive.cpp, kSchemaVersion (2 adds solutions.duplicates)
 J2000_JD = 2451545.0
 J2000 = datetime.datetime(2000, 1, 1, 12, 0, 0)
 
@@ -75,9 +75,9 @@ def check_archive(db, path):
     meta = dict(db.execute("SELECT key, value FROM meta"))
     if meta.get("application") != "spiral":
         raise InputError("%s: not a Spiral archive (meta application is %s)" % (path, json.dumps(meta.get("application"))))
-    if meta.get("schema_version") != SCHEMA_VERSION:
-        raise InputError("%s: archive schema version %s, this script reads version %s"
-                         % (path, meta.get("schema_version"), SCHEMA_VERSION))
+    if meta.get("schema_version") not in SCHEMA_VERSIONS:
+        raise InputError("%s: archive schema version %s, this script reads versions %s"
+                         % (path, meta.get("schema_version"), ", ".join(SCHEMA_VERSIONS)))
 
 
 def load_archive(path, run_ids=None):

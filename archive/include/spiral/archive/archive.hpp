@@ -14,7 +14,17 @@
 //
 // Durability: every insert is its own transaction in WAL mode, so a process
 // killed at any instant (SIGKILL, OOM killer, scheduler time limit) leaves
-// every committed row complete and the file consistent.
+// every committed row complete and the file consistent. A busy or full
+// archive fails the one insert (ArchiveError busy / disk_full) and changes
+// nothing; SolutionQueue (queue.hpp) holds results until it can write them.
+//
+// Reads never write: OpenMode::read_only opens the file without creating
+// -wal or -shm beside it (an immutable connection when no writer left a
+// -wal file), so an archive in a read-only directory is readable. A writer
+// needs a writable directory. Paths are file names, never SQLite URIs.
+//
+// Never put an archive on a network file system (SQLite's locking and WAL
+// shared memory need a local one), and never let two searches write one run.
 //
 // POSIX only. An Archive must not be used across fork(): a child process
 // opens its own. Results of type nlohmann::json need <nlohmann/json.hpp> at
@@ -38,8 +48,9 @@ namespace spiral::archive {
 
 // PRAGMA application_id of every Spiral archive: "SPRL" in ASCII.
 inline constexpr std::int32_t kApplicationId = 0x5350524C;
-// Version of the table layout this code reads and writes.
-inline constexpr int kSchemaVersion = 1;
+// Version of the table layout this code writes. Version 1 archives (no
+// duplicates column) are read as they are and migrated by the first writer.
+inline constexpr int kSchemaVersion = 2;
 
 class ArchiveError : public std::runtime_error {
  public:
@@ -125,6 +136,8 @@ struct SolutionRecord {
   std::optional<std::int64_t> parent_id;  // the solution this one was perturbed from
   std::string created_at;           // ISO 8601 UTC; insert_solution fills it in when empty
   std::string solution_json;        // the full solution; must be valid JSON, stored verbatim
+  // Later optima of the same run counted as this one by insert_or_count.
+  std::int64_t duplicates = 0;
 
   friend bool operator==(const SolutionRecord&, const SolutionRecord&) = default;
 };
@@ -151,6 +164,13 @@ struct Filter {
   std::optional<std::size_t> limit;  // unset: all matches
   Order order = Order::objective;    // ties are broken by id
   bool with_solution_json = true;    // false leaves solution_json empty (cheap listings)
+};
+
+// Two optima of one run are the same when both dates and the final mass
+// agree within these (inclusive) tolerances.
+struct DuplicateTolerance {
+  double date_days = 1e-3;  // t0_jd and tf_jd, days (86 s)
+  double mass_kg = 1e-3;
 };
 
 class Archive {
@@ -188,6 +208,14 @@ class Archive {
   // One transaction per call; on any error nothing is written and the
   // ArchiveError says why. Returns the new solution id.
   std::int64_t insert_solution(const SolutionRecord& record);
+  // As insert_solution, unless a solution of the same run lies within `tol`
+  // of the record: then that row's duplicates count is incremented instead
+  // (one transaction either way) and its id returned with duplicate = true.
+  struct Insert {
+    std::int64_t id = 0;
+    bool duplicate = false;
+  };
+  Insert insert_or_count(const SolutionRecord& record, const DuplicateTolerance& tol = {});
 
   [[nodiscard]] std::optional<SolutionRecord> get(std::int64_t id) const;
   [[nodiscard]] std::vector<SolutionRecord> query(const Filter& filter = {}) const;
