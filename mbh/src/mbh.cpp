@@ -20,20 +20,28 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Calls the user solver; never throws (a throwing solve is an infeasible hop).
+// Calls the user solver; never throws: a throwing solve is an infeasible hop
+// whose result carries the error (counted by run()).
 LocalResult solve_safe(const LocalSolve& solve, const Candidate& c) {
   const auto t0 = Clock::now();
   LocalResult r;
-  bool ok = true;
+  std::string error;
   try {
     r = solve(c);
+  } catch (const std::exception& e) {
+    error = e.what();
+    if (error.empty()) error = "exception without a message";
   } catch (...) {
-    ok = false;
+    error = "exception of unknown type";
   }
-  if (!ok || r.x.size() != c.x.size()) {
+  if (!error.empty() || r.x.size() != c.x.size()) {
+    if (error.empty())
+      error = "the solver returned x of size " + std::to_string(r.x.size()) + ", expected " +
+              std::to_string(c.x.size());
     r = LocalResult{};
     r.x = c.x;
     r.feasible = false;
+    r.error = std::move(error);
   }
   if (r.seconds <= 0.0) r.seconds = since(t0);
   return sanitize(std::move(r));
@@ -161,13 +169,31 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
     opt.on_event(e);
   };
 
+  auto keep = [&](HopRecord h) {
+    if (opt.history_limit == 0) {
+      ++res.history_dropped;
+      return;
+    }
+    if (res.history.size() >= opt.history_limit) {
+      res.history.erase(res.history.begin());
+      ++res.history_dropped;
+    }
+    res.history.push_back(std::move(h));
+  };
+  auto count_error = [&](const LocalResult& r) {
+    if (r.error.empty()) return;
+    ++res.solver_errors;
+    res.last_solver_error = r.error;
+  };
+
   // "run NLP solver from the initial guess; x_current = x*; if feasible save".
   LocalResult current = solve_safe(solve, initial);
+  count_error(current);
   {
     HopRecord h = make_record(0, false, false, initial, current);
     h.accepted = true;
     h.improved_best = current.feasible;
-    res.history.push_back(std::move(h));
+    keep(std::move(h));
   }
   if (current.feasible) {
     res.found_feasible = true;
@@ -191,6 +217,15 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
   while (true) {
     // Stop criteria, checked between batches (a batch in flight is completed
     // and every one of its hops is processed, so no hop is lost).
+    if (opt.stop_requested && opt.stop_requested()) {
+      res.stop_reason = StopReason::Requested;
+      break;
+    }
+    if (opt.max_solver_errors >= 0 && res.solver_errors >= opt.max_solver_errors &&
+        res.solver_errors > 0) {
+      res.stop_reason = StopReason::SolverErrors;
+      break;
+    }
     if (opt.max_hops >= 0 && hop >= opt.max_hops) {
       res.stop_reason = StopReason::MaxHops;
       break;
@@ -249,6 +284,7 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
       ++hop;
       LocalResult& r = results[k];
       const Job& j = batch[k];
+      count_error(r);
       bool accepted = false;
       bool improvement = false;  // Algorithm-1 acceptance
       if (j.restart) {
@@ -266,7 +302,7 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
       HopRecord h = make_record(hop, j.restart, j.time_hopped, j.start, r);
       h.accepted = accepted;
       h.improved_best = improved_best;
-      res.history.push_back(std::move(h));
+      keep(std::move(h));
 
       if (improved_best) {
         res.found_feasible = true;

@@ -38,10 +38,15 @@ struct LocalResult {
   std::shared_ptr<const void> payload;
   int iterations = 0;
   double seconds = 0.0;
+  // Set by run() when the solver threw: what() of the exception (the hop is
+  // then infeasible). Errors are counted, reported in the events and end the
+  // run after Options::max_solver_errors; they are never silently dropped.
+  std::string error;
 };
 
 // Must be thread-safe when Options::concurrency > 1. An exception thrown by
-// the solver is caught and the hop is recorded as infeasible.
+// the solver (std::bad_alloc included) is caught: the hop is infeasible and
+// its result carries the error.
 using LocalSolve = std::function<LocalResult(const Candidate& start)>;
 
 // Initial: first solve done. HopResult: every hop, in hop order, exactly once.
@@ -50,7 +55,7 @@ using LocalSolve = std::function<LocalResult(const Candidate& start)>;
 // restart point was drawn (its solve follows as a HopResult with restart set).
 // Status: every status_every_hops hops and once at the end (with stop_reason).
 enum class EventKind { Initial, HopResult, Improvement, Restart, Status };
-enum class StopReason { None, MaxHops, MaxSeconds, MaxHopsWithoutImprovement };
+enum class StopReason { None, MaxHops, MaxSeconds, MaxHopsWithoutImprovement, Requested, SolverErrors };
 
 struct Event {
   EventKind kind = EventKind::Status;
@@ -109,6 +114,15 @@ struct Options {
   // limited by TBB's global worker pool (by default hardware threads).
   int concurrency = 1;
 
+  // Stop between batches when this returns true (StopReason::Requested), e.g.
+  // on a signal. Called on the coordinating thread; a solver may watch the
+  // same condition to abandon a solve in flight.
+  std::function<bool()> stop_requested;
+  // Stop once this many solves have thrown (StopReason::SolverErrors; 0 acts as 1); < 0: never.
+  int max_solver_errors = 10;
+  // Result::history keeps the most recent hops only, at most this many.
+  std::size_t history_limit = 10'000;
+
   int status_every_hops = 0;  // > 0: Status event every N hops (always a final one)
   // Called only from the coordinating thread (the caller of run()).
   std::function<void(const Event&)> on_event;
@@ -133,7 +147,12 @@ struct Result {
   bool found_feasible = false;
   LocalResult best;      // best feasible point (meaningful iff found_feasible)
   LocalResult current;   // final x_current
-  std::vector<HopRecord> history;  // initial solve (hop 0) followed by hops
+  // The most recent hops in order (the initial solve is hop 0), at most
+  // Options::history_limit; history_dropped older ones were discarded.
+  std::vector<HopRecord> history;
+  std::size_t history_dropped = 0;
+  int solver_errors = 0;           // solves that threw
+  std::string last_solver_error;   // what() of the last one
   int hops = 0;
   int restarts = 0;
   StopReason stop_reason = StopReason::None;
