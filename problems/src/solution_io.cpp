@@ -181,10 +181,14 @@ ddp::PhaseTrajectory guess_from_json(const json& j, const std::string& src, cons
 
 VerifyReport verify_solution(const json& j, const std::string& src, double rtol) {
   const RendezvousSpec s = spec_from_json(j, src);
+  // The length is checked before anything of size `stages` is allocated.
+  if (!j.contains("trajectory")) throw SolutionError(src + ": missing field 'trajectory'");
+  const json& tr = j.at("trajectory");
+  if (!tr.is_array() || tr.size() != static_cast<std::size_t>(s.stages) + 1)
+    throw SolutionError(src + ": 'trajectory' has " + std::to_string(tr.is_array() ? tr.size() : 0) +
+                        " entries; 'stages' = " + std::to_string(s.stages) + " needs stages + 1");
   const RendezvousProblem p(s);
   const ddp::PhaseTrajectory g = guess_from_json(j, src, p);
-  if (static_cast<int>(field<json>(j, "trajectory", src).size()) != s.stages + 1)
-    throw SolutionError(src + ": 'trajectory' must have stages + 1 entries");
   Eigen::Matrix<double, 7, 1> x;
   x.head(6) = p.departure_nd();
   x[6] = 1.0;

@@ -8,8 +8,11 @@
 #include <spiral/problems/rendezvous.hpp>
 
 #include <nlohmann/json.hpp>
+#include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace spiral::problems {
 
@@ -21,9 +24,21 @@ struct SolutionError : std::runtime_error {
 namespace solution_io {
 // A typed field of a solution file, or a SolutionError naming the file (`src`)
 // and the field. Shared by the rendezvous and many-revolution readers.
+// Integers are range-checked before narrowing: 4294967336 is not a 40-stage int.
 template <class T>
 T field(const nlohmann::json& j, const char* key, const std::string& src) {
   if (!j.contains(key)) throw SolutionError(src + ": missing field '" + key + "'");
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    const nlohmann::json& v = j.at(key);
+    const bool in_range =
+        (v.is_number_unsigned() && v.get<std::uint64_t>() <= static_cast<std::uint64_t>(std::numeric_limits<T>::max())) ||
+        (v.is_number_integer() && !v.is_number_unsigned() && v.get<std::int64_t>() >= std::numeric_limits<T>::min() &&
+         v.get<std::int64_t>() <= std::numeric_limits<T>::max());
+    if (!in_range)
+      throw SolutionError(src + ": field '" + key + "' = " + v.dump() + ": expected an integer in [" +
+                          std::to_string(std::numeric_limits<T>::min()) + ", " +
+                          std::to_string(std::numeric_limits<T>::max()) + "]");
+  }
   try {
     return j.at(key).get<T>();
   } catch (const nlohmann::json::exception& e) {
