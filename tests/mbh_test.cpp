@@ -14,6 +14,8 @@
 #include <numbers>
 #include <set>
 #include <thread>
+#include <new>
+#include <string>
 #include <vector>
 
 using namespace spiral::mbh;
@@ -80,6 +82,16 @@ LocalResult constant_solver(const Candidate& c) {
   r.objective = 1.0;
   r.constraint_norm = 0.0;
   r.feasible = true;
+  return r;
+}
+
+// A "solver" that stays where it starts: feasible, J = |x|^2.
+LocalResult feasible_at_start(const Candidate& c) {
+  LocalResult r;
+  r.x = c.x;
+  r.feasible = true;
+  r.objective = c.x.squaredNorm();
+  r.constraint_norm = 0.0;
   return r;
 }
 
@@ -495,4 +507,47 @@ TEST_CASE("mbh: stop criteria and restarts", "[mbh][stop]") {
     }
     CHECK(null_payload_calls == 3);  // initial (no payload given) + 2 restarts
   }
+}
+
+TEST_CASE("mbh: solver errors are counted, reported and end the run after the limit", "[mbh]") {
+  int calls = 0;
+  LocalSolve solve = [&](const Candidate& c) {
+    if (++calls % 2 == 0) throw std::bad_alloc();
+    return feasible_at_start(c);
+  };
+  Options o = box_options(1, -10.0, 10.0);
+  o.max_hops = 100;
+  o.max_solver_errors = 3;
+  std::vector<std::string> errors;
+  o.on_event = [&](const Event& e) {
+    if (e.kind == EventKind::HopResult && !e.result.error.empty()) errors.push_back(e.result.error);
+  };
+  Candidate c;
+  c.x = Eigen::VectorXd::Constant(1, 3.0);
+  const Result r = run(solve, c, o);
+  CHECK(r.stop_reason == StopReason::SolverErrors);
+  CHECK(r.solver_errors == 3);
+  CHECK(r.hops == 5);  // solves 2, 4 and 6 threw: hops 1, 3 and 5
+  CHECK(r.last_solver_error == std::bad_alloc().what());
+  CHECK(errors == std::vector<std::string>(3, std::bad_alloc().what()));
+  CHECK(r.found_feasible);
+}
+
+TEST_CASE("mbh: stop_requested ends the run between batches; the history is bounded", "[mbh]") {
+  LocalSolve solve = feasible_at_start;
+  Options o = box_options(1, -10.0, 10.0);
+  o.max_hops = 50;
+  o.history_limit = 5;
+  int seen = 0;
+  o.on_event = [&](const Event& e) { seen += e.kind == EventKind::HopResult; };
+  o.stop_requested = [&] { return seen >= 20; };
+  Candidate c;
+  c.x = Eigen::VectorXd::Constant(1, 3.0);
+  const Result r = run(solve, c, o);
+  CHECK(r.stop_reason == StopReason::Requested);
+  CHECK(r.hops == 20);
+  REQUIRE(r.history.size() == 5);
+  CHECK(r.history.front().hop == 16);
+  CHECK(r.history.back().hop == 20);
+  CHECK(r.history_dropped == 16);
 }
