@@ -203,7 +203,7 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
         s.fail_missing("synodic_period_days", "the bodies' synodic period is not finite: give it");
     }
     o.time_hop_together = s.boolean_or("time_hop_together", o.time_hop_together);
-    o.threads_per_solve = s.integer_or("threads_per_solve", o.threads_per_solve, Bounds::at_least(1));
+    o.threads_per_solve = s.integer_or("threads_per_solve", o.threads_per_solve, Bounds::closed(1, 256));
     if (s.contains("concurrency")) {
       o.concurrency = s.integer("concurrency", Bounds::closed(1, 1024));
       o.concurrency_given = true;
@@ -214,10 +214,15 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
     o.restart_after_failures = s.integer_or("restart_after_failures", o.restart_after_failures, Bounds::non_negative());
     o.archive = s.string_or("archive", o.archive);
     if (o.archive.empty()) s.fail("archive", "must not be empty");
-    o.status_seconds = s.number_or("status_seconds", o.status_seconds, Bounds::positive());
+    o.status_seconds = s.number_or("status_seconds", o.status_seconds, Bounds{0.0, 86400.0, true, false});
+    o.archive_queue = s.integer_or("archive_queue", o.archive_queue, Bounds::closed(1, 1'000'000));
+    o.archive_retry_minutes =
+        s.number_or("archive_retry_minutes", o.archive_retry_minutes, Bounds{0.0, 10080.0, true, false});
     s.reject_unknown();
   }
   c.solver.threads = c.search.threads_per_solve;
+  if (const std::string msg = c.solver.validate(); !msg.empty())
+    throw ConfigError("search.threads_per_solve", std::to_string(c.search.threads_per_solve), msg, c.source);
   root.reject_unknown();
   return c;
 }

@@ -54,7 +54,11 @@ struct SearchOptionsConfig {
   int threads_per_solve = 1;              // OpenMP threads of one solve
   int restart_after_failures = 0;         // 0: off
   std::string archive = "spiral.db";      // relative to the working directory
-  double status_seconds = 5.0;
+  double status_seconds = 5.0;           // (0, 86400]
+  // Verified results held in memory while the archive is busy or full.
+  int archive_queue = 1000;              // [1, 1e6]
+  // How long the archive may refuse every write before the search gives up (exit 4).
+  double archive_retry_minutes = 30.0;   // (0, 10080]
 };
 
 struct SearchConfig {
