@@ -4,6 +4,9 @@
 
 #include "spiral_cli.hpp"
 
+#include <nlohmann/json.hpp>
+
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -96,5 +99,53 @@ TEST_CASE("spiral solve then verify round trip", "[cli]") {
   REQUIRE(fs::exists(dir / "em.json"));
   const Run v = run("verify em.json", dir);
   CHECK(v.code == 0);
+
+  // Stage counts are range-checked and matched against the trajectory before anything is allocated.
+  nlohmann::json j;
+  std::ifstream(dir / "em.json") >> j;
+  for (const auto& [stages, mention] : {std::pair{nlohmann::json(4294967336ULL), std::string("'stages' = 4294967336")},
+                                        std::pair{nlohmann::json(50'000'000), std::string("'trajectory' has 41")},
+                                        std::pair{nlohmann::json(-3), std::string("stages")}}) {
+    j["stages"] = stages;
+    std::ofstream(dir / "huge.json") << j.dump();
+    const auto t0 = std::chrono::steady_clock::now();
+    const Run h = run("verify huge.json", dir);
+    INFO(h.err);
+    CHECK(h.code == 2);
+    CHECK(h.err.find(mention) != std::string::npos);
+    CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("stage counts beyond the memory limit are refused before they are allocated", "[cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_mem_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string cfg = base_config();
+  std::ofstream(dir / "huge.toml") << replace(cfg, "stages = 40 ", "stages = 1000000000 ");
+  std::ofstream(dir / "good.toml") << cfg;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Run r = run("solve huge.toml -o out.json --quiet", dir);
+  INFO(r.err);
+  CHECK(r.code == 2);
+  CHECK(r.err.find("transfer.stages = 1000000000") != std::string::npos);
+  CHECK(r.err.find("memory limit") != std::string::npos);
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
+  const Run o = run("solve good.toml --stages 100000000 -o out.json --quiet", dir);
+  CHECK(o.code == 2);
+  CHECK(o.err.find("--stages") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "out.json"));
+
+  // The limit can be set (and a malformed one is bad input naming the variable).
+  ::setenv("SPIRAL_MEMORY_LIMIT", "64K", 1);
+  const Run small = run("solve good.toml -o out.json --quiet", dir);
+  ::setenv("SPIRAL_MEMORY_LIMIT", "lots", 1);
+  const Run bad = run("solve good.toml -o out.json --quiet", dir);
+  ::unsetenv("SPIRAL_MEMORY_LIMIT");
+  CHECK(small.code == 2);
+  CHECK(small.err.find("SPIRAL_MEMORY_LIMIT = 64K") != std::string::npos);
+  CHECK(bad.code == 2);
+  CHECK(bad.err.find("SPIRAL_MEMORY_LIMIT = lots") != std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "out.json"));
   fs::remove_all(dir);
 }

@@ -4,6 +4,7 @@
 // --resume continues), stops cleanly on SIGINT, and refuses bad input with exit 2.
 #include <catch2/catch.hpp>
 
+#include "archive_fixtures.hpp"
 #include "spiral_cli.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -15,13 +16,16 @@
 
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 #include <string>
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <thread>
 #include <unistd.h>
@@ -82,15 +86,16 @@ std::vector<std::pair<std::int64_t, double>> hop_masses(const fs::path& db) {
   return out;
 }
 
-// Starts `spiral search` in the background (stdout/stderr to files in dir).
-pid_t spawn_search(const fs::path& dir, const std::vector<std::string>& args) {
+// Starts `spiral search` in the background (stdout and stderr to dir/bg.out;
+// stdout to `stdout_fd` instead when given).
+pid_t spawn_search(const fs::path& dir, const std::vector<std::string>& args, int stdout_fd = -1) {
   const pid_t pid = ::fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
     if (::chdir(dir.c_str()) != 0) ::_exit(127);
     const int fd = ::open("bg.out", O_WRONLY | O_CREAT | O_TRUNC, 0644);
     if (fd >= 0) {
-      ::dup2(fd, 1);
+      ::dup2(stdout_fd >= 0 ? stdout_fd : fd, 1);
       ::dup2(fd, 2);
     }
     std::vector<char*> argv;
@@ -120,6 +125,62 @@ bool wait_for_solution(const fs::path& db) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   return false;
+}
+
+// Waits until `file` contains `text` (or `seconds` pass).
+bool wait_for_text(const fs::path& file, const std::string& text, int seconds = 60) {
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::seconds(seconds)) {
+    if (read_text(file).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+
+int wait_status(pid_t pid) {
+  int st = 0;
+  ::waitpid(pid, &st, 0);
+  return st;
+}
+
+// The search's closing line, "search ...: run R <status>, W solution(s) archived
+// (D duplicate(s) counted) in ...", and its last status line's "feasible N".
+struct Closing {
+  long written = -1, duplicates = -1, feasible = -1;
+};
+Closing closing_of(const std::string& out) {
+  Closing c;
+  const auto at = out.rfind("search ");
+  if (at == std::string::npos) return c;
+  std::sscanf(out.c_str() + out.find(", ", out.find(": run ", at)) + 2, "%ld solution(s) archived (%ld", &c.written,
+              &c.duplicates);
+  const auto f = out.rfind("feasible ", at);
+  if (f != std::string::npos) std::sscanf(out.c_str() + f, "feasible %ld", &c.feasible);
+  return c;
+}
+
+// Every verified result the search reported is in the archive: a row, or a
+// duplicate counted in one.
+void require_none_lost(const fs::path& db, const std::string& out) {
+  INFO(out);
+  const Closing c = closing_of(out);
+  REQUIRE(c.feasible >= 1);
+  const auto a = ar::Archive::open(db, ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  ar::Filter f;
+  f.with_solution_json = false;
+  long rows = 0, dups = 0;
+  for (const auto& r : a.query(f)) {
+    ++rows;
+    dups += r.duplicates;
+  }
+  CHECK(rows == c.written);
+  CHECK(dups == c.duplicates);
+  CHECK(rows + dups == c.feasible);
+}
+
+std::string with_status_every(std::string cfg, const std::string& seconds) {
+  return replace(cfg, "status_seconds = 5.0", "status_seconds = " + seconds);
 }
 
 }  // namespace
@@ -296,6 +357,13 @@ TEST_CASE("spiral search refuses bad configs with exit code 2 and creates no arc
        "window.departure_max"},
       {"rho out of range", replace(cfg, "rho_time_hop = 0.2", "rho_time_hop = 1.5"), "search.rho_time_hop"},
       {"zero concurrency", replace(cfg, "concurrency = 1", "concurrency = 0"), "search.concurrency"},
+      {"status_seconds beyond a day", replace(cfg, "status_seconds = 5.0", "status_seconds = 1e10"),
+       "search.status_seconds"},
+      {"threads_per_solve unbounded", replace(cfg, "threads_per_solve = 1", "threads_per_solve = 100000"),
+       "search.threads_per_solve"},
+      {"archive_queue zero", replace(cfg, "status_seconds = 5.0", "status_seconds = 5.0\narchive_queue = 0"),
+       "search.archive_queue"},
+      {"stages beyond the memory limit", replace(cfg, "stages = 20", "stages = 100000000"), "transfer.stages"},
       {"wrong kind", replace(cfg, "kind = \"search\"", "kind = \"rendezvous\""), "problem.kind"},
       {"missing guess file", replace(cfg, "throttle = 0.0", "throttle = 0.0\nfile = \"missing.json\""),
        "initial_guess.file"},
@@ -326,6 +394,12 @@ TEST_CASE("spiral search refuses bad configs with exit code 2 and creates no arc
     CHECK(r.err.find("--seed") != std::string::npos);
     CHECK(!fs::exists(dir / "bad.db"));
   }
+  SECTION("archive in a missing directory") {
+    write_text(dir / "ok.toml", cfg);
+    const Run r = run_spiral("search ok.toml --archive no-such-dir/a.db", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("no-such-dir") != std::string::npos);
+  }
   SECTION("--resume without an archive") {
     write_text(dir / "ok.toml", cfg);
     const Run r = run_spiral("search ok.toml --archive bad.db --resume", dir);
@@ -349,5 +423,218 @@ TEST_CASE("spiral archive refuses a missing or foreign file and leaves it untouc
   CHECK(m.code == 2);
   CHECK(m.err.find("missing.db") != std::string::npos);
   CHECK(!fs::exists(dir / "missing.db"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a search survives a client holding the archive's lock longer than its busy timeout", "[search][faults]") {
+  const fs::path dir = temp_dir("lock");
+  write_text(dir / "s.toml", with_status_every(quick_config(4, 1), "0.2"));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "l.db"});
+  REQUIRE(wait_for_solution(dir / "l.db"));
+  {
+    spiral_test::LockHolder lock(dir / "l.db");
+    // Held until a verified result is waiting for it, then 1 s more (the search waits 0.25 s per try).
+    const bool queued = wait_for_text(dir / "bg.out", "ARCHIVE BUSY");
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    lock.release();
+    CHECK(queued);
+  }
+  const int st = wait_status(pid);
+  const std::string out = read_text(dir / "bg.out");
+  INFO(out);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 0);
+  require_none_lost(dir / "l.db", out);
+  const auto a = ar::Archive::open(dir / "l.db", ar::OpenMode::read_only);
+  CHECK(a.runs().at(0).status == ar::RunStatus::finished);
+  fs::remove_all(dir);
+}
+
+namespace {
+// A size-limited tmpfs mounted for one test, or nothing where mounting is not allowed.
+struct SmallFileSystem {
+  fs::path at;
+  bool mounted = false;
+  SmallFileSystem(const fs::path& where, const std::string& size) : at(where) {
+    fs::create_directories(at);
+    mounted = ::mount("tmpfs", at.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
+  }
+  ~SmallFileSystem() {
+    if (mounted) ::umount2(at.c_str(), MNT_DETACH);
+  }
+  SmallFileSystem(const SmallFileSystem&) = delete;
+  SmallFileSystem& operator=(const SmallFileSystem&) = delete;
+};
+
+// Fills the file system holding `file` until a write fails (ENOSPC).
+void fill(const fs::path& file) {
+  const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  REQUIRE(fd >= 0);
+  const std::string block(4096, 'x');
+  while (::write(fd, block.data(), block.size()) > 0) {
+  }
+  ::close(fd);
+}
+}  // namespace
+
+TEST_CASE("a search on a full disk keeps searching and writes its queue once space returns", "[search][faults]") {
+  const fs::path dir = temp_dir("full");
+  SmallFileSystem small(dir / "mnt", "3m");
+  if (!small.mounted) {
+    WARN("skipped: cannot mount a size-limited tmpfs here (needs CAP_SYS_ADMIN): " << std::strerror(errno));
+    return;
+  }
+  const fs::path db = small.at / "f.db";
+  write_text(dir / "s.toml", with_status_every(quick_config(4, 1), "0.2"));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", db.string()});
+  REQUIRE(wait_for_solution(db));
+  fill(small.at / "filler");
+  const bool full = wait_for_text(dir / "bg.out", "ARCHIVE FULL");
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  {
+    const auto a = ar::Archive::open(db, ar::OpenMode::read_only);
+    CHECK(a.integrity_check());  // intact while full
+  }
+  fs::remove(small.at / "filler");
+  const int st = wait_status(pid);
+  const std::string out = read_text(dir / "bg.out");
+  INFO(out);
+  CHECK(full);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 0);
+  require_none_lost(db, out);
+  const auto a = ar::Archive::open(db, ar::OpenMode::read_only);
+  CHECK(a.runs().at(0).status == ar::RunStatus::finished);
+}
+
+TEST_CASE("SIGTERM and SIGHUP stop a search cleanly, with 143 and 129", "[search][faults]") {
+  for (const auto& [sig, code] : {std::pair{SIGTERM, 143}, std::pair{SIGHUP, 129}}) {
+    INFO("signal " << sig);
+    const fs::path dir = temp_dir("sig" + std::to_string(sig));
+    write_text(dir / "s.toml", quick_config(500, 1));
+    const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "t.db"});
+    REQUIRE(wait_for_solution(dir / "t.db"));
+    const auto t0 = std::chrono::steady_clock::now();
+    ::kill(pid, sig);
+    const int st = wait_status(pid);
+    const std::string out = read_text(dir / "bg.out");
+    INFO(out);
+    REQUIRE(WIFEXITED(st));
+    CHECK(WEXITSTATUS(st) == code);
+    CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20));
+    require_none_lost(dir / "t.db", out);
+    const auto a = ar::Archive::open(dir / "t.db", ar::OpenMode::read_only);
+    CHECK(a.runs().at(0).status == ar::RunStatus::interrupted);
+    fs::remove_all(dir);
+  }
+}
+
+TEST_CASE("a second SIGINT ends a search at once; the next writer marks its run interrupted", "[search][faults]") {
+  const fs::path dir = temp_dir("int2");
+  write_text(dir / "s.toml", quick_config(500, 1));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "i.db", "--quiet"});
+  REQUIRE(wait_for_solution(dir / "i.db"));
+  ::kill(pid, SIGINT);
+  ::kill(pid, SIGINT);
+  const int st = wait_status(pid);
+  CHECK(((WIFSIGNALED(st) && WTERMSIG(st) == SIGINT) || (WIFEXITED(st) && WEXITSTATUS(st) == 130)));
+  {
+    const auto a = ar::Archive::open(dir / "i.db", ar::OpenMode::read_only);
+    CHECK(a.integrity_check());
+  }
+  const Run r = run_spiral("search s.toml --archive i.db --resume --hops 1 --quiet", dir);
+  INFO(r.err);
+  CHECK(r.code == 0);
+  const auto a = ar::Archive::open(dir / "i.db", ar::OpenMode::read_only);
+  const auto runs = a.runs();
+  REQUIRE(runs.size() == 2);
+  CHECK(runs[0].status == ar::RunStatus::interrupted);
+  CHECK(runs[1].status == ar::RunStatus::finished);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a closed stdout (SIGPIPE) does not stop a search", "[search][faults]") {
+  const fs::path dir = temp_dir("pipe");
+  write_text(dir / "s.toml", with_status_every(quick_config(2, 1), "0.1"));
+  int fds[2];
+  REQUIRE(::pipe(fds) == 0);
+  ::close(fds[0]);  // `| head` that has already exited
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "p.db"}, fds[1]);
+  ::close(fds[1]);
+  const int st = wait_status(pid);
+  INFO(read_text(dir / "bg.out"));
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 0);
+  const auto a = ar::Archive::open(dir / "p.db", ar::OpenMode::read_only);
+  CHECK(a.runs().at(0).status == ar::RunStatus::finished);
+  CHECK(a.count() >= 1);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("an archive in a read-only directory is readable by an unprivileged user, and reads write nothing",
+          "[search][faults]") {
+  const fs::path dir = temp_dir("ro");
+  write_text(dir / "s.toml", quick_config(1, 1));
+  REQUIRE(run_spiral("search s.toml --archive a.db --quiet", dir).code == 0);
+  fs::create_directories(dir / "out");
+  fs::permissions(dir, fs::perms::owner_all | fs::perms::group_read | fs::perms::group_exec |
+                           fs::perms::others_read | fs::perms::others_exec);
+  fs::permissions(dir / "out", fs::perms::all);
+  // As root, drop to `nobody`; as anyone else the directory is read-only already.
+  std::string as;
+  if (::geteuid() == 0) {
+    if (std::system("setpriv --reuid=65534 --regid=65534 --clear-groups true") != 0) {
+      WARN("skipped: cannot run as an unprivileged user (setpriv)");
+      fs::remove_all(dir);
+      return;
+    }
+    as = "setpriv --reuid=65534 --regid=65534 --clear-groups ";
+  } else {
+    fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec | fs::perms::group_read |
+                             fs::perms::group_exec | fs::perms::others_read | fs::perms::others_exec);
+  }
+  auto sh = [&](const std::string& args) {
+    const std::string cmd = "cd '" + dir.string() + "' && " + as + "'" + SPIRAL_BINARY + "' " + args +
+                            " >'" + (dir / "out" / "o.txt").string() + "' 2>&1";
+    const int st = std::system(cmd.c_str());
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  };
+  CHECK(sh("archive list --archive a.db") == 0);
+  CHECK(sh("archive best --archive a.db") == 0);
+  CHECK(sh("archive export 1 --archive a.db -o out/e.json") == 0);
+  CHECK(!fs::exists(dir / "a.db-wal"));
+  CHECK(!fs::exists(dir / "a.db-shm"));
+  // A writer cannot work there: bad input, exit 2, naming the directory.
+  CHECK(sh("search s.toml --archive a.db --hops 1 --quiet") == 2);
+  CHECK(read_text(dir / "out" / "o.txt").find("not writable") != std::string::npos);
+  CHECK(sh("search s.toml --archive new.db --hops 1 --quiet") == 2);
+  CHECK(!fs::exists(dir / "a.db-wal"));
+  CHECK(!fs::exists(dir / "a.db-shm"));
+  fs::permissions(dir, fs::perms::owner_all);
+  // An exported solution carries its run's config text again.
+  const auto j = nlohmann::json::parse(read_text(dir / "out" / "e.json"));
+  CHECK(j.at("config").get<std::string>().find("kind = \"search\"") != std::string::npos);
+  // As root too: a read leaves no -wal or -shm.
+  CHECK(run_spiral("archive list --archive a.db", dir).code == 0);
+  CHECK(!fs::exists(dir / "a.db-wal"));
+  CHECK(!fs::exists(dir / "a.db-shm"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral archive: bad filters and paths are bad input (exit 2)", "[search]") {
+  const fs::path dir = temp_dir("filters");
+  write_text(dir / "s.toml", quick_config(1, 1));
+  // A file name, never an SQLite URI.
+  REQUIRE(run_spiral("search s.toml --archive file:u.db --quiet", dir).code == 0);
+  CHECK(fs::is_regular_file(dir / "file:u.db"));
+  for (const std::string bad : {"--limit -1", "--limit 0", "--tof-min nan", "--tof-max inf", "--min-mass nan",
+                                "--run 0"}) {
+    const Run r = run_spiral("archive list --archive file:u.db " + bad, dir);
+    INFO(bad << ": " << r.err);
+    CHECK(r.code == 2);
+    CHECK(r.err.find(bad.substr(0, bad.find(' '))) != std::string::npos);
+  }
+  CHECK(run_spiral("archive list --archive file:u.db --limit 1", dir).code == 0);
+  CHECK(run_spiral("archive list --archive no-such-dir/a.db", dir).code == 2);
   fs::remove_all(dir);
 }

@@ -10,6 +10,7 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -21,7 +22,21 @@ namespace ar = spiral::archive;
 namespace sp = spiral::problems;
 using json = nlohmann::json;
 
+// Every bound finite and in range: bad filters are input errors (exit 2).
+void check_filters(const ArchiveArgs& a) {
+  auto check = [](const char* name, const std::optional<double>& v) {
+    if (v && !(std::isfinite(*v) && *v >= 0.0))
+      throw ToolBadInput(fmt::format("{} = {}: must be a finite number >= 0", name, *v));
+  };
+  check("--tof-min", a.tof_min);
+  check("--tof-max", a.tof_max);
+  check("--min-mass", a.min_mass);
+  if (a.limit && *a.limit < 1) throw ToolBadInput(fmt::format("--limit = {}: must be at least 1", *a.limit));
+  if (a.run && *a.run < 1) throw ToolBadInput(fmt::format("--run = {}: run ids start at 1", *a.run));
+}
+
 ar::Filter make_filter(const ArchiveArgs& a) {
+  check_filters(a);
   ar::Filter f;
   f.run_id = a.run;
   if (!a.departure_from.empty()) f.t0_jd.min = sp::parse_epoch(a.departure_from, "TDB").jd();
@@ -31,7 +46,7 @@ ar::Filter make_filter(const ArchiveArgs& a) {
   f.tof_days.min = a.tof_min;
   f.tof_days.max = a.tof_max;
   f.min_mass_kg = a.min_mass;
-  f.limit = a.limit;
+  if (a.limit) f.limit = static_cast<std::size_t>(*a.limit);
   f.order = ar::Order::objective;
   return f;
 }
@@ -42,6 +57,8 @@ int run_archive(const ArchiveArgs& a) {
   std::error_code ec;
   if (!std::filesystem::exists(a.archive, ec))
     throw ToolBadInput(fmt::format("--archive = {}: no such file", a.archive));
+  if (a.action == "best" || a.action == "list") check_filters(a);
+  // Read-only: no -wal or -shm is created, and a read-only directory is fine.
   const ar::Archive archive = ar::Archive::open(a.archive, ar::OpenMode::read_only);
 
   if (a.action == "best" || a.action == "list") {
@@ -79,7 +96,10 @@ int run_archive(const ArchiveArgs& a) {
     return 0;
   }
   // export: the solution JSON that `spiral verify` and `spiral solve --initial-guess` take.
-  const json j = json::parse(rec->solution_json);
+  json j = json::parse(rec->solution_json);
+  // Searches store the config text once, with the run: the file gets it back.
+  if (!j.contains("config"))
+    if (const auto run = archive.get_run(rec->run_id)) j["config"] = run->config_text;
   if (a.output.empty()) {
     std::cout << j.dump(2) << "\n";
   } else {

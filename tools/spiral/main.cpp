@@ -4,7 +4,9 @@
 //   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet]
 //   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
-// verification miss too large), 2 bad input (config, arguments, files), 3 internal error.
+// verification miss too large), 2 bad input (config, arguments, files, paths, sizes beyond
+// the memory limit), 3 internal error, 4 `search` could not write its archive (busy or full
+// beyond search.archive_retry_minutes), 128 + signal for a search stopped by SIGINT/TERM/HUP.
 #include "manyrev_cmd.hpp"
 #include "search.hpp"
 
@@ -13,6 +15,7 @@
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/memory.hpp>
 #include <spiral/problems/rendezvous.hpp>
 #include <spiral/problems/solution_io.hpp>
 
@@ -52,6 +55,7 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
 
   const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
   const sp::RendezvousProblem problem(spec);
+  sp::require_solver_memory(problem, 1, stages ? "--stages" : "transfer.stages", std::to_string(spec.stages));
 
   dd::PhaseTrajectory guess;
   const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
@@ -99,6 +103,8 @@ int run_verify(const std::string& path, std::optional<double> rtol_opt, double m
   // Many-revolution solutions: rtol 1e-11 as in the thesis (Fig. 4.5).
   const double rtol = rtol_opt.value_or(sp::is_manyrev_solution(j) ? 1e-11 : 1e-12);
   if (!(rtol > 0 && rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", rtol));
+  for (auto [name, v] : {std::pair{"--max-position-km", max_km}, {"--max-velocity-mms", max_mms}, {"--max-psi", max_psi}})
+    if (!(v > 0 && std::isfinite(v))) throw BadInput(fmt::format("{} = {}: must be a positive finite number", name, v));
   if (sp::is_manyrev_solution(j)) return spiral::tool::run_verify_manyrev(j, path, rtol, max_psi);
   const sp::VerifyReport r = sp::verify_solution(j, path, rtol);
   fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
@@ -189,6 +195,9 @@ int main(int argc, char** argv) {
         if (*c) aargs.action = c->get_name();
       return spiral::tool::run_archive(aargs);
     }
+  } catch (const spiral::tool::ToolArchiveUnwritable& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return spiral::tool::kExitArchiveUnwritable;
   } catch (const spiral::tool::ToolBadInput& e) {
     fmt::print(stderr, "spiral: {}\n", e.what());
     return kExitBadInput;
@@ -211,6 +220,10 @@ int main(int argc, char** argv) {
   } catch (const BadInput& e) {
     fmt::print(stderr, "spiral: {}\n", e.what());
     return kExitBadInput;
+  } catch (const std::bad_alloc&) {
+    fmt::print(stderr, "spiral: internal error: out of memory (std::bad_alloc); the memory limit "
+                       "(SPIRAL_MEMORY_LIMIT, default half of physical memory) leaves room for what it does not count\n");
+    return kExitInternal;
   } catch (const std::exception& e) {
     fmt::print(stderr, "spiral: internal error: {}\n", e.what());
     return kExitInternal;

@@ -2,6 +2,7 @@
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/memory.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <fmt/core.h>
@@ -37,6 +38,8 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
 
   sp::ManyRevProblem problem(cfg.spec);
   const auto& s = problem.spec();
+  sp::require_solver_memory(problem, 1, stages_per_rev ? "--stages" : "transfer.stages_per_revolution",
+                            std::to_string(s.stages_per_revolution));
   dd::PhaseTrajectory guess;
   const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
   if (!gfile.empty()) {

@@ -15,16 +15,34 @@
 //   perturbed from) when that one is archived too.
 // - A start whose time of flight is outside [tof_min, tof_max] (after the perturbation
 //   or a restart) is repaired by moving tf, before the solve.
-// - SIGINT: the solves in flight finish, the next batch is cancelled, the run is
-//   marked 'interrupted' (exit 130). A second SIGINT kills the process.
+// - Archived through an archive::SolutionQueue: while another client holds the
+//   archive's lock or the disk is full, verified results wait in memory (at most
+//   search.archive_queue; then the search waits for the archive) and are written
+//   once it can be written again; the status line says so. After
+//   search.archive_retry_minutes without a single write the search gives up
+//   (exit 4, the unwritten count in the message). Near-identical optima of the run
+//   (archive::DuplicateTolerance) are counted in the first one's row. The solution
+//   JSON is stored without the config text, which the run row holds once.
+// - SIGINT, SIGTERM, SIGHUP: the solves in flight are abandoned at their next DDP
+//   iteration, every verified result is written, the run is marked 'interrupted'
+//   and the exit code is 128 + the signal (130, 143, 129). A second such signal
+//   ends the process at once (the archive stays consistent; the next writer marks
+//   the run 'interrupted'). SIGPIPE is ignored: a closed stdout (`| head`) only
+//   silences the progress lines.
+// - A solve that throws (std::bad_alloc included) is an infeasible hop, reported
+//   on stderr and counted on the status line; at the 10th the run ends as failed
+//   (exit 3). The problem's memory (K solves x ddp::Solver::storage_bytes) is
+//   checked against the memory limit (problems/memory.hpp) before the search starts.
 // - --resume starts from the best solution of the whole archive (any run).
 // - SPIRAL_SEARCH_TRACE=1 in the environment prints every solve and verification.
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
+#include <spiral/archive/queue.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/mbh/mbh.hpp>
 #include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/memory.hpp>
 #include <spiral/problems/rendezvous.hpp>
 #include <spiral/problems/rendezvous_tv.hpp>
 #include <spiral/problems/search_config.hpp>
@@ -54,10 +72,70 @@ namespace ar = spiral::archive;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-std::atomic<bool> g_stop{false};
-extern "C" void on_sigint(int) { g_stop.store(true); }
+// The first stop signal (SIGINT, SIGTERM or SIGHUP); 0 while none arrived.
+std::atomic<int> g_signal{0};
+extern "C" void on_stop_signal(int sig) {
+  int none = 0;
+  if (!g_signal.compare_exchange_strong(none, sig)) {
+    // The second one: end at once, by the signal's default action.
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+  }
+}
+bool stop_signalled() { return g_signal.load() != 0; }
 
-struct Interrupted {};
+// Installs the stop handlers and ignores SIGPIPE for the life of a search.
+class SignalScope {
+ public:
+  SignalScope() {
+    g_signal.store(0);
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    for (int i = 0; i < 3; ++i) sigaction(kStop[i], &sa, &old_[i]);
+    struct sigaction ign {};
+    ign.sa_handler = SIG_IGN;
+    sigemptyset(&ign.sa_mask);
+    sigaction(SIGPIPE, &ign, &old_pipe_);
+  }
+  ~SignalScope() {
+    for (int i = 0; i < 3; ++i) sigaction(kStop[i], &old_[i], nullptr);
+    sigaction(SIGPIPE, &old_pipe_, nullptr);
+  }
+  SignalScope(const SignalScope&) = delete;
+  SignalScope& operator=(const SignalScope&) = delete;
+
+ private:
+  static constexpr int kStop[3] = {SIGINT, SIGTERM, SIGHUP};
+  struct sigaction old_[3] {}, old_pipe_ {};
+};
+
+// Progress lines on stdout; a write that fails (a closed pipe) silences them
+// instead of ending the search.
+class Console {
+ public:
+  void line(const std::string& text) {
+    std::lock_guard lk(m_);
+    if (closed_) return;
+    if (std::fputs(text.c_str(), stdout) < 0 || std::fputc('\n', stdout) == EOF || std::fflush(stdout) != 0) {
+      closed_ = true;
+      std::clearerr(stdout);
+    }
+  }
+
+ private:
+  std::mutex m_;
+  bool closed_ = false;
+};
+
+// Thrown from a DDP iteration when a stop signal arrived: the solve is abandoned.
+struct Cancelled {};
+class CancelOnSignal final : public dd::Observer {
+ public:
+  void on_iteration(const dd::IterationInfo&) override {
+    if (stop_signalled()) throw Cancelled{};
+  }
+};
 
 // What a hop carries: the trajectory, and for feasible results the archive record.
 struct Payload {
@@ -65,8 +143,18 @@ struct Payload {
   bool feasible = false;
   double final_mass_kg = 0.0, t0_jd = 0.0, tf_jd = 0.0, tof_days = 0.0;
   std::string solution_json;
-  mutable std::int64_t archive_id = 0;  // set and read on the coordinating thread only
+  // The archive id once written; set and read on the coordinating thread only.
+  mutable std::shared_ptr<const ar::Ticket> ticket;
 };
+
+// The search's own connection waits this long for another client's lock; then
+// the result waits in the SolutionQueue and the insert is retried with backoff.
+constexpr std::chrono::milliseconds kSearchBusyTimeout{250};
+// Failed solves (exceptions, std::bad_alloc included) before the run ends as failed.
+constexpr int kMaxSolverErrors = 10;
+// After a stop signal, how long the queue and the run's end are retried.
+constexpr Clock::duration kSignalDrainLimit = std::chrono::seconds(30);
+constexpr int kExitInternal = 3;  // as for every internal error (main.cpp)
 
 struct Context {
   const sp::VariableTimeRendezvousProblem* problem = nullptr;
@@ -98,13 +186,25 @@ Eigen::VectorXd days_of_w(const sp::VariableTimeRendezvousProblem& p, const Eige
   return x;
 }
 
+mbh::LocalResult local_solve_uncancelled(const Context& ctx, const mbh::Candidate& c);
+
+// A solve abandoned for a stop signal returns iterations = -1, which the event
+// handler recognizes and skips.
 mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
+  try {
+    if (!stop_signalled()) return local_solve_uncancelled(ctx, c);
+  } catch (const Cancelled&) {
+  }
   mbh::LocalResult r;
   r.x = c.x;
-  if (g_stop.load()) {
-    r.iterations = -1;  // cancelled: recognized by the event handler
-    return r;
-  }
+  r.iterations = -1;
+  return r;
+}
+
+mbh::LocalResult local_solve_uncancelled(const Context& ctx, const mbh::Candidate& c) {
+  mbh::LocalResult r;
+  r.x = c.x;
+  CancelOnSignal cancel;
   const auto* in = c.payload ? static_cast<const Payload*>(c.payload.get()) : ctx.fallback.get();
   const auto& p = *ctx.problem;
   Eigen::VectorXd x = c.x;
@@ -118,7 +218,7 @@ mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
   dd::Summary s;
   {
     dd::Solver solver(p, ctx.solver);
-    s = solver.solve(out->traj);
+    s = solver.solve(out->traj, &cancel);
   }
   // The DDP box bounds t0 and tf separately; when the solve (converged or not) ended with a time of flight outside
   // [tof_min, tof_max], solve again from there in a small box around its t0 in which every
@@ -141,7 +241,7 @@ mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
       xs[1] = std::clamp(xr[1], tf_lo, tf_hi);
       out->traj[0].w = w_of_days(p, xs);
       dd::Solver solver(boxed, ctx.solver);
-      dd::Summary s2 = solver.solve(out->traj);
+      dd::Summary s2 = solver.solve(out->traj, &cancel);
       s2.iterations += s.iterations;
       s2.total_seconds += s.total_seconds;
       s = std::move(s2);
@@ -160,7 +260,9 @@ mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
   if (ok) {
     try {
       const sp::RendezvousProblem fixed(p.fixed_spec(t.w));
+      // The config text is stored once, with the run; `spiral archive export` puts it back.
       json j = sp::solution_to_json(fixed, t, s, ctx.config_text);
+      j.erase("config");
       const sp::VerifyReport rep = sp::verify_solution(j, "search hop", 1e-12);
       if (std::getenv("SPIRAL_SEARCH_TRACE"))
         fmt::print(stderr, "  verify: miss {:.3f} km, {:.4f} mm/s\n", rep.position_miss_km, rep.velocity_miss_kms * 1e6);
@@ -177,7 +279,9 @@ mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
         out->solution_json = j.dump();
         ok = std::isfinite(out->final_mass_kg);
       }
-    } catch (const std::exception&) {
+    } catch (const sp::SolutionError&) {
+      ok = false;  // a solution the verifier cannot read is not verified; anything else is an error
+    } catch (const sp::EphemerisError&) {
       ok = false;
     }
   }
@@ -206,13 +310,22 @@ struct Progress {
   std::mutex m;
   int hops = 0;
   int feasible = 0;
+  int solver_errors = 0;
   bool have_best = false;
   double best_mass = 0.0;
-  std::int64_t best_id = 0;
+  std::shared_ptr<const ar::Ticket> best_ticket;
   std::string best_dep, best_arr;
   double best_tof = 0.0;
   Clock::time_point start, last_improvement;
+  // A snapshot of the archive queue (owned by the coordinating thread).
+  std::size_t queued = 0, duplicates = 0;
+  ar::QueueState archive_state = ar::QueueState::writing;
+  Clock::time_point refused_since;
 };
+
+std::string ticket_text(const std::shared_ptr<const ar::Ticket>& t) {
+  return t && t->id > 0 ? fmt::format("id {}", t->id) : std::string("queued");
+}
 
 std::string status_line(Progress& pr) {
   std::lock_guard lk(pr.m);
@@ -220,18 +333,49 @@ std::string status_line(Progress& pr) {
   const double el = std::chrono::duration<double>(now - pr.start).count();
   std::string s = fmt::format("[{:8.1f} s] hops {} ({:.3f}/s), feasible {}", el, pr.hops,
                               el > 0 ? pr.hops / el : 0.0, pr.feasible);
+  if (pr.duplicates) s += fmt::format(" ({} duplicate(s))", pr.duplicates);
   if (pr.have_best)
-    s += fmt::format(", best {:.3f} kg (id {}) {} -> {} ({:.1f} d), last improvement {:.1f} s ago", pr.best_mass,
-                     pr.best_id, pr.best_dep, pr.best_arr, pr.best_tof,
+    s += fmt::format(", best {:.3f} kg ({}) {} -> {} ({:.1f} d), last improvement {:.1f} s ago", pr.best_mass,
+                     ticket_text(pr.best_ticket), pr.best_dep, pr.best_arr, pr.best_tof,
                      std::chrono::duration<double>(now - pr.last_improvement).count());
   else
     s += ", no feasible solution yet";
+  if (pr.solver_errors) s += fmt::format(", {} solver error(s)", pr.solver_errors);
+  if (pr.archive_state != ar::QueueState::writing)
+    s += fmt::format(", ARCHIVE {}: {} result(s) queued, retrying for {:.0f} s",
+                     pr.archive_state == ar::QueueState::full ? "FULL" : "BUSY", pr.queued,
+                     std::chrono::duration<double>(now - pr.refused_since).count());
+  else if (pr.queued)
+    s += fmt::format(", {} result(s) queued", pr.queued);
   return s;
+}
+
+// Runs `write` until the archive takes it, retrying with backoff while it is
+// busy or full, for at most `limit`. False when it never did.
+template <class Write>
+bool persist(Write&& write, Clock::duration limit) {
+  const auto deadline = Clock::now() + limit;
+  auto backoff = std::chrono::milliseconds(100);
+  while (true) {
+    try {
+      write();
+      return true;
+    } catch (const ar::ArchiveError& e) {
+      if (e.kind() != ar::ArchiveError::Kind::busy && e.kind() != ar::ArchiveError::Kind::disk_full) throw;
+      if (Clock::now() >= deadline) return false;
+      std::this_thread::sleep_for(backoff);
+      backoff = std::min(backoff * 2, std::chrono::milliseconds(10'000));
+    }
+  }
 }
 
 }  // namespace
 
 int run_search(const SearchArgs& args) {
+  // Before any output: a closed stdout must not kill the search, and a signal
+  // during setup stops it as cleanly as one during the hops.
+  const SignalScope signals;
+  Console console;
   sp::SearchConfig cfg = sp::load_search_config(args.config);
   if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
     throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
@@ -244,6 +388,9 @@ int run_search(const SearchArgs& args) {
 
   const sp::VariableTimeSpec spec = sp::make_variable_time_spec(cfg);
   const sp::VariableTimeRendezvousProblem problem(spec);
+  // K solves at once, each with its own solver storage: refused before anything of that size is allocated.
+  sp::require_solver_memory(problem, static_cast<std::uint64_t>(cfg.search.concurrency), "transfer.stages",
+                            std::to_string(cfg.stages));
   const double span = days_between(spec.reference, spec.t0_max);
 
   Context ctx;
@@ -271,11 +418,16 @@ int run_search(const SearchArgs& args) {
   // reads it), so that bad input never creates one.
   std::optional<ar::Archive> archive_holder;
   std::size_t stale = 0;
+  const auto retry_limit = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(cfg.search.archive_retry_minutes * 60.0));
   auto open_archive = [&] {
     ar::OpenOptions oo;
     oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
+    oo.busy_timeout = kSearchBusyTimeout;
     archive_holder.emplace(ar::Archive::open(archive_path, oo));
-    stale = archive_holder->mark_stale_runs();
+    if (!persist([&] { stale = archive_holder->mark_stale_runs(); }, retry_limit))
+      throw ToolArchiveUnwritable(fmt::format("archive {}: still busy or full after {} minute(s) (search.archive_retry_minutes)",
+                                          archive_path, cfg.search.archive_retry_minutes));
   };
   if (args.resume) {
     open_archive();
@@ -306,7 +458,7 @@ int run_search(const SearchArgs& args) {
   ar::Archive& archive = *archive_holder;
   auto init_payload = std::make_shared<Payload>();
   init_payload->traj = std::move(traj0);
-  init_payload->archive_id = resumed_from;
+  if (resumed_from > 0) init_payload->ticket = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
   mbh::Candidate initial{x0, init_payload};
 
   mbh::Options mo;
@@ -328,37 +480,69 @@ int run_search(const SearchArgs& args) {
   mo.seed = cfg.search.seed;
   mo.concurrency = cfg.search.concurrency;
 
+  mo.seed = cfg.search.seed;
+  mo.concurrency = cfg.search.concurrency;
+  mo.history_limit = 0;  // nothing reads it: the archive is the record
+  mo.max_solver_errors = kMaxSolverErrors;
+
   ar::RunInfo info;
   info.config_text = cfg.text;
   info.seed = cfg.search.seed;
   info.program_version = kProgramVersion;
   info.notes = notes;
-  const std::int64_t run_id = archive.begin_run(info);
+  std::int64_t run_id = 0;
+  if (!persist([&] { run_id = archive.begin_run(info); }, retry_limit))
+    throw ToolArchiveUnwritable(fmt::format("archive {}: still busy or full after {} minute(s) (search.archive_retry_minutes)",
+                                        archive_path, cfg.search.archive_retry_minutes));
 
   if (!args.quiet) {
-    fmt::print("Spiral search: {} -> run {} in {}{}\n", args.config, run_id, archive_path,
-               stale ? fmt::format(" ({} stale run(s) marked interrupted)", stale) : "");
-    fmt::print("  {} -> {}, departures {} to {}, TOF {} to {} d, {} stages, K = {}, {} thread(s)/solve\n",
-               spec.departure_body, spec.arrival_body, iso_date(spec.t0_min), iso_date(spec.t0_max), ctx.tof_min,
-               ctx.tof_max, spec.stages, mo.concurrency, cfg.solver.threads);
-    fmt::print("  seed {}, max hops {}, minutes {}, {} steps of [{}, {}] d, time hop p = {} of {:.2f} d\n",
-               cfg.search.seed, mo.max_hops, cfg.search.minutes, cfg.search.distribution, mo.step_scale[0],
-               mo.step_scale[1], mo.rho_time_hop, mo.time_hop_period);
-    if (!notes.empty()) fmt::print("  {}\n", notes);
-    std::fflush(stdout);
+    console.line(fmt::format("Spiral search: {} -> run {} in {}{}", args.config, run_id, archive_path,
+                             stale ? fmt::format(" ({} stale run(s) marked interrupted)", stale) : ""));
+    console.line(fmt::format("  {} -> {}, departures {} to {}, TOF {} to {} d, {} stages, K = {}, {} thread(s)/solve",
+                             spec.departure_body, spec.arrival_body, iso_date(spec.t0_min), iso_date(spec.t0_max),
+                             ctx.tof_min, ctx.tof_max, spec.stages, mo.concurrency, cfg.solver.threads));
+    console.line(fmt::format("  seed {}, max hops {}, minutes {}, {} steps of [{}, {}] d, time hop p = {} of {:.2f} d",
+                             cfg.search.seed, mo.max_hops, cfg.search.minutes, cfg.search.distribution,
+                             mo.step_scale[0], mo.step_scale[1], mo.rho_time_hop, mo.time_hop_period));
+    if (!notes.empty()) console.line("  " + notes);
   }
+
+  ar::SolutionQueue::Options qo;
+  qo.capacity = static_cast<std::size_t>(cfg.search.archive_queue);
+  qo.give_up_after = std::chrono::duration_cast<std::chrono::milliseconds>(retry_limit);
+  qo.max_retry = std::min(qo.max_retry, std::max(qo.first_retry, qo.give_up_after / 4));
+  ar::SolutionQueue queue(archive, qo);
 
   Progress pr;
   pr.start = pr.last_improvement = Clock::now();
   const std::string perturbation_kind = cfg.search.distribution;
+  std::size_t unqueued = 0;  // verified results the full queue could not take (only when giving up)
+  auto snapshot = [&] {
+    std::lock_guard lk(pr.m);
+    if (pr.archive_state == ar::QueueState::writing && queue.state() != ar::QueueState::writing)
+      pr.refused_since = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                            std::chrono::duration<double>(queue.refused_seconds()));
+    pr.queued = queue.size();
+    pr.duplicates = queue.duplicates();
+    pr.archive_state = queue.state();
+  };
+  auto flush = [&] {
+    queue.flush();
+    snapshot();
+  };
 
+  mo.stop_requested = [&] { return stop_signalled() || queue.gave_up(); };
   mo.on_event = [&](const mbh::Event& e) {
     if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
-    if (e.result.iterations == -1 && g_stop.load()) throw Interrupted{};
+    flush();  // what waits for the archive goes first, once its backoff has passed
+    if (e.result.iterations == -1) return;  // abandoned for a stop signal: not a result
     {
       std::lock_guard lk(pr.m);
       pr.hops = e.hop;
+      if (!e.result.error.empty()) ++pr.solver_errors;
     }
+    if (!e.result.error.empty())
+      fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
     const auto* out = static_cast<const Payload*>(e.result.payload.get());
     if (!e.result.feasible || !out || !out->feasible) return;
     ar::SolutionRecord rec;
@@ -375,12 +559,25 @@ int run_search(const SearchArgs& args) {
     rec.solve_time_s = e.result.seconds;
     rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : e.restart ? "restart" : perturbation_kind;
     rec.synodic_hop = e.time_hopped;
-    // The incumbent this start was perturbed from (for hop 0 of a resumed run: the
-    // solution resumed from).
-    if (const auto* parent = static_cast<const Payload*>(e.start.payload.get()); parent && parent->archive_id > 0)
-      rec.parent_id = parent->archive_id;
     rec.solution_json = out->solution_json;
-    out->archive_id = archive.insert_solution(rec);
+    // The incumbent this start was perturbed from (for hop 0 of a resumed run: the
+    // solution resumed from); its id is known by the time this record is written.
+    std::shared_ptr<const ar::Ticket> parent;
+    if (const auto* from = static_cast<const Payload*>(e.start.payload.get())) parent = from->ticket;
+    auto ticket = queue.push(rec, parent);
+    while (!ticket) {
+      // The queue is full: the search waits for the archive rather than drop a result.
+      queue.drain([&] { return queue.size() >= queue.capacity() && !stop_signalled(); });
+      snapshot();
+      if (queue.size() >= queue.capacity()) break;  // gave up, or a stop signal
+      ticket = queue.push(rec, parent);
+    }
+    if (!ticket) {
+      ++unqueued;
+      return;
+    }
+    out->ticket = ticket;
+    flush();
     bool improved = false;
     {
       std::lock_guard lk(pr.m);
@@ -389,18 +586,17 @@ int run_search(const SearchArgs& args) {
         improved = true;
         pr.have_best = true;
         pr.best_mass = out->final_mass_kg;
-        pr.best_id = out->archive_id;
+        pr.best_ticket = ticket;
         pr.best_dep = ar::jd_to_iso_date(out->t0_jd);
         pr.best_arr = ar::jd_to_iso_date(out->tf_jd);
         pr.best_tof = out->tof_days;
         pr.last_improvement = Clock::now();
       }
     }
-    if (improved && !args.quiet) {
-      fmt::print("  new best: hop {} {:.3f} kg, {} -> {} ({:.2f} d), id {}\n", e.hop, out->final_mass_kg,
-                 ar::jd_to_iso_date(out->t0_jd), ar::jd_to_iso_date(out->tf_jd), out->tof_days, out->archive_id);
-      std::fflush(stdout);
-    }
+    if (improved && !args.quiet)
+      console.line(fmt::format("  new best: hop {} {:.3f} kg, {} -> {} ({:.2f} d), {}", e.hop, out->final_mass_kg,
+                               ar::jd_to_iso_date(out->t0_jd), ar::jd_to_iso_date(out->tf_jd), out->tof_days,
+                               ticket_text(ticket)));
   };
 
   // Status printer: at least every status_seconds, independent of solve times.
@@ -411,12 +607,11 @@ int run_search(const SearchArgs& args) {
   if (!args.quiet) {
     status = std::thread([&] {
       std::unique_lock lk(sm);
-      const auto period = std::chrono::duration<double>(cfg.search.status_seconds);
-      while (!scv.wait_for(lk, period, [&] { return done; })) {
-        const std::string line = status_line(pr);
-        fmt::print("{}\n", line);
-        std::fflush(stdout);
-      }
+      // In whole milliseconds: a duration<double> of many seconds would overflow
+      // the clock's nanoseconds inside wait_for (status_seconds is at most a day).
+      const auto period = std::chrono::milliseconds(
+          std::max<std::int64_t>(1, std::llround(std::min(cfg.search.status_seconds, 86400.0) * 1000.0)));
+      while (!scv.wait_for(lk, period, [&] { return done; })) console.line(status_line(pr));
     });
   }
   auto stop_status = [&] {
@@ -428,46 +623,71 @@ int run_search(const SearchArgs& args) {
     if (status.joinable()) status.join();
   };
 
-  g_stop.store(false);
-  struct sigaction sa {}, old_sa {};
-  sa.sa_handler = on_sigint;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESETHAND;  // a second SIGINT terminates
-  sigaction(SIGINT, &sa, &old_sa);
-
   const mbh::LocalSolve solve = [&ctx](const mbh::Candidate& c) { return local_solve(ctx, c); };
-  ar::RunStatus final_status = ar::RunStatus::finished;
   mbh::Result result;
-  std::string stop_text;
   try {
     result = mbh::run(solve, initial, mo);
-    switch (result.stop_reason) {
-      case mbh::StopReason::MaxHops: stop_text = "max hops"; break;
-      case mbh::StopReason::MaxSeconds: stop_text = "time limit"; break;
-      case mbh::StopReason::MaxHopsWithoutImprovement: stop_text = "max hops without improvement"; break;
-      default: stop_text = "done"; break;
-    }
-  } catch (const Interrupted&) {
-    final_status = ar::RunStatus::interrupted;
-    stop_text = "interrupted (SIGINT)";
   } catch (...) {
-    sigaction(SIGINT, &old_sa, nullptr);
     stop_status();
     try {
+      queue.drain([&] { return false; });
       archive.end_run(run_id, ar::RunStatus::failed);
     } catch (...) {
     }
     throw;
   }
-  sigaction(SIGINT, &old_sa, nullptr);
-  stop_status();
-  archive.end_run(run_id, final_status);
 
-  const std::string line = status_line(pr);
-  fmt::print("{}\nsearch {}: run {} {}, {} solution(s) archived in {}\n", line, stop_text, run_id,
-             ar::to_string(final_status), pr.feasible, archive_path);
-  if (final_status == ar::RunStatus::interrupted) return 130;
-  return pr.have_best ? 0 : 1;
+  // Every verified result into the archive: after a stop signal for at most
+  // kSignalDrainLimit (a scheduler's SIGKILL follows its SIGTERM), else until
+  // the queue gives up.
+  const int sig = g_signal.load();
+  const auto drain_until = Clock::now() + (sig ? std::min(retry_limit, kSignalDrainLimit) : retry_limit);
+  queue.drain([&] { return Clock::now() < drain_until; });
+  snapshot();
+  stop_status();
+
+  ar::RunStatus final_status = ar::RunStatus::finished;
+  std::string stop_text;
+  int code = pr.have_best ? 0 : 1;
+  switch (result.stop_reason) {
+    case mbh::StopReason::MaxHops: stop_text = "max hops"; break;
+    case mbh::StopReason::MaxSeconds: stop_text = "time limit"; break;
+    case mbh::StopReason::MaxHopsWithoutImprovement: stop_text = "max hops without improvement"; break;
+    case mbh::StopReason::SolverErrors:
+      stop_text = fmt::format("{} solver errors", result.solver_errors);
+      final_status = ar::RunStatus::failed;
+      code = kExitInternal;
+      break;
+    default: stop_text = "done"; break;
+  }
+  const std::size_t unwritten = queue.size() + unqueued;
+  if (sig) {
+    final_status = ar::RunStatus::interrupted;
+    stop_text = fmt::format("interrupted ({})", sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "SIGHUP");
+    code = 128 + sig;
+  } else if (unwritten > 0) {
+    final_status = ar::RunStatus::failed;
+    stop_text = "archive unwritable";
+    code = kExitArchiveUnwritable;
+  }
+  const bool ended = persist([&] { archive.end_run(run_id, final_status); },
+                             sig || unwritten ? std::min(retry_limit, kSignalDrainLimit) : retry_limit);
+
+  console.line(status_line(pr));
+  console.line(fmt::format("search {}: run {} {}, {} solution(s) archived ({} duplicate(s) counted) in {}", stop_text,
+                           run_id, ar::to_string(final_status), queue.written(), queue.duplicates(), archive_path));
+  if (result.stop_reason == mbh::StopReason::SolverErrors)
+    fmt::print(stderr, "spiral: internal error: the search stopped after {} failed solves; the last: {}\n",
+               result.solver_errors, result.last_solver_error);
+  if (unwritten > 0)
+    fmt::print(stderr,
+               "spiral: archive {} could not be written for {:.0f} s ({}): {} verified solution(s) were not "
+               "archived; last refusal: {}\n",
+               archive_path, queue.refused_seconds(), ar::to_string(queue.state()), unwritten, queue.last_refusal());
+  if (!ended)
+    fmt::print(stderr, "spiral: run {} could not be marked '{}'; the next writer marks it 'interrupted'\n", run_id,
+               ar::to_string(final_status));
+  return code;
 }
 
 }  // namespace spiral::tool

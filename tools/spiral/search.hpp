@@ -14,6 +14,13 @@ struct ToolBadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The archive stayed busy or full for longer than search.archive_retry_minutes:
+// exit status kExitArchiveUnwritable.
+struct ToolArchiveUnwritable : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+inline constexpr int kExitArchiveUnwritable = 4;
+
 inline constexpr const char* kProgramVersion = "0.1.0";
 
 struct SearchArgs {
@@ -26,7 +33,10 @@ struct SearchArgs {
   bool quiet = false;
 };
 // Exit status: 0 finished with a feasible solution, 1 finished without one,
-// 130 interrupted by SIGINT (the run is marked 'interrupted').
+// 2 bad input, 3 internal error (also: kMaxSolverErrors solves threw),
+// 4 the archive stayed unwritable (busy or full) beyond search.archive_retry_minutes,
+// 128 + the signal when stopped by SIGINT (130), SIGTERM (143) or SIGHUP (129)
+// (the run is marked 'interrupted').
 int run_search(const SearchArgs& args);
 
 struct ArchiveArgs {
@@ -37,7 +47,7 @@ struct ArchiveArgs {
   std::optional<std::int64_t> run;
   std::string departure_from, departure_to;  // ISO dates (TDB)
   std::optional<double> tof_min, tof_max, min_mass;
-  std::optional<std::size_t> limit;
+  std::optional<std::int64_t> limit;  // >= 1 (checked: CLI11 would wrap -1 into a size_t)
 };
 int run_archive(const ArchiveArgs& args);
 
