@@ -284,7 +284,7 @@ TEST_CASE("spiral search with K = 2 loses and duplicates no hop", "[search]") {
   fs::remove_all(dir);
 }
 
-TEST_CASE("a search killed by SIGKILL leaves a consistent archive; --resume continues", "[search]") {
+TEST_CASE("a search killed by SIGKILL leaves a consistent archive, and --resume continues", "[search]") {
   const fs::path dir = temp_dir("kill");
   write_text(dir / "s.toml", quick_config(500, 1));
   const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "k.db", "--quiet"});
@@ -450,6 +450,27 @@ TEST_CASE("a search survives a client holding the archive's lock longer than its
   fs::remove_all(dir);
 }
 
+TEST_CASE("a search whose archive stays locked gives up after archive_retry_minutes with exit 4", "[search][faults]") {
+  const fs::path dir = temp_dir("giveup");
+  // 1.2 s of refusals, then the search stops and says how many results were not archived.
+  write_text(dir / "s.toml", replace(quick_config(500, 1), "status_seconds = 5.0",
+                                     "status_seconds = 5.0\narchive_retry_minutes = 0.02"));
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "g.db", "--quiet"});
+  REQUIRE(wait_for_solution(dir / "g.db"));
+  spiral_test::LockHolder lock(dir / "g.db");
+  const int st = wait_status(pid);
+  lock.release();
+  const std::string out = read_text(dir / "bg.out");
+  INFO(out);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 4);
+  CHECK(out.find("verified solution(s) were not archived") != std::string::npos);
+  const auto a = ar::Archive::open(dir / "g.db", ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  CHECK(a.count() >= 1);
+  fs::remove_all(dir);
+}
+
 namespace {
 // A size-limited tmpfs mounted for one test, or nothing where mounting is not allowed.
 struct SmallFileSystem {
@@ -529,7 +550,7 @@ TEST_CASE("SIGTERM and SIGHUP stop a search cleanly, with 143 and 129", "[search
   }
 }
 
-TEST_CASE("a second SIGINT ends a search at once; the next writer marks its run interrupted", "[search][faults]") {
+TEST_CASE("a second SIGINT ends a search at once, and the next writer marks its run interrupted", "[search][faults]") {
   const fs::path dir = temp_dir("int2");
   write_text(dir / "s.toml", quick_config(500, 1));
   const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "i.db", "--quiet"});
