@@ -811,7 +811,7 @@ TEST_CASE("archive: calendar dates and the CLI table", "[archive]") {
   CHECK(format_table({}).find("departure") != std::string::npos);
 }
 
-TEST_CASE("archive: move-only handle; runs left open are marked interrupted", "[archive]") {
+TEST_CASE("archive: move-only handle, and runs left open are marked interrupted", "[archive]") {
   static_assert(!std::is_copy_constructible_v<Archive>);
   static_assert(!std::is_copy_assignable_v<Archive>);
   static_assert(std::is_nothrow_move_constructible_v<Archive>);

@@ -533,7 +533,7 @@ TEST_CASE("mbh: solver errors are counted, reported and end the run after the li
   CHECK(r.found_feasible);
 }
 
-TEST_CASE("mbh: stop_requested ends the run between batches; the history is bounded", "[mbh]") {
+TEST_CASE("mbh: stop_requested ends the run between batches, and the history is bounded", "[mbh]") {
   LocalSolve solve = feasible_at_start;
   Options o = box_options(1, -10.0, 10.0);
   o.max_hops = 50;

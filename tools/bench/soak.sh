@@ -20,7 +20,12 @@ sed -e 's/^stages = 40/stages = 20/' -e 's/^steps_per_stage = 1/steps_per_stage 
     -e 's/^max_hops_without_improvement = .*/max_hops_without_improvement = 100000/' \
     configs/earth_mars_search.toml > "$work/soak.toml"
 db=$work/soak.db
-q() { sqlite3 -batch -noheader "file:$db?mode=ro" "$1" 2>&1; }
+# Reads that write nothing, as `spiral archive` reads: immutable when no writer left a -wal.
+q() {
+  local how=immutable=1
+  [ -e "$db-wal" ] && how=mode=ro
+  sqlite3 -batch -noheader "file:$db?$how" "$1" 2>&1
+}
 ok=0
 echo "== soak: $KILLS SIGKILLs of one search, delays up to ${MAX_DELAY} s, archive $db"
 for i in $(seq 1 "$KILLS"); do
@@ -51,5 +56,5 @@ echo "== $ok/$KILLS kills left an intact archive; final --resume exit $rc;" \
      "$(q 'SELECT count(*) FROM solutions') solutions, $(q 'SELECT coalesce(sum(duplicates), 0) FROM solutions') duplicates counted," \
      "$(q 'SELECT count(*) FROM runs') runs ($interrupted interrupted, $running running," \
      "$(q "SELECT count(*) FROM runs WHERE status = 'finished'") finished); final integrity $(q 'PRAGMA integrity_check')"
-[ -e "$db-wal" ] && echo "   (-wal left by the last writer's close: none expected)"
+if [ -e "$db-wal" ] || [ -e "$db-shm" ]; then echo "   a -wal or -shm file is left after the last writer closed"; else echo "   no -wal or -shm left"; fi
 [ "$ok" = "$KILLS" ] && [ "$rc" = 0 ] && [ "$running" = 0 ]
