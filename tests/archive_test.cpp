@@ -875,30 +875,20 @@ TEST_CASE("archive: only runs of dead processes on this host are stale", "[archi
 TEST_CASE("archive: a version-1 archive is read as it is and migrated by the first writer", "[archive]") {
   TempDir dir;
   const auto path = dir.path / "v1.db";
-  // The version-1 layout: no duplicates column; solutions repeat their run's config text.
+  // The version-1 layout is version 2 without the duplicates column; its
+  // solutions repeated their run's config text.
   {
-    sqlite3* db = nullptr;
-    REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-    sqlite3_close(db);
+    auto a = Archive::open(path);
+    auto info = make_run();
+    info.config_text = "CFG";
+    const auto run = a.begin_run(info);
+    auto r = make_record(run, 0);
+    r.solution_json = R"({"config":"CFG","x":1})";
+    a.insert_solution(r);
+    a.end_run(run, RunStatus::finished);
   }
-  raw_exec(path, R"sql(
-    CREATE TABLE meta (key TEXT PRIMARY KEY NOT NULL, value TEXT NOT NULL);
-    CREATE TABLE runs (id INTEGER PRIMARY KEY AUTOINCREMENT, config_text TEXT NOT NULL, seed INTEGER NOT NULL,
-      program_version TEXT NOT NULL, started_at TEXT NOT NULL, ended_at TEXT, status TEXT NOT NULL,
-      hostname TEXT NOT NULL, pid INTEGER NOT NULL, notes TEXT NOT NULL DEFAULT '');
-    CREATE TABLE solutions (id INTEGER PRIMARY KEY AUTOINCREMENT, run_id INTEGER NOT NULL REFERENCES runs(id),
-      hop INTEGER NOT NULL, wall_time_s REAL NOT NULL, objective REAL NOT NULL, final_mass_kg REAL NOT NULL,
-      t0_jd REAL NOT NULL, tf_jd REAL NOT NULL, tof_days REAL NOT NULL, constraint_norm REAL NOT NULL,
-      ddp_iterations INTEGER NOT NULL, solve_time_s REAL NOT NULL, perturbation TEXT NOT NULL,
-      synodic_hop INTEGER NOT NULL, parent_id INTEGER REFERENCES solutions(id), created_at TEXT NOT NULL,
-      solution_json TEXT NOT NULL);
-    PRAGMA application_id = 1397772876;
-    INSERT INTO meta VALUES ('application', 'spiral'), ('schema_version', '1'), ('created_at', 'x');
-    INSERT INTO runs VALUES (1, 'CFG', 1, 'old', '2026-01-01T00:00:00Z', NULL, 'finished', 'h', 1, '');
-    INSERT INTO solutions VALUES (1, 1, 0, 0, -700, 700, 2454000.5, 2454300.5, 300, 1e-9, 10, 1, 'initial', 0,
-      NULL, '2026-01-01T00:00:00Z', '{"config":"CFG","x":1}');
-    PRAGMA journal_mode = WAL;
-  )sql");
+  raw_exec(path, "ALTER TABLE solutions DROP COLUMN duplicates; "
+                 "UPDATE meta SET value = '1' WHERE key = 'schema_version'");
   {
     const auto ro = Archive::open(path, OpenMode::read_only);
     REQUIRE(ro.count() == 1);
@@ -913,8 +903,7 @@ TEST_CASE("archive: a version-1 archive is read as it is and migrated by the fir
     CHECK(r->duplicates == 0);
     CHECK(nlohmann::json::parse(r->solution_json) == nlohmann::json{{"x", 1}});  // stored once, in runs
     CHECK(w.integrity_check());
-    auto rec = make_record(1, 5);
-    CHECK(w.insert_or_count(rec).duplicate == false);
+    CHECK(w.insert_or_count(make_record(1, 5)).duplicate == false);
   }
   const auto ro = Archive::open(path, OpenMode::read_only);
   CHECK(ro.count() == 2);

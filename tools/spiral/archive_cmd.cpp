@@ -92,7 +92,9 @@ int run_archive(const ArchiveArgs& a) {
       fmt::print("run {}: seed {}, version {}, {} on {} (pid {}), started {}, ended {}{}\n", run->id, run->seed,
                  run->program_version, ar::to_string(run->status), run->hostname, run->pid, run->started_at,
                  run->ended_at.value_or("-"), run->notes.empty() ? "" : ", " + run->notes);
-    fmt::print("created {}\n", rec->created_at);
+    fmt::print("created {}{}\n", rec->created_at,
+               rec->duplicates ? fmt::format("; found {} more time(s) by its run (near-identical optima)", rec->duplicates)
+                               : "");
     return 0;
   }
   // export: the solution JSON that `spiral verify` and `spiral solve --initial-guess` take.
