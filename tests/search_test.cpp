@@ -28,6 +28,7 @@
 #include <sys/mount.h>
 #include <sys/wait.h>
 #include <thread>
+#include <tuple>
 #include <unistd.h>
 
 namespace fs = std::filesystem;
@@ -528,11 +529,12 @@ TEST_CASE("a search on a full disk keeps searching and writes its queue once spa
   CHECK(a.runs().at(0).status == ar::RunStatus::finished);
 }
 
-TEST_CASE("SIGTERM and SIGHUP stop a search cleanly, with 143 and 129", "[search][faults]") {
-  for (const auto& [sig, code] : {std::pair{SIGTERM, 143}, std::pair{SIGHUP, 129}}) {
-    INFO("signal " << sig);
+TEST_CASE("SIGTERM, SIGHUP and SIGINT with K = 2 stop a search cleanly, with 143, 129 and 130", "[search][faults]") {
+  // With K = 2 the results of the batch that finished beside a cancelled solve are archived too.
+  for (const auto& [sig, code, k] : {std::tuple{SIGTERM, 143, 1}, std::tuple{SIGHUP, 129, 1}, std::tuple{SIGINT, 130, 2}}) {
+    INFO("signal " << sig << ", K = " << k);
     const fs::path dir = temp_dir("sig" + std::to_string(sig));
-    write_text(dir / "s.toml", quick_config(500, 1));
+    write_text(dir / "s.toml", quick_config(500, k));
     const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "t.db"});
     REQUIRE(wait_for_solution(dir / "t.db"));
     const auto t0 = std::chrono::steady_clock::now();
