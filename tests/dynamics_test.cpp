@@ -523,7 +523,7 @@ TEST_CASE("rk87_adaptive reports singularities and bad input", "[rk8][adaptive]"
   CHECK_THROWS_AS(rk87_adaptive(m, bad, p, 0.0, 1.0, 1e-10, 1e-10, x1), std::runtime_error);
 }
 
-TEST_CASE("Ballistic arcs conserve energy and angular momentum; thrust burns mass linearly",
+TEST_CASE("Ballistic arcs conserve energy and angular momentum, and thrust burns mass linearly",
           "[rk8][dynamics]") {
   HT model = earth_mars_model();
   const double a = 1.3, e = 0.4;

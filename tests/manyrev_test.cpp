@@ -229,7 +229,7 @@ TEST_CASE("Many-revolution configs: bad input names the key and the value", "[ma
   CHECK_THROWS_AS(problems::parse_manyrev_config(cut, "test.toml"), problems::ConfigError);
 }
 
-TEST_CASE("Short many-revolution transfers (MEE with J2 and Moon; Cartesian) converge and verify in time",
+TEST_CASE("Short many-revolution transfers (MEE with J2 and Moon, Cartesian) converge and verify in time",
           "[manyrev][regression]") {
  for (const char* file : {"manyrev_short_mee.toml", "manyrev_short_ijk.toml"}) {
   INFO(file);
