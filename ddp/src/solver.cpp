@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <limits>
 #include <ostream>
 #include <stdexcept>
@@ -30,6 +31,14 @@ double seconds_since(Clock::time_point t0) {
 }
 
 bool all_finite(const Eigen::Ref<const MatrixXd>& m) { return m.allFinite(); }
+
+// CPU time of the calling thread: the work of a serial sweep, whatever else
+// the machine is doing (wall time would count the time slices of others).
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 // Quadratic model over [b; r]: value offset is tracked by the caller through ER.
 struct Quadratic {
@@ -403,7 +412,7 @@ struct Solver::Impl {
     const int n = static_cast<int>(jobs.size());
     // Options::threads = 0: the first sweep runs serially and is timed.
     const int threads = opt.threads > 0 ? opt.threads : (sweep_threads > 0 ? sweep_threads : 1);
-    const auto t_start = Clock::now();
+    const double cpu_start = thread_cpu_seconds();
     // Dynamic chunks: a thread the scheduler holds back does not hold up the others.
     const int chunk = std::max(1, n / (8 * threads));
     bool ok = true;
@@ -435,7 +444,7 @@ struct Solver::Impl {
     }
     if (opt.threads == 0 && sweep_threads == 0) {
       // Serial time of the sweep -> threads with at least parallel_work_per_thread_s each.
-      const double serial = seconds_since(t_start);
+      const double serial = thread_cpu_seconds() - cpu_start;
       const double per = std::max(opt.parallel_work_per_thread_s, 1e-9);
       sweep_threads = std::clamp(static_cast<int>(serial / per), 1, std::max(1, omp_get_max_threads()));
     }
