@@ -83,6 +83,7 @@ ConfigError error_of(const std::string& text) {
 }
 
 std::string message_of(const std::string& text) { return error_of(text).what(); }
+RendezvousConfig c_of(const std::string& text) { return parse_rendezvous_config(text, "test.toml"); }
 
 std::string source_dir() {
 #ifdef SPIRAL_SOURCE_DIR
@@ -477,6 +478,25 @@ TEST_CASE("config: initial guess", "[config]") {
   const RendezvousConfig g = load_rendezvous_config((dir / "c.toml").string());
   CHECK(std::filesystem::equivalent(g.initial_guess.file, dir / "guess.json"));
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("config: initial_guess.revolutions", "[config]") {
+  CHECK(!c_of(kBase).initial_guess.revolutions);
+  CHECK(c_of(kBase + "\n[initial_guess]\nrevolutions = 3\n").initial_guess.revolutions == 3);
+  CHECK(c_of(kBase + "\n[initial_guess]\nrevolutions = 0\n").initial_guess.revolutions == 0);
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = -2\n") ==
+        "config error: initial_guess.revolutions = -2: must be non-negative");
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = nan\n") ==
+        "config error: initial_guess.revolutions = nan: expected an integer");
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = 2.0\n") ==
+        "config error: initial_guess.revolutions = 2.0: expected an integer");
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = \"2\"\n") ==
+        "config error: initial_guess.revolutions = \"2\": expected an integer");
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = 2\nthrottle = 0.5\n") ==
+        "config error: initial_guess.throttle = 0.5: not with initial_guess.revolutions "
+        "(that guess chooses its own controls)");
+  CHECK(message_of(kBase + "\n[initial_guess]\nrevolution = 2\n") ==
+        "config error: initial_guess.revolution: unknown key (did you mean 'revolutions'?)");
 }
 
 TEST_CASE("config: [solver] fills ddp::Options and is validated", "[config]") {

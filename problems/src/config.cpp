@@ -681,6 +681,13 @@ void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std
   g.reject_unknown();
 }
 
+void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig) {
+  if (!g.contains("revolutions")) return;
+  ig.revolutions = g.integer("revolutions", Bounds::non_negative());
+  for (const char* key : {"throttle", "yaw_deg", "pitch_deg", "file"})
+    if (g.contains(key))
+      g.fail(key, "not with " + g.key_path("revolutions") + " (that guess chooses its own controls)");
+}
 
 RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name) {
   RendezvousConfig c;
@@ -697,7 +704,10 @@ RendezvousConfig parse_rendezvous_config(std::string_view text, std::string sour
                 "departure_epoch", "departure");
   read_boundary(root.table("arrival"), c.arrival, c.transfer.arrival(), transfer, "tof_days",
                 "arrival");
-  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess, c.source);
+  if (auto g = root.optional_table("initial_guess")) {
+    read_guess_revolutions(*g, c.initial_guess);
+    read_initial_guess(*g, c.initial_guess, c.source);
+  }
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s);
   root.reject_unknown();
   return c;

@@ -1,5 +1,6 @@
 #include <spiral/problems/solution_io.hpp>
 #include <spiral/problems/ephemeris.hpp>
+#include <spiral/problems/rendezvous_guess.hpp>
 #include <spiral/problems/rk8.hpp>
 
 #include <cmath>
@@ -91,6 +92,8 @@ json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t,
   j["constraint_norm_units"] = "nondimensional (DU = 1 AU, VU = AU/TU, TU = sqrt(AU^3/mu_sun))";
   j["miss_position_km"] = u.length_km(psi.head(3).norm());
   j["miss_velocity_kms"] = u.speed_km_s(psi.tail(3).norm());
+  // Angle swept about the departure orbit's angular momentum, stage to stage.
+  j["revolutions"] = trajectory_revolutions(p, t.x);
   j["multipliers"] = vec(t.lambda);
   j["summary"] = summary_to_json(sum);
   j["config"] = config_text;

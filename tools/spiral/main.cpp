@@ -14,6 +14,7 @@
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/manyrev.hpp>
 #include <spiral/problems/rendezvous.hpp>
+#include <spiral/problems/rendezvous_guess.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <CLI/CLI.hpp>
@@ -54,9 +55,13 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
   const sp::RendezvousProblem problem(spec);
 
   dd::PhaseTrajectory guess;
+  std::optional<sp::RevolutionGuess> winding;
   const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
   if (!gfile.empty()) {
     guess = sp::guess_from_json(sp::read_json_file(gfile), gfile, problem);
+  } else if (cfg.initial_guess.revolutions) {
+    winding = sp::revolution_guess(problem, *cfg.initial_guess.revolutions);
+    guess = winding->trajectory;
   } else {
     guess.u.resize(3, spec.stages);
     guess.u.row(0).setConstant(cfg.initial_guess.throttle);
@@ -74,7 +79,20 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
                spec.arrival_body.empty() ? "target state" : spec.arrival_body, sp::format_epoch_tdb(spec.departure),
                spec.tof_days, spec.stages, spec.steps_per_stage);
     fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s\n", spec.mass_kg, spec.thrust_n, spec.isp_s);
+    if (winding)
+      fmt::print("  first iterate: {} revolutions, signed throttle along the velocity {:.4f} {:+.4f} (2t/tf - 1): "
+                 "{:.4f} of {:.4f} revolutions, semi-major axis {:.4f} of {:.4f} AU\n",
+                 *cfg.initial_guess.revolutions, winding->mean_throttle, -winding->throttle_tilt,
+                 winding->swept_angle_rad / (2 * M_PI), winding->target_angle_rad / (2 * M_PI),
+                 winding->semi_major_axis_au, winding->target_semi_major_axis_au);
   }
+  if (winding && !winding->matched)
+    fmt::print(stderr, "spiral: warning: the first iterate winds {:.4f} revolutions to a semi-major axis of {:.4f} AU, "
+               "not the {:.4f} to {:.4f} AU asked for (initial_guess.revolutions = {}): tangential thrust cannot "
+               "reach them\n",
+               winding->swept_angle_rad / (2 * M_PI), winding->semi_major_axis_au,
+               winding->target_angle_rad / (2 * M_PI), winding->target_semi_major_axis_au,
+               *cfg.initial_guess.revolutions);
   dd::Solver solver(problem, cfg.solver);
   if (!quiet) fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
   std::fflush(stdout);
@@ -83,9 +101,11 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
 
   const auto j = sp::solution_to_json(problem, traj[0], sum, cfg.text);
   sp::write_json_file(output_path, j);
-  fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {} iterations, {:.3f} s -> {}\n",
+  fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {:.4f} revolutions, {} iterations, "
+             "{:.3f} s -> {}\n",
              j["final_mass_kg"].get<double>(), sum.constraint_norm, j["miss_position_km"].get<double>(),
-             j["miss_velocity_kms"].get<double>(), sum.iterations, sum.total_seconds, output_path);
+             j["miss_velocity_kms"].get<double>(), j["revolutions"].get<double>(), sum.iterations, sum.total_seconds,
+             output_path);
   if (!sum.converged()) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return kExitFailed;

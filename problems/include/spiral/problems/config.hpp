@@ -203,6 +203,10 @@ struct InitialGuessConfig {
   // JSON solution to start from; "" when none. A relative path in the file is resolved
   // against the directory of the config's source name; the file must exist.
   std::string file;
+  // Rendezvous only: complete revolutions the first iterate winds beyond the angle from
+  // the departure to the target position (rendezvous_guess.hpp); it chooses the
+  // controls itself, so throttle, yaw_deg, pitch_deg and file are then refused.
+  std::optional<int> revolutions;
 };
 
 struct RendezvousConfig {
@@ -223,6 +227,9 @@ struct RendezvousConfig {
 // local date/date-time) in time scale `scale`, returned as TDB, its text in `text`.
 void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc);
 void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std::string& source);
+// [initial_guess] revolutions (a non-negative integer) of the rendezvous schema; call
+// before read_initial_guess, which refuses the keys no schema asked for.
+void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig);
 Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text = nullptr);
 
 // Parse and validate; throw ConfigError. `source_name` is used in messages and to
