@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "spiral/ddp/options.hpp"
 #include "spiral/problems/config.hpp"
@@ -481,22 +483,21 @@ TEST_CASE("config: initial guess", "[config]") {
 }
 
 TEST_CASE("config: initial_guess.revolutions", "[config]") {
+  const auto with_guess = [](const std::string& lines) { return kBase + "\n[initial_guess]\n" + lines + "\n"; };
   CHECK(!c_of(kBase).initial_guess.revolutions);
-  CHECK(c_of(kBase + "\n[initial_guess]\nrevolutions = 3\n").initial_guess.revolutions == 3);
-  CHECK(c_of(kBase + "\n[initial_guess]\nrevolutions = 0\n").initial_guess.revolutions == 0);
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = -2\n") ==
-        "config error: initial_guess.revolutions = -2: must be non-negative");
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = nan\n") ==
-        "config error: initial_guess.revolutions = nan: expected an integer");
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = 2.0\n") ==
-        "config error: initial_guess.revolutions = 2.0: expected an integer");
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = \"2\"\n") ==
-        "config error: initial_guess.revolutions = \"2\": expected an integer");
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolutions = 2\nthrottle = 0.5\n") ==
-        "config error: initial_guess.throttle = 0.5: not with initial_guess.revolutions "
-        "(that guess chooses its own controls)");
-  CHECK(message_of(kBase + "\n[initial_guess]\nrevolution = 2\n") ==
-        "config error: initial_guess.revolution: unknown key (did you mean 'revolutions'?)");
+  CHECK(c_of(with_guess("revolutions = 3")).initial_guess.revolutions == 3);
+  CHECK(c_of(with_guess("revolutions = 0")).initial_guess.revolutions == 0);
+  for (const auto& [lines, message] : std::vector<std::pair<std::string, std::string>>{
+           {"revolutions = -2", "initial_guess.revolutions = -2: must be non-negative"},
+           {"revolutions = nan", "initial_guess.revolutions = nan: expected an integer"},
+           {"revolutions = 2.0", "initial_guess.revolutions = 2.0: expected an integer"},
+           {"revolutions = \"2\"", "initial_guess.revolutions = \"2\": expected an integer"},
+           {"revolutions = 2\nthrottle = 0.5",
+            "initial_guess.throttle = 0.5: not with initial_guess.revolutions (that guess chooses its own controls)"},
+           {"revolution = 2", "initial_guess.revolution: unknown key (did you mean 'revolutions'?)"}}) {
+    INFO(lines);
+    CHECK(message_of(with_guess(lines)) == "config error: " + message);
+  }
 }
 
 TEST_CASE("config: [solver] fills ddp::Options and is validated", "[config]") {

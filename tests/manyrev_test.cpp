@@ -376,5 +376,5 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
     }
     ++n;
   }
-  CHECK(n >= 11);  // the configs shipped today
+  CHECK(n >= 16);  // the configs shipped today (tops_p0 ... tops_p4 included)
 }

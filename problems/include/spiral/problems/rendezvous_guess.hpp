@@ -14,11 +14,14 @@
 // where theta is the angle swept about the angular momentum of the departure
 // orbit, theta_T in [0, 2 pi) the angle from the departure to the target
 // position about the same axis and E_T the target's energy (the energy, not the
-// radius: it grows monotonically with c0, where the radius also depends on the
-// phase of the eccentricity the stage-wise constant yaw leaves). Yaw and pitch are those of eq. 2.10-2.11 (yaw
-// alpha = atan2(v_r, v_s) points the thrust along the velocity), evaluated at
-// the start of each stage; the states are propagated with the problem's own
-// fixed-step RK8 stages, so the solver's first forward pass reproduces them.
+// radius: it grows with c0, where the radius also depends on the phase of the
+// eccentricity the stage-wise constant yaw leaves). Yaw and pitch are those of
+// eq. 2.10-2.11 (yaw alpha = atan2(v_r, v_s) points the thrust along the
+// velocity), evaluated at the start of each stage; the states are propagated
+// with the problem's own fixed-step RK8 stages, so the solver's first forward
+// pass reproduces them. Members that spiral so deep that a stage spans a large
+// part of an orbit are discarded (their RK8 error, not the thrust, would set the
+// energy). Measured: 0.25 s for TOPS P1 (40 stages of 4 RK8 steps).
 #pragma once
 
 #include <spiral/ddp/solver.hpp>
