@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "spiral/ddp/options.hpp"
 #include "spiral/problems/config.hpp"
@@ -83,6 +85,7 @@ ConfigError error_of(const std::string& text) {
 }
 
 std::string message_of(const std::string& text) { return error_of(text).what(); }
+RendezvousConfig c_of(const std::string& text) { return parse_rendezvous_config(text, "test.toml"); }
 
 std::string source_dir() {
 #ifdef SPIRAL_SOURCE_DIR
@@ -477,6 +480,24 @@ TEST_CASE("config: initial guess", "[config]") {
   const RendezvousConfig g = load_rendezvous_config((dir / "c.toml").string());
   CHECK(std::filesystem::equivalent(g.initial_guess.file, dir / "guess.json"));
   std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("config: initial_guess.revolutions", "[config]") {
+  const auto with_guess = [](const std::string& lines) { return kBase + "\n[initial_guess]\n" + lines + "\n"; };
+  CHECK(!c_of(kBase).initial_guess.revolutions);
+  CHECK(c_of(with_guess("revolutions = 3")).initial_guess.revolutions == 3);
+  CHECK(c_of(with_guess("revolutions = 0")).initial_guess.revolutions == 0);
+  for (const auto& [lines, message] : std::vector<std::pair<std::string, std::string>>{
+           {"revolutions = -2", "initial_guess.revolutions = -2: must be non-negative"},
+           {"revolutions = nan", "initial_guess.revolutions = nan: expected an integer"},
+           {"revolutions = 2.0", "initial_guess.revolutions = 2.0: expected an integer"},
+           {"revolutions = \"2\"", "initial_guess.revolutions = \"2\": expected an integer"},
+           {"revolutions = 2\nthrottle = 0.5",
+            "initial_guess.throttle = 0.5: not with initial_guess.revolutions (that guess chooses its own controls)"},
+           {"revolution = 2", "initial_guess.revolution: unknown key (did you mean 'revolutions'?)"}}) {
+    INFO(lines);
+    CHECK(message_of(with_guess(lines)) == "config error: " + message);
+  }
 }
 
 TEST_CASE("config: [solver] fills ddp::Options and is validated", "[config]") {
