@@ -45,6 +45,8 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
       {"negative mass", replace(cfg, "mass_kg = 1000.0", "mass_kg = -1000.0"), "-1000"},
       {"zero thrust", replace(cfg, "thrust_n = 0.5", "thrust_n = 0.0"), "spacecraft.thrust_n"},
       {"zero stages", replace(cfg, "stages = 40 ", "stages = 0 "), "transfer.stages"},
+      {"unknown objective", replace(cfg, "stages = 40 ", "objective = \"fuel\"\nstages = 40 "),
+       "transfer.objective = \"fuel\""},
       {"epoch outside ephemeris",
        replace(replace(replace(cfg, "2007-04-10T12:00:00", "2150-04-10T12:00:00"), "position_km = [-140699693.0", "#"),
                "velocity_kms = [9.774596", "#"),
@@ -95,6 +97,35 @@ TEST_CASE("spiral solve then verify round trip", "[cli]") {
   REQUIRE(s.code == 0);
   REQUIRE(fs::exists(dir / "em.json"));
   const Run v = run("verify em.json", dir);
+  CHECK(v.code == 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral solve: [transfer] objective = \"time\" gives a shorter, verified transfer", "[cli]") {
+  // The 2007 Earth-Mars case from ERFA states, penalty 10 and radius 0.1, from full
+  // throttle: measured 288.13 days (the fixed-time case flies 348.79 days).
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_mt_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ifstream is(std::string(SPIRAL_SOURCE_DIR) + "/configs/earth_mars_2007_erfa.toml");
+  std::stringstream ss;
+  ss << is.rdbuf();
+  std::string cfg = replace(ss.str(), "stages = 40", "objective = \"time\"\ntof_max_days = 700.0\nstages = 40");
+  cfg = replace(cfg, "throttle = 0.0", "throttle = 1.0");
+  std::ofstream(dir / "mt.toml") << cfg;
+  const Run s = run("solve mt.toml -o mt.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  const auto at = s.out.find("minimum time of flight ");
+  REQUIRE(at != std::string::npos);
+  const double tof_days = std::stod(s.out.substr(at + 23));
+  CHECK(tof_days < 340.0);
+  CHECK(tof_days > 200.0);
+  std::ifstream js(dir / "mt.json");
+  std::stringstream j;
+  j << js.rdbuf();
+  CHECK(j.str().find("\"transfer_objective\": \"time\"") != std::string::npos);
+  const Run v = run("verify mt.json", dir);
+  INFO(v.out);
   CHECK(v.code == 0);
   fs::remove_all(dir);
 }

@@ -694,3 +694,40 @@ TEST_CASE("ddp::Options::validate, to_string and brief_report", "[config][ddp]")
   CHECK_THAT(r, Contains("-603.29"));
   CHECK_THAT(r, Contains(": ok"));
 }
+
+TEST_CASE("config: [transfer] objective = \"time\" and tof_max_days", "[config]") {
+  const std::string time = edit(kBodies, "stages = 40", "stages = 40\nobjective = \"time\"\ntof_max_days = 900.0");
+  SECTION("the default is mass; time reads tof_max_days") {
+    CHECK(parse_rendezvous_config(kBodies, "t").transfer.objective == "mass");
+    const RendezvousConfig c = parse_rendezvous_config(time, "t");
+    CHECK(c.transfer.objective == "time");
+    CHECK(c.transfer.tof_max_days == 900.0);
+  }
+  SECTION("an unknown objective names the key and the value") {
+    const ConfigError e = error_of(edit(kBodies, "stages = 40", "stages = 40\nobjective = \"fuel\""));
+    CHECK(e.key == "transfer.objective");
+    CHECK_THAT(e.what(), StartsWith("config error: transfer.objective = \"fuel\": "));
+  }
+  SECTION("tof_max_days: required with time, refused with mass, not below tof_days") {
+    CHECK(message_of(edit(time, "tof_max_days = 900.0", "")) ==
+          "config error: transfer.tof_max_days: missing (required with transfer.objective = \"time\")");
+    const ConfigError m = error_of(edit(kBodies, "stages = 40", "stages = 40\ntof_max_days = 900.0"));
+    CHECK(m.key == "transfer.tof_max_days");
+    CHECK_THAT(m.what(), Contains("only with transfer.objective = \"time\""));
+    const ConfigError lo = error_of(edit(time, "tof_max_days = 900.0", "tof_max_days = 300.0"));
+    CHECK_THAT(lo.what(), StartsWith("config error: transfer.tof_max_days = 300.0: must be at least transfer.tof_days"));
+    CHECK(error_of(edit(time, "tof_max_days = 900.0", "tof_max_days = \"long\"")).key == "transfer.tof_max_days");
+  }
+  SECTION("time needs bodies whose ephemeris covers the latest arrival") {
+    const std::string stated =
+        edit(kBase, "stages = 40", "stages = 40\nobjective = \"time\"\ntof_max_days = 900.0");
+    const ConfigError e = error_of(stated);
+    CHECK(e.key == "transfer.objective");
+    CHECK_THAT(e.what(), Contains("given by body only"));
+    const Epoch last = ephemeris_last_epoch("mars");
+    const std::string far = std::to_string(static_cast<long long>(std::ceil(last.jd() - 2454201.0))) + ".0";
+    const ConfigError r = error_of(edit(time, "tof_max_days = 900.0", "tof_max_days = " + far));
+    CHECK(r.key == "transfer.tof_max_days");
+    CHECK_THAT(r.what(), Contains("outside the ephemeris of 'mars'"));
+  }
+}

@@ -381,3 +381,88 @@ TEST_CASE("Variable-date rendezvous: DDP over the dates from the 2007 case", "[r
   CHECK(xq[6] * p.spec().mass_kg == Approx(mf).margin(1e-8));
   CHECK((xq.head(6) - q.arrival_nd()).norm() <= 1e-8);
 }
+
+TEST_CASE("Minimum-time rendezvous: phi = (tf - t0) / 2 pi and its derivatives match finite differences",
+          "[rendezvous_tv]") {
+  VariableTimeSpec s = em_spec();
+  s.objective = problems::VariableTimeObjective::time_of_flight;
+  const VariableTimeRendezvousProblem p(s);
+  const VariableTimeRendezvousProblem pm(em_spec());  // mass objective, same dynamics and psi
+  ddp::VectorXd y(nx + nw);
+  y << 1.1, -0.3, 0.02, 0.2, 0.9, -0.01, 0.7, nominal_w(p);
+  y[nx] += 0.123;
+  y[nx + 1] -= 0.071;
+  ddp::ScalarExpansion phi, pp, pmi;
+  p.phase_objective(0, y, phi, true);
+  CHECK(phi.value == Approx(p.units().time_days(y[nx + 1] - y[nx]) / 365.25).epsilon(1e-4));  // years
+  // phi is linear: central differences are exact up to rounding (1e-16 / h).
+  const double h = 1e-4;
+  for (int a = 0; a < nx + nw; ++a) {
+    ddp::VectorXd yp = y, ym = y;
+    yp[a] += h;
+    ym[a] -= h;
+    p.phase_objective(0, yp, pp, true);
+    p.phase_objective(0, ym, pmi, true);
+    CHECK(std::abs((pp.value - pmi.value) / (2 * h) - phi.grad[a]) <= 1e-10);
+    CHECK(((pp.grad - pmi.grad) / (2 * h) - phi.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-10);
+  }
+  CHECK(phi.grad[6] == 0.0);  // the final mass does not enter
+  CHECK(phi.hess.isZero(0.0));
+  // Constraints, first state and stages are those of the mass problem (checked above).
+  ddp::VectorExpansion c, cm;
+  p.phase_constraints(0, y, c, true);
+  pm.phase_constraints(0, y, cm, true);
+  CHECK(c.value == cm.value);
+  CHECK(c.jac == cm.jac);
+  StageEval a, b;
+  const ddp::VectorXd w = y.tail(nw);
+  ddp::VectorExpansion g;
+  p.initial_state(0, w, g, false);
+  p.transition_derivatives(0, 3, g.value, control(3), w, a.out);
+  pm.transition_derivatives(0, 3, g.value, control(3), w, b.out);
+  CHECK(a.stm == b.stm);
+  CHECK(a.stt == b.stt);
+}
+
+TEST_CASE("Minimum-time rendezvous: the 2007 Earth-Mars case arrives well before 348.79 days", "[rendezvous_tv][slow]") {
+  // t0 fixed by equal bounds, tf in [t0 + 1 d, t0 + 700 d], from full throttle at the
+  // case's dates. Measured: converged to 288.13 days with penalty 10, radius 0.1
+  // (other settings find local minima at 293-336 days; all are below 348.79).
+  VariableTimeSpec s;
+  s.stages = 40;
+  s.steps_per_stage = 1;
+  s.reference = problems::parse_epoch("2007-04-10T12:00:00", "TDB");
+  s.t0_min = s.t0_max = s.reference;
+  s.tof_min_days = 1.0;
+  s.tof_max_days = 700.0;
+  s.tf_min = s.reference.plus_days(1.0);
+  s.tf_max = s.reference.plus_days(700.0);
+  s.objective = problems::VariableTimeObjective::time_of_flight;
+  const VariableTimeRendezvousProblem p(s);
+  ddp::VectorXd lo(nw), hi(nw);
+  p.parameter_bounds(0, lo, hi);
+  CHECK(lo[0] == hi[0]);
+  ddp::VectorXd u0(nu);
+  u0 << 1.0, 0.0, 0.0;
+  std::vector<ddp::VectorXd> u{u0}, w{nominal_w(p)};
+  ddp::Trajectory t = ddp::make_trajectory(p, u, w);
+  ddp::Options o;
+  o.penalty = {10.0};
+  o.trust_region_initial = 0.1;
+  o.max_iterations = 1000;
+  ddp::Solver solver(p, o);
+  const ddp::Summary sum = solver.solve(t);
+  const double tof = p.units().time_days(t[0].w[1] - t[0].w[0]);
+  std::printf("minimum time, 2007 Earth-Mars: %s\n  TOF %.4f d, m_f %.4f kg, ||psi|| %.2e\n",
+              sum.brief_report().c_str(), tof, t[0].x(6, s.stages) * s.mass_kg, sum.constraint_norm);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  CHECK(sum.constraint_norm <= 1e-8);
+  CHECK(t[0].w[0] == lo[0]);  // t0 stays fixed
+  CHECK(tof < 340.0);
+  CHECK(tof == Approx(288.13).margin(1.0));
+  // The same controls on the fixed-date problem at the solution's dates reach Mars.
+  const problems::RendezvousProblem q(p.fixed_spec(t[0].w));
+  const ddp::VectorXd xq = simulate(q, ddp::VectorXd::Zero(0), t[0].u);
+  CHECK((xq.head(6) - q.arrival_nd()).norm() <= 1e-7);
+}

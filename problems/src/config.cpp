@@ -629,6 +629,16 @@ void read_transfer(const ConfigReader& t, TransferConfig& tr) {
   tr.stages = t.integer("stages", Bounds::at_least(1));
   tr.steps_per_stage = t.integer_or("steps_per_stage", tr.steps_per_stage, Bounds::at_least(1));
   tr.mu_sun_km3s2 = t.number_or("mu_sun_km3s2", tr.mu_sun_km3s2, Bounds::positive());
+  tr.objective = t.one_of_or("objective", tr.objective, {"mass", "time"});
+  if (tr.objective == "time") {
+    if (!t.contains("tof_max_days")) t.fail_missing("tof_max_days", "required with transfer.objective = \"time\"");
+    tr.tof_max_days = t.number("tof_max_days", Bounds::positive());
+    if (tr.tof_days < kMinTimeTofMinDays)
+      t.fail("tof_days", "must be at least 1 with transfer.objective = \"time\" (the shortest time of flight)");
+    if (tr.tof_max_days < tr.tof_days) t.fail("tof_max_days", "must be at least transfer.tof_days");
+  } else if (t.contains("tof_max_days")) {
+    t.fail("tof_max_days", "only with transfer.objective = \"time\"");
+  }
   t.reject_unknown();
 }
 
@@ -697,6 +707,16 @@ RendezvousConfig parse_rendezvous_config(std::string_view text, std::string sour
                 "departure_epoch", "departure");
   read_boundary(root.table("arrival"), c.arrival, c.transfer.arrival(), transfer, "tof_days",
                 "arrival");
+  if (c.transfer.objective == "time") {
+    // The boundaries move with the dates, so they must come from the ephemeris; the
+    // latest arrival must lie within it (2 days' margin for the jerk stencil).
+    if (c.departure.has_state() || c.arrival.has_state())
+      transfer.fail("objective", "needs [departure] and [arrival] given by body only (an explicit state does not move with the arrival date)");
+    const Epoch latest = c.transfer.departure.plus_days(c.transfer.tof_max_days + 2.0);
+    if (before(ephemeris_last_epoch(c.arrival.body), latest))
+      transfer.fail("tof_max_days", "the latest arrival " + describe_epoch(latest) + " is outside the ephemeris of '" +
+                                        c.arrival.body + "'");
+  }
   if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess, c.source);
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s);
   root.reject_unknown();

@@ -156,6 +156,17 @@ void VariableTimeRendezvousProblem::transition_derivatives(int, int k, const ddp
 void VariableTimeRendezvousProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out,
                                                     bool derivs) const {
   out.resize(static_cast<int>(y.size()));
+  if (spec_.objective == VariableTimeObjective::time_of_flight) {
+    // Minimum time: phi = (tf - t0) / 2 pi over y = [x_N, t0, tf], the time of flight in
+    // years (2 pi TU), O(1) and varying by O(0.1) like -m_f in MU; linear, no Hessian.
+    constexpr double kPerYear = 1.0 / (2.0 * 3.14159265358979323846);
+    out.value = kPerYear * (y[nx + 1] - y[nx]);
+    if (derivs) {
+      out.grad[nx] = -kPerYear;
+      out.grad[nx + 1] = kPerYear;
+    }
+    return;
+  }
   out.value = -y[6];  // eq. 3.47: maximize final mass
   if (derivs) out.grad[6] = -1.0;
 }
@@ -190,6 +201,26 @@ void VariableTimeRendezvousProblem::parameter_bounds(int, Eigen::Ref<ddp::Vector
                                                      Eigen::Ref<ddp::VectorXd> hi) const {
   lo << time_nd(spec_.t0_min), time_nd(spec_.tf_min);
   hi << time_nd(spec_.t0_max), time_nd(spec_.tf_max);
+}
+
+VariableTimeSpec make_min_time_spec(const RendezvousConfig& cfg) {
+  VariableTimeSpec s;
+  s.mass_kg = cfg.spacecraft.mass_kg;
+  s.thrust_n = cfg.spacecraft.thrust_n;
+  s.isp_s = cfg.spacecraft.isp_s;
+  s.mu_sun_km3s2 = cfg.transfer.mu_sun_km3s2;
+  s.stages = cfg.transfer.stages;
+  s.steps_per_stage = cfg.transfer.steps_per_stage;
+  s.departure_body = cfg.departure.body;
+  s.arrival_body = cfg.arrival.body;
+  s.reference = cfg.transfer.departure;
+  s.t0_min = s.t0_max = cfg.transfer.departure;  // t0 fixed by equal bounds
+  s.tof_min_days = kMinTimeTofMinDays;
+  s.tof_max_days = cfg.transfer.tof_max_days;
+  s.tf_min = cfg.transfer.departure.plus_days(s.tof_min_days);
+  s.tf_max = cfg.transfer.departure.plus_days(s.tof_max_days);
+  s.objective = VariableTimeObjective::time_of_flight;
+  return s;
 }
 
 RendezvousSpec VariableTimeRendezvousProblem::fixed_spec(const ddp::VectorXd& w) const {

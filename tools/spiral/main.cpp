@@ -14,6 +14,7 @@
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/manyrev.hpp>
 #include <spiral/problems/rendezvous.hpp>
+#include <spiral/problems/rendezvous_tv.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <CLI/CLI.hpp>
@@ -52,6 +53,10 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
 
   const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
   const sp::RendezvousProblem problem(spec);
+  // [transfer] objective = "time": the variable-time problem with t0 fixed, started at tof_days.
+  std::optional<sp::VariableTimeRendezvousProblem> min_time;
+  if (cfg.transfer.objective == "time") min_time.emplace(sp::make_min_time_spec(cfg));
+  const dd::Problem& solved = min_time ? static_cast<const dd::Problem&>(*min_time) : problem;
 
   dd::PhaseTrajectory guess;
   const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
@@ -65,6 +70,10 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
     guess.w.resize(0);
     guess.lambda.setZero(6);
   }
+  if (min_time) {
+    guess.w.resize(2);
+    guess.w << min_time->time_nd(spec.departure), min_time->time_nd(spec.departure.plus_days(spec.tof_days));
+  }
   dd::Trajectory traj{guess};
 
   if (!quiet) {
@@ -74,14 +83,26 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
                spec.arrival_body.empty() ? "target state" : spec.arrival_body, sp::format_epoch_tdb(spec.departure),
                spec.tof_days, spec.stages, spec.steps_per_stage);
     fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s\n", spec.mass_kg, spec.thrust_n, spec.isp_s);
+    if (min_time)
+      fmt::print("  minimum time of flight over [{:.0f}, {:.2f}] days, from {:.2f} days\n", sp::kMinTimeTofMinDays,
+                 cfg.transfer.tof_max_days, spec.tof_days);
   }
-  dd::Solver solver(problem, cfg.solver);
+  dd::Solver solver(solved, cfg.solver);
   if (!quiet) fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
   std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
   const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
 
-  const auto j = sp::solution_to_json(problem, traj[0], sum, cfg.text);
+  // A minimum-time solution is written as the fixed-date problem at its dates (for `spiral verify`).
+  std::optional<sp::RendezvousProblem> at_dates;
+  if (min_time && traj[0].w.allFinite() && traj[0].w[1] > traj[0].w[0])
+    at_dates.emplace(min_time->fixed_spec(traj[0].w));
+  auto j = sp::solution_to_json(at_dates ? *at_dates : problem, traj[0], sum, cfg.text);
+  if (min_time) {
+    j["transfer_objective"] = "time";
+    fmt::print("minimum time of flight {:.4f} days (arrival {} TDB)\n", j["tof_days"].get<double>(),
+               j["arrival"]["epoch"].get<std::string>());
+  }
   sp::write_json_file(output_path, j);
   fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {} iterations, {:.3f} s -> {}\n",
              j["final_mass_kg"].get<double>(), sum.constraint_norm, j["miss_position_km"].get<double>(),

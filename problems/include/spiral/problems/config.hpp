@@ -181,8 +181,15 @@ struct TransferConfig {
   int stages = 0;
   int steps_per_stage = 2;       // fixed integration steps per stage
   double mu_sun_km3s2 = 1.32712440018e11;
+  // "mass" (maximize the final mass at the fixed tof_days, eq. 3.47) or "time" (minimize
+  // the time of flight over [kMinTimeTofMinDays, tof_max_days], starting from tof_days;
+  // both boundaries must then be bodies, whose states move with the arrival date).
+  std::string objective = "mass";
+  double tof_max_days = 0.0;     // objective = "time" only (required there)
   [[nodiscard]] Epoch arrival() const { return departure.plus_days(tof_days); }
 };
+// Shortest time of flight a minimum-time solve may reach, days.
+inline constexpr double kMinTimeTofMinDays = 1.0;
 
 // A boundary of the transfer: a body of the ephemeris and/or an explicit state
 // (heliocentric ecliptic J2000, km and km/s). The explicit state, when given, is what

@@ -4,6 +4,7 @@
 // follow the ERFA ephemeris as the dates move:
 //   x_0 = Gamma(w) = [r_dep(t0), v_dep(t0), 1]                    (eq. 3.6)
 //   phi = -m_f,  psi = [r_f - r_arr(tf); v_f - v_arr(tf)]          (eq. 3.47)
+// or, for a minimum-time transfer, phi = (tf - t0) / 2 pi (years) with the same psi.
 // with the t0/tf derivatives of Gamma and psi from the ephemeris' velocity,
 // acceleration and jerk (eq. 3.49-3.50 arise from the chained STMs).
 #pragma once
@@ -15,6 +16,10 @@
 #include <spiral/problems/units.hpp>
 
 namespace spiral::problems {
+
+// What the transfer optimizes: the final mass (phi = -m_f, eq. 3.47) or the time of
+// flight in years (phi = (tf - t0) / 2 pi, TU = year / 2 pi), O(1) like -m_f.
+enum class VariableTimeObjective { final_mass, time_of_flight };
 
 struct VariableTimeSpec {
   double mass_kg = 1000.0;
@@ -29,7 +34,13 @@ struct VariableTimeSpec {
   // Box bounds on the dates, as TDB epochs.
   Epoch t0_min, t0_max, tf_min, tf_max;
   double tof_min_days = 1.0, tof_max_days = 1e4;  // checked on results, not a DDP bound
+  VariableTimeObjective objective = VariableTimeObjective::final_mass;
 };
+
+// The minimum-time problem of a rendezvous config with `[transfer] objective = "time"`:
+// t0 fixed at the departure epoch (equal bounds), tf in [t0 + 1 d, t0 + tof_max_days];
+// both boundaries follow their bodies' ephemerides.
+VariableTimeSpec make_min_time_spec(const RendezvousConfig& cfg);
 
 class VariableTimeRendezvousProblem final : public ddp::Problem {
  public:
