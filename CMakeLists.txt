@@ -110,6 +110,17 @@ if(SPIRAL_TESTS)
   # The plot scripts on synthetic solutions and archives (Debian's python3-matplotlib).
   add_test(NAME plot_selftest COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/plot/selftest.py)
   set_tests_properties(plot_selftest PROPERTIES TIMEOUT 300)
+  # The robustness benchmark's CI version: the reference cases with the library
+  # defaults; fails if one does not converge or does not pass `spiral verify`.
+  add_test(NAME robustness_smoke
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/robustness.py --smoke
+                   --spiral $<TARGET_FILE:spiral> --out ${CMAKE_BINARY_DIR}/robustness_smoke)
+  set_tests_properties(robustness_smoke PROPERTIES TIMEOUT 300)
+  # ... and it can fail: with a solver that never converges (/bin/false) it exits 1.
+  add_test(NAME robustness_smoke_can_fail
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/robustness.py --smoke
+                   --spiral /bin/false --out ${CMAKE_BINARY_DIR}/robustness_smoke_fail)
+  set_tests_properties(robustness_smoke_can_fail PROPERTIES TIMEOUT 60 WILL_FAIL TRUE)
 endif()
 
 message(STATUS "Spiral ${PROJECT_VERSION}: ${CMAKE_BUILD_TYPE}, native=${SPIRAL_NATIVE}, "
