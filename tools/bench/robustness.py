@@ -75,14 +75,21 @@ GRID_RADIUS = [0.01, 0.1, 1.0]
 # a full run near an hour on a loaded 2-core machine.
 GRID_MAX_ITERATIONS = 300
 # Minimum-time solves: latest arrival (days after departure) beyond the case's time of
-# flight, more than a Mars synodic period (780 d) so that a late opportunity is inside.
+# flight, more than a Mars synodic period (780 d) so that a late opportunity is inside,
+# but short of the time full throttle takes to burn the whole mass (m0 g0 Isp / T: 454 d
+# for 1000 kg, 0.5 N, 2000 s); the model has no dry mass, and a minimum-time control,
+# full throttle throughout, drives the mass through zero beyond it (measured: solves with
+# a 1133-day box ended past 570 days with negative masses). A case whose time of flight
+# exceeds that bound gets the box [1 d, its time of flight]: evidence of feasibility only.
 MIN_TIME_EXTRA_DAYS = 800.0
+MIN_TIME_BURN_FRACTION = 0.9
+G0_M_S2 = 9.80665
 # The minimum-time problem has several local minima (2007 Earth-Mars case, measured:
 # 288.1 d with penalty 10, 312.0 d with the defaults from a coast, 336.0 d from full
 # throttle, 423.2 d with penalty 1 and radius 1). The evidence is the shortest verified
 # minimum time over these settings x first iterates (full throttle, then a coast);
-# None = the library defaults. It stops at the first one shorter than the case's time of
-# flight (the case is then feasible).
+# None = the library's penalty and radius. Each has the grid's iteration limit. It stops
+# at the first one shorter than the case's time of flight (the case is then feasible).
 MIN_TIME_SETTINGS = [None, (10.0, 0.1)]
 MIN_TIME_THROTTLES = [1.0, 0.0]
 
@@ -111,7 +118,7 @@ def parse_args(argv):
                    help="reuse a solution in --out solved from the same config text instead of solving again "
                         "(resumes an interrupted run; wall seconds are then the solver's)")
     p.add_argument("--grid-max-iterations", type=int, default=GRID_MAX_ITERATIONS,
-                   help=f"[solver] max_iterations of the grid solves (default {GRID_MAX_ITERATIONS})")
+                   help=f"[solver] max_iterations of the grid and minimum-time solves (default {GRID_MAX_ITERATIONS})")
     a = p.parse_args(argv)
     if a.cases < 0:
         p.error(f"--cases = {a.cases}: must be non-negative")
@@ -187,8 +194,18 @@ def rendezvous_config(case, template):
 
 
 def with_solver(text, penalty, radius, max_iterations):
-    return (strip_solver(text) + f"\n[solver]\npenalty = {penalty}\ntrust_region_initial = {radius}\n"
-            f"max_iterations = {max_iterations}\n")
+    """The config with a [solver] table: penalty and radius (None: the library's) and the
+    iteration limit."""
+    opts = (f"penalty = {penalty}\ntrust_region_initial = {radius}\n" if penalty is not None else "")
+    return strip_solver(text) + f"\n[solver]\n{opts}max_iterations = {max_iterations}\n"
+
+
+def number(text, key):
+    """The number `key = <number>` of a config text (first occurrence)."""
+    m = re.search(rf"(?m)^{key}\s*=\s*([0-9.eE+-]+)", text)
+    if not m:
+        raise SystemExit(f"robustness.py: no '{key} = <number>' in a case config")
+    return float(m.group(1))
 
 
 def min_time_config(text, tof_max_days, throttle):
@@ -338,15 +355,16 @@ def main(argv):
         return [r["final_mass_kg"] for r in rs if r["converged"] and r["verified"]]
 
     def min_time_job(c):
-        tof_max = round(c["tof_days"] + MIN_TIME_EXTRA_DAYS, 1)
+        burn_days = (number(c["text"], "mass_kg") * G0_M_S2 * number(c["text"], "isp_s") /
+                     number(c["text"], "thrust_n") / 86400.0)
+        tof_max = round(max(c["tof_days"], min(c["tof_days"] + MIN_TIME_EXTRA_DAYS,
+                                               MIN_TIME_BURN_FRACTION * burn_days)), 1)
         best = None
         for setting in MIN_TIME_SETTINGS:
             for throttle in MIN_TIME_THROTTLES:
-                text = min_time_config(c["text"], tof_max, throttle)
-                tag = f"_mintime_u{throttle:g}"
-                if setting:
-                    text = with_solver(text, setting[0], setting[1], a.grid_max_iterations)
-                    tag += f"_p{setting[0]:g}_r{setting[1]:g}"
+                pen, rad = setting or (None, None)
+                text = with_solver(min_time_config(c["text"], tof_max, throttle), pen, rad, a.grid_max_iterations)
+                tag = f"_mintime_u{throttle:g}" + (f"_p{pen:g}_r{rad:g}" if setting else "")
                 r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse)
                 r["start_throttle"], r["setting"] = throttle, setting
                 ok = r["converged"] and r["verified"]
