@@ -58,13 +58,15 @@ DEPARTURE_LAST = dt.date(2035, 12, 31)
 # (225-day period) within the 584-day synodic period.
 TOF_RANGE_DAYS = {"mars": (150.0, 500.0), "venus": (100.0, 400.0)}
 
-# Cases known to converge and verify with the library defaults (the CI set, --smoke).
-# Chosen from a full run of this script (CHANGELOG.md); the thesis' 2007 Earth-Mars
-# case (sec. 3.9) is listed with the cases but is not required: with the defaults of
-# 2026-12 it ends at the iteration limit.
+# Cases known to converge and verify with the library defaults (the CI set, --smoke):
+# two of the three of seed 1 that converged with the defaults in the first full run
+# (CHANGELOG.md), the two that take fewer than 200 iterations. The thesis' 2007
+# Earth-Mars case (sec. 3.9) is among the full run's cases but not required: with the
+# defaults it ends at the iteration limit (508.0 kg, ||psi|| 3.2e-4).
 REFERENCE_CASES = [
     # (name, arrival body, departure epoch (TDB), time of flight in days)
     ("ref_mars_2022-06-01", "mars", "2022-06-01T00:00:00", 493.9),  # c06 of seed 1: 749.50 kg, 167 it
+    ("ref_mars_2033-03-13", "mars", "2033-03-13T00:00:00", 306.9),  # c33 of seed 1: 737.50 kg, 115 it
 ]
 THESIS_CASE = ("earth_mars_2007", "mars", "2007-04-10T12:00:00", 348.79)
 
