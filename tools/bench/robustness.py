@@ -336,21 +336,29 @@ def main(argv):
               f"{(r['final_mass_kg'] or float('nan')):9.3f} kg {r['iterations'] or 0:5d} it "
               f"{(r['seconds'] or r['wall_seconds']):8.2f} s", flush=True)
 
-    # Grid, then minimum-time solves of the cases nothing solved.
+    # Grid and minimum-time solves. The figures of the defaults need the grid on the cases
+    # the defaults solved (the shortfall) and the minimum time of the others (the evidence
+    # of infeasibility), so these run first; the rest of the grid (the best mass of the
+    # other cases) last.
     def grid_job(c, pen, rad):
         tag = f"_p{pen:g}_r{rad:g}"
-        return c, (pen, rad), solve(a.spiral, cfg(c, tag, with_solver(c["text"], pen, rad, a.grid_max_iterations)), sol(c, tag), a.timeout,
-                           a.reuse)
+        text = with_solver(c["text"], pen, rad, a.grid_max_iterations)
+        return c, (pen, rad), solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse)
 
-    for c in cases:
-        c["grid"] = {}
-    if a.grid:
-        jobs = [(c, p, r) for c in cases for p in GRID_PENALTY for r in GRID_RADIUS]
+    done = [0]
+    total = len(cases) * len(GRID_PENALTY) * len(GRID_RADIUS) if a.grid else 0
+
+    def run_grid(subset):
+        jobs = [(c, p, r) for c in subset for p in GRID_PENALTY for r in GRID_RADIUS]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as ex:
-            for i, (c, key, r) in enumerate(ex.map(lambda j: grid_job(*j), jobs)):
+            for c, key, r in ex.map(lambda j: grid_job(*j), jobs):
                 c["grid"][key] = r
-                if (i + 1) % len(GRID_RADIUS) == 0 or i + 1 == len(jobs):
-                    print(f"  grid {i + 1}/{len(jobs)} ({c['name']})", flush=True)
+                done[0] += 1
+                if done[0] % len(GRID_RADIUS) == 0:
+                    print(f"  grid {done[0]}/{total} ({c['name']})", flush=True)
+
+    def defaults_ok(c):
+        return c["defaults"]["converged"] and c["defaults"]["verified"]
 
     def verified_masses(c):
         rs = [c["defaults"]] + list(c["grid"].values())
@@ -368,7 +376,7 @@ def main(argv):
                 text = with_solver(min_time_config(c["text"], tof_max, throttle), pen, rad, a.grid_max_iterations)
                 tag = f"_mintime_u{throttle:g}" + (f"_p{pen:g}_r{rad:g}" if setting else "")
                 r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse)
-                r["start_throttle"], r["setting"] = throttle, setting
+                r["start_throttle"], r["setting"], r["tof_max_days"] = throttle, setting, tof_max
                 ok = r["converged"] and r["verified"]
                 if best is None or (ok and not (best["converged"] and best["verified"])) or (
                         ok and r["tof_days"] < best["tof_days"]):
@@ -378,14 +386,18 @@ def main(argv):
         return c, best
 
     for c in cases:
-        c["min_time"] = None
+        c["grid"], c["min_time"] = {}, None
+    if a.grid:
+        run_grid([c for c in cases if defaults_ok(c)])
     if a.min_time:
-        todo = [c for c in cases if c["kind"] in ("generated", "thesis") and not verified_masses(c)]
+        todo = [c for c in cases if c["kind"] in ("generated", "thesis") and not defaults_ok(c)]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as ex:
             for c, r in ex.map(min_time_job, todo):
                 c["min_time"] = r
-                print(f"  min-time {c['name']:<24} {status(r):<18} tof {r['tof_days'] or float('nan'):8.2f} d",
-                      flush=True)
+                print(f"  min-time {c['name']:<24} {status(r):<18} tof {r['tof_days'] or float('nan'):8.2f} d "
+                      f"(box {r['tof_max_days']:.1f} d)", flush=True)
+    if a.grid:
+        run_grid([c for c in cases if not defaults_ok(c)])
 
     # Classification and table.
     rows = []
@@ -404,6 +416,8 @@ def main(argv):
         min_tof = mt["tof_days"] if mt and mt["converged"] and mt["verified"] else None
         if best is not None:
             cls, why = "feasible", "solved"
+            if min_tof is not None and min_tof > c["tof_days"]:
+                why += f" (local minimum time {min_tof:.1f} d)"
         elif c["kind"] == "tops":
             cls, why = "feasible", "published optimum"
         elif min_tof is not None and min_tof > c["tof_days"]:
