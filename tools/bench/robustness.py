@@ -59,7 +59,7 @@ DEPARTURE_LAST = dt.date(2035, 12, 31)
 TOF_RANGE_DAYS = {"mars": (150.0, 500.0), "venus": (100.0, 400.0)}
 
 # Cases known to converge and verify with the library defaults (the CI set, --smoke):
-# two of the three of seed 1 that converged with the defaults in the first full run
+# two of the four of seed 1 that converged with the defaults in the first full run
 # (CHANGELOG.md), the two that take fewer than 200 iterations. The thesis' 2007
 # Earth-Mars case (sec. 3.9) is among the full run's cases but not required: with the
 # defaults it ends at the iteration limit (508.0 kg, ||psi|| 3.2e-4).
