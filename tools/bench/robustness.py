@@ -119,6 +119,9 @@ def parse_args(argv):
     p.add_argument("--reuse", action="store_true",
                    help="reuse a solution in --out solved from the same config text instead of solving again "
                         "(resumes an interrupted run; wall seconds are then the solver's)")
+    p.add_argument("--report-only", action="store_true",
+                   help="solve nothing: report the solutions in --out of the same configs (a partial run's "
+                        "figures); the others count as not run")
     p.add_argument("--grid-max-iterations", type=int, default=GRID_MAX_ITERATIONS,
                    help=f"[solver] max_iterations of the grid and minimum-time solves (default {GRID_MAX_ITERATIONS})")
     a = p.parse_args(argv)
@@ -240,10 +243,18 @@ def reusable(cfg_path, out_path):
         return None
 
 
-def solve(spiral, cfg_path, out_path, timeout, reuse=False):
+NOT_RUN = "not run"
+
+
+def solve(spiral, cfg_path, out_path, timeout, reuse=False, report_only=False):
     """One `spiral solve` (or, with reuse, the earlier solution of the same config) and,
-    when it converged, `spiral verify`. Returns a record."""
-    j = reusable(cfg_path, out_path) if reuse else None
+    when it converged, `spiral verify`. Returns a record. With report_only, a config
+    without an earlier solution is not solved (termination "not run")."""
+    j = reusable(cfg_path, out_path) if reuse or report_only else None
+    if j is None and report_only:
+        return {"config": str(cfg_path), "solution": None, "exit": None, "wall_seconds": None, "converged": False,
+                "verified": False, "final_mass_kg": None, "iterations": None, "seconds": None,
+                "termination": NOT_RUN, "tof_days": None}
     if j is not None:
         converged = j.get("summary", {}).get("termination") == "converged"
         rc, log, wall = (0 if converged else 1), "", j.get("summary", {}).get("total_seconds", 0.0)
@@ -317,7 +328,8 @@ def main(argv):
 
     def cfg(case, tag, text):
         p = out / "configs" / f"{case['name']}{tag}.toml"
-        p.write_text(text)
+        if not (p.exists() and p.read_text() == text):  # an unchanged config is left alone (--reuse)
+            p.write_text(text)
         return p
 
     def sol(case, tag):
@@ -330,11 +342,11 @@ def main(argv):
 
     # Defaults, one at a time.
     for c in cases:
-        c["defaults"] = solve(a.spiral, cfg(c, "", c["text"]), sol(c, ""), a.timeout, a.reuse)
+        c["defaults"] = solve(a.spiral, cfg(c, "", c["text"]), sol(c, ""), a.timeout, a.reuse, a.report_only)
         r = c["defaults"]
         print(f"  defaults {c['name']:<24} {status(r):<18} "
               f"{(r['final_mass_kg'] or float('nan')):9.3f} kg {r['iterations'] or 0:5d} it "
-              f"{(r['seconds'] or r['wall_seconds']):8.2f} s", flush=True)
+              f"{(r['seconds'] or r['wall_seconds'] or 0.0):8.2f} s", flush=True)
 
     # Grid and minimum-time solves. The figures of the defaults need the grid on the cases
     # the defaults solved (the shortfall) and the minimum time of the others (the evidence
@@ -343,7 +355,7 @@ def main(argv):
     def grid_job(c, pen, rad):
         tag = f"_p{pen:g}_r{rad:g}"
         text = with_solver(c["text"], pen, rad, a.grid_max_iterations)
-        return c, (pen, rad), solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse)
+        return c, (pen, rad), solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse, a.report_only)
 
     done = [0]
     total = len(cases) * len(GRID_PENALTY) * len(GRID_RADIUS) if a.grid else 0
@@ -375,7 +387,7 @@ def main(argv):
                 pen, rad = setting or (None, None)
                 text = with_solver(min_time_config(c["text"], tof_max, throttle), pen, rad, a.grid_max_iterations)
                 tag = f"_mintime_u{throttle:g}" + (f"_p{pen:g}_r{rad:g}" if setting else "")
-                r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse)
+                r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse, a.report_only)
                 r["start_throttle"], r["setting"], r["tof_max_days"] = throttle, setting, tof_max
                 ok = r["converged"] and r["verified"]
                 if best is None or (ok and not (best["converged"] and best["verified"])) or (
@@ -395,7 +407,7 @@ def main(argv):
             for c, r in ex.map(min_time_job, todo):
                 c["min_time"] = r
                 print(f"  min-time {c['name']:<24} {status(r):<18} tof {r['tof_days'] or float('nan'):8.2f} d "
-                      f"(box {r['tof_max_days']:.1f} d)", flush=True)
+                      f"(box {r.get('tof_max_days', 0.0):.1f} d)", flush=True)
     if a.grid:
         run_grid([c for c in cases if not defaults_ok(c)])
 
@@ -436,7 +448,8 @@ def main(argv):
                          defaults_seconds=d["seconds"], defaults_wall_seconds=d["wall_seconds"],
                          best_mass_kg=best, best_setting=best_setting, shortfall_pct=shortfall,
                          grid_converged=sum(r["converged"] and r["verified"] for r in c["grid"].values()),
-                         grid_solves=len(c["grid"]), min_tof_days=min_tof,
+                         grid_solves=sum(r["termination"] != NOT_RUN for r in c["grid"].values()),
+                         min_tof_days=min_tof,
                          min_time_status=status(mt) if mt else None))
 
     def f(v, fmt, width):
@@ -457,7 +470,7 @@ def main(argv):
     shorts = [r["shortfall_pct"] for r in conv if r["shortfall_pct"] is not None]
     times_conv = [r["defaults_seconds"] for r in conv if r["defaults_seconds"] is not None]
     times_all = [r["defaults_seconds"] if r["defaults_seconds"] is not None else r["defaults_wall_seconds"]
-                 for r in rows]
+                 for r in rows if r["defaults_status"] != NOT_RUN]
     ncls = {k: sum(r["cls"] == k for r in rows) for k in ("feasible", "infeasible", "unknown")}
     summary = {
         "cases": len(rows), "seed": a.seed, "generated": a.cases, "grid": a.grid,
