@@ -18,6 +18,7 @@
 #include <spiral/problems/memory.hpp>
 #include <spiral/problems/rendezvous.hpp>
 #include <spiral/problems/rendezvous_guess.hpp>
+#include <spiral/problems/rendezvous_tv.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <CLI/CLI.hpp>
@@ -60,6 +61,10 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
   const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
   const sp::RendezvousProblem problem(spec);
   sp::require_solver_memory(problem, 1, stages ? "--stages" : "transfer.stages", std::to_string(spec.stages));
+  // [transfer] objective = "time": the variable-time problem with t0 fixed, started at tof_days.
+  std::optional<sp::VariableTimeRendezvousProblem> min_time;
+  if (cfg.transfer.objective == "time") min_time.emplace(sp::make_min_time_spec(cfg));
+  const dd::Problem& solved = min_time ? static_cast<const dd::Problem&>(*min_time) : problem;
 
   dd::PhaseTrajectory guess;
   std::optional<sp::RevolutionGuess> winding;
@@ -77,6 +82,10 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
     guess.w.resize(0);
     guess.lambda.setZero(6);
   }
+  if (min_time) {
+    guess.w.resize(2);
+    guess.w << min_time->time_nd(spec.departure), min_time->time_nd(spec.departure.plus_days(spec.tof_days));
+  }
   dd::Trajectory traj{guess};
 
   if (!quiet) {
@@ -92,6 +101,9 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
                  *cfg.initial_guess.revolutions, winding->mean_throttle, -winding->throttle_tilt,
                  winding->swept_angle_rad / (2 * M_PI), winding->target_angle_rad / (2 * M_PI),
                  winding->semi_major_axis_au, winding->target_semi_major_axis_au);
+    if (min_time)
+      fmt::print("  minimum time of flight over [{:.0f}, {:.2f}] days, from {:.2f} days\n", sp::kMinTimeTofMinDays,
+                 cfg.transfer.tof_max_days, spec.tof_days);
   }
   if (winding && !winding->matched)
     fmt::print(stderr, "spiral: warning: the first iterate winds {:.4f} revolutions to a semi-major axis of {:.4f} AU, "
@@ -100,13 +112,22 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
                winding->swept_angle_rad / (2 * M_PI), winding->semi_major_axis_au,
                winding->target_angle_rad / (2 * M_PI), winding->target_semi_major_axis_au,
                *cfg.initial_guess.revolutions);
-  dd::Solver solver(problem, cfg.solver);
+  dd::Solver solver(solved, cfg.solver);
   if (!quiet) fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
   std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
   const dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
 
-  const auto j = sp::solution_to_json(problem, traj[0], sum, cfg.text);
+  // A minimum-time solution is written as the fixed-date problem at its dates (for `spiral verify`).
+  std::optional<sp::RendezvousProblem> at_dates;
+  if (min_time && traj[0].w.allFinite() && traj[0].w[1] > traj[0].w[0])
+    at_dates.emplace(min_time->fixed_spec(traj[0].w));
+  auto j = sp::solution_to_json(at_dates ? *at_dates : problem, traj[0], sum, cfg.text);
+  if (min_time) {
+    j["transfer_objective"] = "time";
+    fmt::print("minimum time of flight {:.4f} days (arrival {} TDB)\n", j["tof_days"].get<double>(),
+               j["arrival"]["epoch"].get<std::string>());
+  }
   sp::write_json_file(output_path, j);
   fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {:.4f} revolutions, {} iterations, "
              "{:.3f} s -> {}\n",
