@@ -51,7 +51,10 @@ void check_kkt(const VectorXd& g, const MatrixXd& H, const VectorXd& d, double d
   const MatrixXd A = dinv.asDiagonal() * (H + nu * MatrixXd(d2.asDiagonal())) * dinv.asDiagonal();
   const double lmin = Eigen::SelfAdjointEigenSolver<MatrixXd>(0.5 * (A + A.transpose())).eigenvalues()(0);
   CHECK(lmin >= -tol * (A.norm() + 1.0));
-  CHECK(r.model == Approx(model(g, H, s)).epsilon(1e-12).margin(1e-300));
+  // The two evaluations of g.s + s.H.s/2 round differently (summation order,
+  // fused multiply-adds under -march=native): each is within a few eps of
+  // |g||s| + ||H|| |s|^2, which for ||H|| = 1e6 exceeds 1e-12 of the value.
+  CHECK(r.model == Approx(model(g, H, s)).epsilon(1e-12).margin(1e-14 * (g.norm() * s.norm() + H.norm() * s.squaredNorm()) + 1e-300));
   CHECK(r.model <= 0.0);
   CHECK(r.interior != r.boundary);
 }
@@ -621,7 +624,10 @@ void check_bounded_kkt(const VectorXd& g, const MatrixXd& H, const VectorXd& d, 
   }
   CHECK(nf == r.n_free());
   if (r.nu > 0.0) CHECK(scaled_norm(s, d) == Approx(delta).epsilon(1e-12));
-  CHECK(r.model == Approx(model(g, H, s)).epsilon(1e-12).margin(1e-300));
+  // The two evaluations of g.s + s.H.s/2 round differently (summation order,
+  // fused multiply-adds under -march=native): each is within a few eps of
+  // |g||s| + ||H|| |s|^2, which for ||H|| = 1e6 exceeds 1e-12 of the value.
+  CHECK(r.model == Approx(model(g, H, s)).epsilon(1e-12).margin(1e-14 * (g.norm() * s.norm() + H.norm() * s.squaredNorm()) + 1e-300));
   CHECK(r.iterations <= 2 * n + 2);
 }
 

@@ -75,6 +75,7 @@ void solve_gains(const SmallMat& S, const Eigen::Ref<const MatrixXd>& R, double 
 struct Reduction {
   double value = 0.0;
   double scale = 0.0;
+  bool radius_active = false;  // some control or parameter step was cut by the trust region
   void add(double x) {
     value += x;
     scale += std::abs(x);
@@ -84,6 +85,7 @@ struct Reduction {
 struct BlockElimination {
   VectorXd A;  // feed-forward step
   MatrixXd K;  // feedback on the remaining variables
+  double nu = 0.0;  // trust-region multiplier of the step (> 0: on the boundary)
 };
 
 // Eliminates the leading nb variables b of the model (g, H) over [b; r] by
@@ -122,6 +124,7 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   if (upper) ws.hi = *upper; else ws.hi.setConstant(nb, std::numeric_limits<double>::infinity());
 
   const BoundedTrqpResult tr = solve_bounded_trqp(ws.gs, ws.Hbs, ws.d, delta, ws.lo, ws.hi);
+  out.nu = tr.nu;
   out.A = tr.step.head(nb);
   if (!out.A.allFinite()) return false;
 
@@ -506,6 +509,7 @@ struct Solver::Impl {
         hi = hi.cwiseMax(0.0);
         if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, el, V, er, ews)) return false;
         P.ff.col(k) = el.A;
+        er.radius_active = er.radius_active || el.nu > 0.0;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
       }
 
@@ -569,6 +573,7 @@ struct Solver::Impl {
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
       if (!eliminate_block(R1, nw, false, &wlo, &whi, nullptr, delta, opt.max_feedback_gain, P.par, V, er, ews)) return false;
+      er.radius_active = er.radius_active || (nw > 0 && P.par.nu > 0.0);
       if (nw == 0) {
         P.par.A.resize(0);
         P.par.K.resize(0, nprev);
@@ -675,6 +680,7 @@ struct Solver::Impl {
     // Penalty update (Options::penalty_growth): ||psi|| at the last check.
     double check_cnorm = cur.cnorm;
     int since_check = 0, checks_at_max = 0;
+    int widenings = 0;  // consecutive radius widenings at a converged-looking iterate
     for (int it = 1; it <= opt.max_iterations; ++it) {
       if (opt.time_limit_s > 0 && seconds_since(t0) > opt.time_limit_s)
         return finish(Termination::TimeLimit, "time limit reached");
@@ -707,6 +713,17 @@ struct Solver::Impl {
       }
       info.expected_reduction = er.value;
       // Convergence (sec. 3.7): feasible and no further expected reduction.
+      // A small expected reduction says nothing when the trust region cut the
+      // step: the radius is widened (a few times at most) before it counts.
+      // (Earth-Mars with an anisotropic D stopped 1.2 g short at a small radius.)
+      if (cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance && er.radius_active &&
+          delta < opt.trust_region_max && widenings < 5) {
+        ++widenings;
+        delta = std::min(10.0 * delta, opt.trust_region_max);
+        info.seconds = seconds_since(t0);
+        if (obs) obs->on_iteration(info);
+        continue;
+      }
       if (cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance) {
         info.accepted = true;
         info.seconds = seconds_since(t0);
@@ -754,6 +771,7 @@ struct Solver::Impl {
         need_stm = true;
         ++sum.accepted_iterations;
         stall = 0;
+        widenings = 0;
         delta = std::min((1.0 + opt.trust_region_kappa) * delta, opt.trust_region_max);
         if (opt.penalty_growth > 1.0 && ++since_check >= opt.penalty_check_iterations) {
           since_check = 0;
@@ -761,7 +779,8 @@ struct Solver::Impl {
             if (raise_penalty()) {
               ++sum.penalty_updates;
               checks_at_max = 0;
-            } else if (max_penalty() >= opt.penalty_max && ++checks_at_max >= opt.infeasibility_checks) {
+            } else if (max_penalty() >= opt.penalty_max && cur.cnorm > std::sqrt(opt.feasibility_tolerance) &&
+                       ++checks_at_max >= opt.infeasibility_checks) {
               return finish(Termination::LocallyInfeasible,
                             "||psi|| stopped decreasing at the largest penalty: the constraints look locally "
                             "infeasible (e.g. a time of flight too short for the thrust)");

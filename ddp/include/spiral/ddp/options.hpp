@@ -38,16 +38,19 @@ struct Options {
   // constant, as the thesis does (sec. 3.4). Why: with Sigma too small for
   // the problem's scaling the multipliers grow for hundreds of iterations
   // while ||psi|| stalls; with it too large the first steps are tiny. The
-  // test is for stagnation (under 10 % in 25 accepted iterations), not for
+  // test is for stagnation (under 10 % in 50 accepted iterations), not for
   // slow progress: asking for halving raised Sigma to 1e6 on an Earth-Mars
-  // solve that was converging, which then crawled (CHANGELOG.md).
+  // solve that was converging, which then crawled; checking every 25 did the
+  // same to TOPS P3 (CHANGELOG.md).
   double penalty_growth = 10.0;
   double penalty_max = 1e6;
   double penalty_decrease = 0.9;
-  int penalty_check_iterations = 25;
+  int penalty_check_iterations = 50;
   // Local infeasibility: this many consecutive checks without that decrease
   // while Sigma is at penalty_max end the solve (Termination::LocallyInfeasible):
   // the iterate is then near a stationary point of the constraint violation.
+  // Not below ||psi|| = sqrt(feasibility_tolerance): that close, a stall is the
+  // endgame's, and the solve goes on to its iteration limit.
   int infeasibility_checks = 2;
   // Trust-region scaling D = diag(control_scaling) of the stage controls
   // (eq. 3.38: ||D du|| <= Delta); one entry per control or one for all;
