@@ -479,9 +479,6 @@ int run_search(const SearchArgs& args) {
   mo.restart_after_failures = cfg.search.restart_after_failures;
   mo.seed = cfg.search.seed;
   mo.concurrency = cfg.search.concurrency;
-
-  mo.seed = cfg.search.seed;
-  mo.concurrency = cfg.search.concurrency;
   mo.history_limit = 0;  // nothing reads it: the archive is the record
   mo.max_solver_errors = kMaxSolverErrors;
 
