@@ -138,6 +138,15 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return kExitFailed;
   }
+  // A converged fixed-step solution can still be an artefact of a coarse step
+  // (the optimum then exploits the integration error): say so at once, with the
+  // figures `spiral verify` would print (adaptive RK8(7), rtol 1e-12; 10 km, 1 mm/s).
+  const sp::VerifyReport vr = sp::verify_solution(j, output_path);
+  if (!(vr.position_miss_km < 10.0 && vr.velocity_miss_kms * 1e6 < 1.0))
+    fmt::print(stderr,
+               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) misses the target by "
+               "{:.3f} km and {:.4f} mm/s; raise transfer.steps_per_stage (now {}) or the stages, then solve again\n",
+               vr.position_miss_km, vr.velocity_miss_kms * 1e6, spec.steps_per_stage);
   return 0;
 }
 
