@@ -716,15 +716,15 @@ struct Solver::Impl {
       // A small expected reduction says nothing when the trust region cut the
       // step: the radius is widened (a few times at most) before it counts.
       // (Earth-Mars with an anisotropic D stopped 1.2 g short at a small radius.)
-      if (cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance && er.radius_active &&
-          delta < opt.trust_region_max && widenings < 5) {
+      const bool stationary = cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance;
+      if (stationary && er.radius_active && delta < opt.trust_region_max && widenings < 5) {
         ++widenings;
         delta = std::min(10.0 * delta, opt.trust_region_max);
         info.seconds = seconds_since(t0);
         if (obs) obs->on_iteration(info);
         continue;
       }
-      if (cur.cnorm <= opt.feasibility_tolerance && er.scale <= opt.optimality_tolerance) {
+      if (stationary) {
         info.accepted = true;
         info.seconds = seconds_since(t0);
         if (obs) obs->on_iteration(info);
