@@ -127,6 +127,56 @@ TEST_CASE("ephemeris: acceleration is the derivative of the velocity", "[ephemer
   }
 }
 
+TEST_CASE("ephemeris: jerk is the derivative of the acceleration", "[ephemeris]") {
+  // Simpson check of body_state(..., true).j_kms3 against the change of a. Earth and
+  // EMB (a 5-point difference of a): 1e-6 relative, as above. The eraPlan94 bodies'
+  // jerk is the interpolant's third derivative: exact inside each node interval, but
+  // a Simpson rule over +-0.25 d spans several intervals and the quintic's third
+  // derivative carries its O((n h)^3) truncation. Observed: Mercury 9.6e-5, Venus
+  // 6.7e-6, Mars 1.1e-6, the outer planets below; tolerance 3e-4. Only d2psi/dtf2 of
+  // the variable-date problems uses it (a second-derivative term of the model).
+  const double D = 0.25;
+  for (const auto& body : kAllBodies) {
+    const double tol = (body == "earth" || body == "emb") ? 1e-6 : 3e-4;
+    double worst = 0.0;
+    for (const Epoch& t : sample_epochs()) {
+      const BodyState m = sp::body_state(body, t.plus_days(-D), true);
+      const BodyState c = sp::body_state(body, t, true);
+      const BodyState p = sp::body_state(body, t.plus_days(D), true);
+      const Vec3 da = p.a_kms2 - m.a_kms2;
+      const Vec3 integral = (2.0 * D * kDay / 6.0) * (m.j_kms3 + 4.0 * c.j_kms3 + p.j_kms3);
+      worst = std::max(worst, (da - integral).norm() / da.norm());
+    }
+    INFO(body << ": worst relative mismatch " << worst);
+    CHECK(worst < tol);
+  }
+}
+
+TEST_CASE("ephemeris: states are smooth at the scale of microseconds", "[ephemeris]") {
+  // Epochs 1e-9 to 2e-7 day apart (0.1 ms to 17 ms): v must follow v0 + a0 dt. A
+  // difference quotient of eraPlan94's positions fails this: eraPlan94 reduces the
+  // epoch to one double of days (a staircase of ~2e-5 km in r), and over a 0.3-day
+  // step that gave 5e-10 km/s of noise in Venus' v (measured), enough to stall
+  // variable-date solves. Observed now: <= 1e-14 km/s for the eraPlan94 bodies,
+  // 1.2e-12 km/s for earth/emb (eraEpv00's own velocity). Tolerance 1e-11 km/s:
+  // 50x below the old noise, 8x above the worst observed.
+  for (const auto& body : kAllBodies) {
+    double worst = 0.0;
+    for (const Epoch& e : sample_epochs()) {
+      // jd2 in [0, 1), so that the epochs themselves are resolved to ~1e-16 day.
+      const Epoch t{e.jd1 + std::floor(e.jd2), e.jd2 - std::floor(e.jd2)};
+      const BodyState s0 = sp::body_state(body, t);
+      for (int i = 1; i <= 200; ++i) {
+        const double dt = i * 1e-9;
+        const BodyState s = sp::body_state(body, t.plus_days(dt));
+        worst = std::max(worst, (s.v_kms - s0.v_kms - s0.a_kms2 * (dt * kDay)).norm());
+      }
+    }
+    INFO(body << ": worst velocity jump " << worst << " km/s");
+    CHECK(worst < 1e-11);
+  }
+}
+
 TEST_CASE("ephemeris: acceleration is close to the Sun's point-mass gravity", "[ephemeris]") {
   // Relative deviation of a from -mu r / r^3, worst over 1900-2100. Observed: EMB 4.7e-5
   // (Venus and Jupiter), Mars 1.2e-4 (Jupiter, direct and through the Sun's reflex

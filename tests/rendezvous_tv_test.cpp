@@ -76,8 +76,9 @@ TEST_CASE("Variable-date rendezvous: Gamma and psi derivatives match finite diff
   // In nondimensional units r, v, a and jerk are O(1) (1 TU = 58 days ~ 1 rad of
   // the Earth's orbit). Central differences with h = 3e-4 TU (0.017 d): truncation
   // h^2/6 |d3/dt3| ~ 2e-8, rounding ~1e-16/h (r, v) and ~1e-13/h (a, itself a
-  // finite difference in ephemeris.cpp) ~ 1e-9. The jerk's own stencil error is
-  // ~1e-8 (rendezvous_tv.cpp). Measured worst: 5e-8. Hence 1e-6.
+  // finite difference in ephemeris.cpp) ~ 1e-9. The jerk is the exact derivative of
+  // a for Mars (the ephemeris' interpolant) and a 5-point difference for EMB (~1e-8).
+  // Measured worst: 1.3e-7. Hence 1e-6.
   const double h = 3e-4, tol = 1e-6;
 
   ddp::VectorExpansion g, gp, gm;

@@ -14,8 +14,9 @@
 // osculating elements, ignoring the rates of its secular and periodic element terms, so it
 // is not the time derivative of its own position (measured: 1.4e-4 relative for Mars,
 // 1.8 m/s; up to 4e-3 for Neptune). Boundary-condition time derivatives need r, v, a to be
-// one consistent trajectory, so for these bodies v and a are 5-point central differences
-// of the eraPlan94 position. (Against REFERENCE.md vf the two differ little: 3.3 m/s for
+// one consistent trajectory, so for these bodies r, v and a come from a quintic Hermite
+// interpolant of the eraPlan94 position and its 7-point central differences at nodes
+// (see body_state). (Against REFERENCE.md vf the two differ little: 3.3 m/s for
 // the derivative, 2.5 m/s for eraPlan94's velocity; eraPlan94's documented Mars velocity
 // RMS error is 2 m/s.) eraEpv00's velocity is the derivative of its position to 1e-8, so
 // Earth and EMB keep it and only a is differenced.
@@ -53,6 +54,10 @@ constexpr double kArcsecToRad = 3.14159265358979323846 / (180.0 * 3600.0);
 // gives 5e-8; the Moon's 0.23 rad/day wobble gives 9e-7 of a term that is < 1 % of the
 // Earth's acceleration. Measured against smaller steps: <= 2e-8 (the rounding floor).
 constexpr double kEpv00StepDays = 0.01;
+// Earth/EMB jerk: 5-point central difference of a. Measured at 2007-04 over h = 0.002-2 d:
+// h = 0.5 d is off by 1.2e-6 relative (short-period terms the stencil does not resolve);
+// h = 0.05-0.2 d agree to ~1e-8; below 0.02 d the rounding of a shows. Hence 0.1 d.
+constexpr double kEpv00JerkStepDays = 0.1;
 // Validity windows, in days from J2000, matching the status tests inside ERFA.
 constexpr double kEpv00HalfRangeDays = 100.0 * 365.25;   // eraEpv00: |t| <= 100 Julian yr
 constexpr double kPlan94HalfRangeDays = 1000.0 * 365.25;  // eraPlan94: |t| <= 1 millennium
@@ -329,7 +334,52 @@ Epoch ephemeris_last_epoch(const std::string& body) {
   return Epoch{kJ2000 + half_range_days(b), 0.0};
 }
 
-BodyState body_state(const std::string& body, const Epoch& t) {
+namespace {
+
+// r, v, a of an eraPlan94 body at `days` from J2000: 7-point central differences of
+// the position (truncation O(h^6)). The interpolant's jerk amplifies any inconsistency
+// between the nodes' r, v and a by 1/h: with 5-point differences it was 1e-4 off the
+// derivative of a for Venus and Mars, with 7-point ones 7e-6 and 1e-6 (Mercury 1e-4,
+// the Hermite truncation at its fast motion; tests/ephemeris_test.cpp). Twice or half
+// the step made it worse.
+BodyState plan94_node(const BodyInfo& b, double days) {
+  const double h = b.step_days;
+  const double hs = h * kDaySec;
+  std::array<Vec3, 7> f;
+  for (int k = -3; k <= 3; ++k) f[static_cast<std::size_t>(k + 3)] = ecliptic_position(b, kJ2000, days + k * h);
+  BodyState s;
+  s.r_km = f[3];
+  s.v_kms = (-f[0] + 9.0 * f[1] - 45.0 * f[2] + 45.0 * f[4] - 9.0 * f[5] + f[6]) / (60.0 * hs);
+  s.a_kms2 = (2.0 * f[0] - 27.0 * f[1] + 270.0 * f[2] - 490.0 * f[3] + 270.0 * f[4] - 27.0 * f[5] + 2.0 * f[6]) /
+             (180.0 * hs * hs);
+  return s;
+}
+
+// The node states of the last few intervals, per thread (a solve asks for the same
+// arrival body at nearby epochs many times).
+struct NodeCacheEntry {
+  int body = -1;
+  double node = 0.0;
+  BodyState s;
+};
+constexpr int kNodeCacheSize = 8;
+
+const BodyState& cached_plan94_node(const BodyInfo& b, double node, double days) {
+  thread_local std::array<NodeCacheEntry, kNodeCacheSize> cache;
+  thread_local int next = 0;
+  for (auto& e : cache)
+    if (e.body == b.plan94_index && e.node == node) return e.s;
+  NodeCacheEntry& e = cache[static_cast<std::size_t>(next)];
+  next = (next + 1) % kNodeCacheSize;
+  e.body = b.plan94_index;
+  e.node = node;
+  e.s = plan94_node(b, days);
+  return e.s;
+}
+
+}  // namespace
+
+BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk) {
   const BodyInfo b = require_body(body, "body_state");
   const double half = half_range_days(b);
   const double days = t.days_since_j2000();
@@ -346,16 +396,44 @@ BodyState body_state(const std::string& body, const Epoch& t) {
     ecliptic_state(b, t.jd1, t.jd2 + h, rp, vp);
     ecliptic_state(b, t.jd1, t.jd2 - h, rm, vm);
     s.a_kms2 = (vp - vm) / (2.0 * hs);
-  } else {
-    // 5-point stencils, truncation O(h^4) for both derivatives.
-    const Vec3 m2 = ecliptic_position(b, t.jd1, t.jd2 - 2.0 * h);
-    const Vec3 m1 = ecliptic_position(b, t.jd1, t.jd2 - h);
-    const Vec3 p1 = ecliptic_position(b, t.jd1, t.jd2 + h);
-    const Vec3 p2 = ecliptic_position(b, t.jd1, t.jd2 + 2.0 * h);
-    s.r_km = ecliptic_position(b, t.jd1, t.jd2);
-    s.v_kms = (m2 - 8.0 * m1 + 8.0 * p1 - p2) / (12.0 * hs);
-    s.a_kms2 = (-m2 + 16.0 * m1 - 30.0 * s.r_km + 16.0 * p1 - p2) / (12.0 * hs * hs);
+    if (with_jerk) {
+      // Five-point central difference of a, step kEpv00JerkStepDays (truncation O(h^4)).
+      const double hj = kEpv00JerkStepDays;
+      const Vec3 am2 = body_state(body, t.plus_days(-2.0 * hj)).a_kms2;
+      const Vec3 am1 = body_state(body, t.plus_days(-hj)).a_kms2;
+      const Vec3 ap1 = body_state(body, t.plus_days(hj)).a_kms2;
+      const Vec3 ap2 = body_state(body, t.plus_days(2.0 * hj)).a_kms2;
+      s.j_kms3 = (am2 - 8.0 * am1 + 8.0 * ap1 - ap2) / (12.0 * hj * kDaySec);
+    }
+    return s;
   }
+  // eraPlan94 bodies: the quintic Hermite interpolant of r, v, a at nodes every
+  // step_days (the 5-point differences there). Why: eraPlan94 reduces its epoch to
+  // one double of days since J2000 (resolution ~2e-12 d near 2030), so its position
+  // is a staircase with ~2e-5 km steps, and a difference quotient over step_days
+  // turns that into ~5e-10 km/s of noise in v (measured for Venus). A solve with a
+  // free arrival date then sees its cost jump by ~1e-11 between epochs a
+  // microsecond apart, and near convergence, where predicted changes are smaller,
+  // every step is rejected (TOPS-like min-time cases stalled at ||psi|| 7.5e-8).
+  // The interpolant is smooth (C^2 across nodes) and r, v, a are its exact
+  // derivatives; it meets the differences at the nodes and departs from them by
+  // (n h)^6 / 46080 of r between them (sub-metre for every body; see the table).
+  const double node = std::floor(days / h);
+  const BodyState& n0 = cached_plan94_node(b, node, node * h);
+  const BodyState& n1 = cached_plan94_node(b, node + 1.0, (node + 1.0) * h);
+  const double u = ((t.jd1 - kJ2000) - node * h + t.jd2) / h;  // in [0, 1]
+  // p(u) = sum c_k u^k with p, p', p'' (per unit u) matching the nodes.
+  const Vec3 p0 = n0.r_km, p1 = n1.r_km;
+  const Vec3 m0 = n0.v_kms * hs, m1 = n1.v_kms * hs;
+  const Vec3 q0 = n0.a_kms2 * (hs * hs), q1 = n1.a_kms2 * (hs * hs);
+  const Vec3 c2 = 0.5 * q0;
+  const Vec3 c3 = 10.0 * (p1 - p0) - 6.0 * m0 - 4.0 * m1 - 1.5 * q0 + 0.5 * q1;
+  const Vec3 c4 = 15.0 * (p0 - p1) + 8.0 * m0 + 7.0 * m1 + 1.5 * q0 - q1;
+  const Vec3 c5 = 6.0 * (p1 - p0) - 3.0 * (m0 + m1) - 0.5 * q0 + 0.5 * q1;
+  s.r_km = p0 + u * (m0 + u * (c2 + u * (c3 + u * (c4 + u * c5))));
+  s.v_kms = (m0 + u * (2.0 * c2 + u * (3.0 * c3 + u * (4.0 * c4 + u * 5.0 * c5)))) / hs;
+  s.a_kms2 = (2.0 * c2 + u * (6.0 * c3 + u * (12.0 * c4 + u * 20.0 * c5))) / (hs * hs);
+  if (with_jerk) s.j_kms3 = (6.0 * c3 + u * (24.0 * c4 + u * 60.0 * c5)) / (hs * hs * hs);
   return s;
 }
 

@@ -3,7 +3,6 @@
 #include <spiral/problems/steering.hpp>
 #include <spiral/problems/rk8.hpp>
 
-#include <cctype>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -13,24 +12,11 @@ namespace spiral::problems {
 
 namespace {
 
-// Steps of the jerk's 5-point central difference of body_state's acceleration,
-// days, by body. Measured at 2007-04 (EMB) and 2008-03 (Mars) over h = 0.002-2 d:
-// - Earth/EMB (a from eraEpv00 + eraMoon98 velocities): h = 0.5 d is off by
-//   1.2e-6 relative (short-period terms the stencil does not resolve); h = 0.05-0.2 d
-//   agree to ~1e-8; below 0.02 d the rounding of a shows. Hence 0.1 d.
-// - eraPlan94 bodies (a from 5-point position differences): h = 0.25-2 d agree to
-//   <= 1e-8 for Mars; below 0.1 d the rounding of a grows (4e-7 at 0.1 d). Hence
-//   0.5 d; truncation ~(3 n h)^4/30 is ~4e-6 at worst (Mercury).
-// The stencil spans +-2h, inside the validity margin checked in the constructor.
-constexpr double kJerkStepEarthDays = 0.1;
-constexpr double kJerkStepPlan94Days = 0.5;
-constexpr double kJerkMarginDays = 2.0 * kJerkStepPlan94Days;
-
-double jerk_step_days(const std::string& body) {
-  std::string b = body;
-  for (char& c : b) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return (b == "earth" || b == "emb") ? kJerkStepEarthDays : kJerkStepPlan94Days;
-}
+// The boundary functions evaluate the ephemeris up to a few stencil steps around an
+// epoch (the earth/emb jerk stencil spans +-0.2 d; eraPlan94 nodes and their
+// differences reach 3 steps, and eraPlan94 still computes, with a warning status,
+// just outside its millennium). Windows keep this margin from the ephemeris' ends.
+constexpr double kJerkMarginDays = 1.0;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // Difference of two epochs in days, part by part to keep the precision of the
@@ -46,24 +32,14 @@ struct BodyJet {
 };
 
 BodyJet body_jet(const Units& un, const std::string& body, const Epoch& e, bool with_jerk) {
-  const BodyState s = body_state(body, e);
+  const BodyState s = body_state(body, e, with_jerk);
   BodyJet b;
   const double acc_unit = un.au_km_s2();                   // km/s^2 per DU/TU^2
   const double jerk_unit = acc_unit / un.tu_s;             // km/s^3 per DU/TU^3
   b.r = s.r_km / un.du_km;
   b.v = s.v_kms / un.vu_km_s();
   b.a = s.a_kms2 / acc_unit;
-  b.j.setZero();
-  if (with_jerk) {
-    // Five-point central difference of a (truncation O(h^4), see jerk_step_days).
-    const double h = jerk_step_days(body);
-    const Vec3 am2 = body_state(body, e.plus_days(-2.0 * h)).a_kms2;
-    const Vec3 am1 = body_state(body, e.plus_days(-h)).a_kms2;
-    const Vec3 ap1 = body_state(body, e.plus_days(h)).a_kms2;
-    const Vec3 ap2 = body_state(body, e.plus_days(2.0 * h)).a_kms2;
-    const Vec3 jerk = (am2 - 8.0 * am1 + 8.0 * ap1 - ap2) / (12.0 * h * kDay_s);
-    b.j = jerk / jerk_unit;
-  }
+  b.j = s.j_kms3 / jerk_unit;
   return b;
 }
 
@@ -86,8 +62,7 @@ VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeS
   if (!(spec.tof_min_days > 0) || !(spec.tof_max_days >= spec.tof_min_days))
     bad("need 0 < tof_min_days <= tof_max_days");
   if (!(days_between(spec.t0_min, spec.tf_max) > 0)) bad("the arrival window ends before the departure window opens");
-  // The boundary functions (with the jerk stencil) must stay inside the ephemeris.
-  // body_state range-checks only the requested epoch, so the margin is the jerk stencil's.
+  // The boundary functions must stay inside the ephemeris (see kJerkMarginDays).
   const double margin = kJerkMarginDays;
   const auto check_range = [&](const std::string& body, const Epoch& lo, const Epoch& hi, const char* what) {
     if (days_between(ephemeris_first_epoch(body), lo) < margin || days_between(hi, ephemeris_last_epoch(body)) < margin)

@@ -45,13 +45,16 @@ struct BodyState {
   Vec3 r_km;
   Vec3 v_kms;
   Vec3 a_kms2;  // acceleration, d v / dt of the same ephemeris (for time derivatives)
+  Vec3 j_kms3 = Vec3::Zero();  // jerk, d a / dt (only with body_state(..., true))
 };
 // Heliocentric ecliptic J2000 state. Throws EphemerisError outside the valid range or for
 // an unknown body. r, v, a are mutually consistent (v = dr/dt, a = dv/dt to ~1e-7):
 // earth from eraEpv00, emb = earth + moon (eraMoon98) / (1 + 81.30056), the others from
-// eraPlan94 positions with v and a by finite differences (eraPlan94's own velocity is a
-// two-body approximation, not the derivative of its position).
-BodyState body_state(const std::string& body, const Epoch& t);
+// eraPlan94 positions through a smooth interpolant of their finite-difference r, v, a
+// (eraPlan94's own velocity is a two-body approximation, not the derivative of its
+// position; see ephemeris.cpp). With `with_jerk` also d a / dt: for the eraPlan94 bodies
+// the interpolant's own (exact) derivative, for earth and emb a 5-point difference of a.
+BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk = false);
 
 // Synodic period of two bodies from their mean motions at `t`, in days
 // (Earth-Mars about 779.9 days).
