@@ -50,6 +50,10 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
       {"zero stages", replace(cfg, "stages = 40 ", "stages = 0 "), "transfer.stages"},
       {"unknown objective", replace(cfg, "stages = 40 ", "objective = \"fuel\"\nstages = 40 "),
        "transfer.objective = \"fuel\""},
+      {"max steps below steps", replace(cfg, "stages = 40 ", "max_steps_per_stage = 0\nstages = 40 "),
+       "transfer.max_steps_per_stage = 0"},
+      {"steps beyond the bound", replace(cfg, "steps_per_stage = 1 ", "steps_per_stage = 100000 "),
+       "transfer.steps_per_stage = 100000"},
       {"epoch outside ephemeris",
        replace(replace(replace(cfg, "2007-04-10T12:00:00", "2150-04-10T12:00:00"), "position_km = [-140699693.0", "#"),
                "velocity_kms = [9.774596", "#"),
@@ -178,5 +182,48 @@ TEST_CASE("spiral solve: [transfer] objective = \"time\" gives a shorter, verifi
   const Run v = run("verify mt.json", dir);
   INFO(v.out);
   CHECK(v.code == 0);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral solve: a converged solution that does not re-integrate is solved again with more steps", "[cli]") {
+  // EMB -> Venus, 2022-04-12, 394.2 days (robustness case c05), 40 stages of one RK8
+  // step, library defaults: it converges to 475.52 kg, but an adaptive RK8(7) misses
+  // Venus by 6.8 km and 2.4 mm/s (measured; the limits are 10 km and 1 mm/s). Solved
+  // again from there with two steps per stage it re-integrates to 0.2 km.
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_refine_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ifstream is(std::string(SPIRAL_SOURCE_DIR) + "/configs/earth_mars_2007_erfa.toml");
+  std::stringstream ss;
+  ss << is.rdbuf();
+  std::string cfg = ss.str();
+  cfg.erase(cfg.find("[solver]"));  // library defaults
+  cfg = replace(cfg, "2007-04-10T12:00:00", "2022-04-12T00:00:00");
+  cfg = replace(cfg, "tof_days = 348.79", "tof_days = 394.2");
+  cfg = replace(cfg, "body = \"mars\"", "body = \"venus\"");
+  SECTION("by default: solved again with two steps per stage, and verified") {
+    std::ofstream(dir / "c05.toml") << cfg;
+    const Run s = run("solve c05.toml -o c05.json --quiet", dir);
+    INFO(s.out << s.err);
+    REQUIRE(s.code == 0);
+    CHECK(s.out.find("solving again from this solution with 2") != std::string::npos);
+    CHECK(s.err.find("does not re-integrate") == std::string::npos);
+    std::ifstream js(dir / "c05.json");
+    const auto j = nlohmann::json::parse(js);
+    CHECK(j["steps_per_stage"].get<int>() == 2);
+    CHECK(j["final_mass_kg"].get<double>() > 470.0);
+    const Run v = run("verify c05.json", dir);
+    INFO(v.out);
+    CHECK(v.code == 0);
+  }
+  SECTION("max_steps_per_stage = steps_per_stage: a warning instead") {
+    std::ofstream(dir / "c05.toml") << replace(cfg, "steps_per_stage = 1", "steps_per_stage = 1\nmax_steps_per_stage = 1");
+    const Run s = run("solve c05.toml -o c05.json --quiet", dir);
+    INFO(s.out << s.err);
+    CHECK(s.code == 0);
+    CHECK(s.out.find("solving again") == std::string::npos);
+    CHECK(s.err.find("does not re-integrate") != std::string::npos);
+    CHECK(s.err.find("transfer.max_steps_per_stage (now 1)") != std::string::npos);
+    CHECK(run("verify c05.json", dir).code == 1);
+  }
   fs::remove_all(dir);
 }

@@ -308,7 +308,7 @@ TEST_CASE("config: numeric checks", "[config]") {
     CHECK(message_of(edit(kBase, "stages = 40", "stages = 0")) ==
           "config error: transfer.stages = 0: must be at least 1");
     CHECK(message_of(edit(kBase, "stages = 40", "stages = 40\nsteps_per_stage = -2")) ==
-          "config error: transfer.steps_per_stage = -2: must be at least 1");
+          "config error: transfer.steps_per_stage = -2: must be in [1, 1000]");
     CHECK_THAT(message_of(edit(kBase, "stages = 40", "stages = 3000000000")),
                StartsWith("config error: transfer.stages = 3000000000: must be in [") &&
                    Contains("2147483647]"));

@@ -332,7 +332,7 @@ void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
   s.anomaly = anomaly_from(t.one_of("anomaly", {"true", "eccentric", "mean"}));
   s.revolutions = t.number("revolutions", Bounds::positive());
   s.stages_per_revolution = t.integer("stages_per_revolution", Bounds::at_least(1));
-  s.steps_per_stage = t.integer_or("steps_per_stage", 1, Bounds::at_least(1));
+  s.steps_per_stage = t.integer_or("steps_per_stage", 1, Bounds::closed(1, kMaxStepsPerStage));
   const double n = s.revolutions * s.stages_per_revolution;
   if (std::abs(n - std::round(n)) > 1e-9 * n)
     t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));

@@ -99,7 +99,7 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
   {
     const ConfigReader t = root.table("transfer");
     c.stages = t.integer("stages", Bounds::at_least(1));
-    c.steps_per_stage = t.integer_or("steps_per_stage", c.steps_per_stage, Bounds::at_least(1));
+    c.steps_per_stage = t.integer_or("steps_per_stage", c.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
     c.mu_sun_km3s2 = t.number_or("mu_sun_km3s2", c.mu_sun_km3s2, Bounds::positive());
     t.reject_unknown();
   }

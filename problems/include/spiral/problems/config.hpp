@@ -180,6 +180,10 @@ struct TransferConfig {
   double tof_days = 0.0;
   int stages = 0;
   int steps_per_stage = 2;       // fixed integration steps per stage
+  // `spiral solve`: a converged solution that an adaptive RK8(7) does not reproduce
+  // within 10 km and 1 mm/s is solved again from itself with twice the steps per
+  // stage, up to this many (default max(8, steps_per_stage); = steps_per_stage: never).
+  int max_steps_per_stage = 8;
   double mu_sun_km3s2 = 1.32712440018e11;
   // "mass" (maximize the final mass at the fixed tof_days, eq. 3.47) or "time" (minimize
   // the time of flight over [kMinTimeTofMinDays, tof_max_days], starting from tof_days;
@@ -188,6 +192,9 @@ struct TransferConfig {
   double tof_max_days = 0.0;     // objective = "time" only (required there)
   [[nodiscard]] Epoch arrival() const { return departure.plus_days(tof_days); }
 };
+// Upper bound of transfer.steps_per_stage and max_steps_per_stage (RK8 steps per stage;
+// the thesis' cases use 1-2, and 1000 already makes a 40-stage solve take minutes).
+inline constexpr int kMaxStepsPerStage = 1000;
 // Shortest time of flight a minimum-time solve may reach, days.
 inline constexpr double kMinTimeTofMinDays = 1.0;
 
