@@ -54,6 +54,12 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
        "transfer.max_steps_per_stage = 0"},
       {"steps beyond the bound", replace(cfg, "steps_per_stage = 1 ", "steps_per_stage = 100000 "),
        "transfer.steps_per_stage = 100000"},
+      {"portfolio entry with an unknown option", cfg + "\n[portfolio.stiff]\npenalt = 100.0\n",
+       "portfolio.stiff.penalt"},
+      {"portfolio entry with a bad value", cfg + "\n[portfolio.stiff]\npenalty = -1.0\n", "portfolio.stiff.penalty"},
+      {"portfolio concurrency 0", cfg + "\n[portfolio]\nconcurrent = 0\n", "portfolio.concurrent = 0"},
+      {"portfolio disabled with entries", cfg + "\n[portfolio]\nenabled = false\n[portfolio.stiff]\npenalty = 100.0\n",
+       "portfolio.enabled"},
       {"epoch outside ephemeris",
        replace(replace(replace(cfg, "2007-04-10T12:00:00", "2150-04-10T12:00:00"), "position_km = [-140699693.0", "#"),
                "velocity_kms = [9.774596", "#"),
@@ -224,6 +230,41 @@ TEST_CASE("spiral solve: a converged solution that does not re-integrate is solv
     CHECK(s.err.find("does not re-integrate") != std::string::npos);
     CHECK(s.err.find("transfer.max_steps_per_stage (now 1)") != std::string::npos);
     CHECK(run("verify c05.json", dir).code == 1);
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral solve: the portfolio keeps the first entry that converges and re-integrates", "[cli][portfolio]") {
+  // [solver] stops after 5 iterations (fails); of the entries, "short" also fails
+  // and "enough" converges (the 2007 Earth-Mars case needs 67 iterations): it is kept,
+  // at the mass [solver] alone reaches with enough iterations (603.3339 kg). "later"
+  // converges too (if it runs before "enough" is done) but comes after it: not kept.
+  const fs::path dir = fs::temp_directory_path() / ("spiral_cli_portfolio_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::string cfg = replace(base_config(), "max_iterations = 1000", "max_iterations = 5");
+  cfg += "\n[portfolio]\nconcurrent = 2\n[portfolio.short]\nmax_iterations = 6\n[portfolio.enough]\n"
+         "max_iterations = 1000\n[portfolio.later]\nmax_iterations = 2000\n";
+  std::ofstream(dir / "pf.toml") << cfg;
+  const Run s = run("solve pf.toml -o pf.json", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  CHECK(s.out.find("portfolio: [solver], then short, enough, later ([portfolio]); 2 at a time") != std::string::npos);
+  CHECK(s.out.find("* enough") != std::string::npos);
+  std::ifstream js(dir / "pf.json");
+  const auto j = nlohmann::json::parse(js);
+  CHECK(j["portfolio"]["kept"] == "enough");
+  CHECK(j["portfolio"]["attempts"][0]["termination"] == "iteration_limit");
+  CHECK(j["portfolio"]["attempts"][1]["termination"] == "iteration_limit");
+  CHECK(j["portfolio"]["attempts"][3]["kept"] == false);
+  CHECK(j["final_mass_kg"].get<double>() == Approx(603.3339).margin(1e-3));
+  CHECK(run("verify pf.json", dir).code == 0);
+
+  SECTION("enabled = false: [solver] alone, which fails") {
+    std::ofstream(dir / "off.toml") << replace(base_config(), "max_iterations = 1000", "max_iterations = 5") +
+                                           "\n[portfolio]\nenabled = false\n";
+    const Run off = run("solve off.toml -o off.json", dir);
+    CHECK(off.code == 1);
+    CHECK(off.out.find("portfolio") == std::string::npos);
   }
   fs::remove_all(dir);
 }

@@ -176,3 +176,25 @@ TEST_CASE("a time of flight too short ends locally infeasible, quickly", "[cold_
   CHECK(s.penalty == o.penalty_max);
   CHECK(s.constraint_norm > 1e-2);
 }
+
+TEST_CASE("an observer's should_stop ends the solve as cancelled, keeping the best iterate", "[cold_start][portfolio]") {
+  const auto cfg = em_config();
+  const problems::RendezvousProblem p(problems::make_rendezvous_spec(cfg));
+  struct StopAfter final : ddp::Observer {
+    int seen = 0;
+    int limit = 0;
+    void on_iteration(const ddp::IterationInfo&) override { ++seen; }
+    [[nodiscard]] bool should_stop() const override { return seen >= limit; }
+  } obs;
+  obs.limit = 5;
+  ddp::Options o;
+  o.threads = 1;
+  ddp::Trajectory t = coast(p, 0.0);
+  const ddp::Summary s = ddp::Solver(p, o).solve(t, &obs);
+  INFO(s.brief_report());
+  CHECK(s.termination == ddp::Termination::Cancelled);
+  CHECK(std::string(ddp::to_string(s.termination)) == "cancelled");
+  CHECK(s.iterations == 5);  // polled before each iteration: 5 ran, the 6th was refused
+  CHECK(t[0].x.allFinite());
+  CHECK(s.constraint_norm > 0.0);
+}

@@ -83,6 +83,7 @@ std::string Options::validate() const {
       return bad("control_scaling", list_text(control_scaling),
                  "entry " + std::to_string(i) + " (" + num(control_scaling[i]) + ") must be finite and positive");
   if (threads < 0) return bad("threads", num(threads), "must be non-negative (0: chosen from the problem size)");
+  if (max_threads < 0) return bad("max_threads", num(max_threads), "must be non-negative (0: all)");
   if (!(parallel_work_per_thread_s >= 0.0) || !std::isfinite(parallel_work_per_thread_s))
     return bad("parallel_work_per_thread_s", num(parallel_work_per_thread_s), "must be finite and non-negative");
   if (!(max_feedback_gain >= 0.0) || !std::isfinite(max_feedback_gain))
@@ -106,6 +107,7 @@ const char* to_string(Termination t) {
     case Termination::Stalled: return "stalled";
     case Termination::NumericalFailure: return "numerical_failure";
     case Termination::LocallyInfeasible: return "locally_infeasible";
+    case Termination::Cancelled: return "cancelled";
   }
   return "unknown";
 }

@@ -449,7 +449,8 @@ struct Solver::Impl {
       // Serial time of the sweep -> threads with at least parallel_work_per_thread_s each.
       const double serial = thread_cpu_seconds() - cpu_start;
       const double per = std::max(opt.parallel_work_per_thread_s, 1e-9);
-      sweep_threads = std::clamp(static_cast<int>(serial / per), 1, std::max(1, omp_get_max_threads()));
+      const int most = opt.max_threads > 0 ? std::min(opt.max_threads, omp_get_max_threads()) : omp_get_max_threads();
+      sweep_threads = std::clamp(static_cast<int>(serial / per), 1, std::max(1, most));
     }
     for (int i = 0; i < M; ++i) {
       auto& P = ph[static_cast<std::size_t>(i)];
@@ -684,6 +685,7 @@ struct Solver::Impl {
     for (int it = 1; it <= opt.max_iterations; ++it) {
       if (opt.time_limit_s > 0 && seconds_since(t0) > opt.time_limit_s)
         return finish(Termination::TimeLimit, "time limit reached");
+      if (obs && obs->should_stop()) return finish(Termination::Cancelled, "cancelled by the caller");
       sum.iterations = it;
       if (need_stm) {
         const auto ts = Clock::now();

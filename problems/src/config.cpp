@@ -546,6 +546,30 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   throw ConfigError(s.key_path(name), value + " (default)", reason, s.source_name());
 }
 
+std::vector<PortfolioEntry> builtin_portfolio(const ddp::Options& solver) {
+  // Alternatives to the [solver] settings for a rendezvous, tried in this order when
+  // they fail (README, "Portfolio"; the measurements are in CHANGELOG.md):
+  //  - the steering angles' trust region widened tenfold against the throttle's
+  //    (D = diag(1, 0.1, 0.1), eq. 3.38; the thesis scales the angles by 1/pi, eq. 7.7):
+  //    long multi-revolution transfers whose steering must turn far (TOPS P0);
+  //  - a constant penalty 100 (penalty_growth = 1): a stiffer start for transfers the
+  //    default Sigma = 1 lets wander;
+  //  - penalty 1 with a small first radius (0.01): the cautious start.
+  std::vector<PortfolioEntry> out;
+  ddp::Options a = solver;
+  a.control_scaling = {1.0, 0.1, 0.1};
+  out.push_back({"scaled_angles", a});
+  ddp::Options b = solver;
+  b.penalty = {100.0};
+  b.penalty_growth = 1.0;
+  out.push_back({"penalty_100", b});
+  ddp::Options c = solver;
+  c.penalty = {1.0};
+  c.trust_region_initial = 0.01;
+  out.push_back({"cautious", c});
+  return out;
+}
+
 // ---------------------------------------------------------------------------------------
 // The rendezvous schema. Each [table] has its reader; parse_rendezvous_config calls them in
 // turn, so a new table is one more function and one more line there.
@@ -652,6 +676,29 @@ void read_transfer(const ConfigReader& t, TransferConfig& tr) {
   t.reject_unknown();
 }
 
+// [portfolio]: `enabled`, `concurrent` and named entries (tables of [solver] keys over
+// `solver`), in the order they are written.
+void read_portfolio(const ConfigReader& p, const ddp::Options& solver, PortfolioConfig& out) {
+  out.enabled = p.boolean_or("enabled", true);
+  if (p.contains("concurrent")) out.concurrent = p.integer("concurrent", Bounds::closed(1, kMaxPortfolioConcurrency));
+  std::vector<std::pair<toml::source_position, std::string>> names;
+  for (auto&& [k, v] : p.table_node())
+    if (v.is_table()) names.emplace_back(k.source().begin, std::string(k.str()));
+  std::sort(names.begin(), names.end(), [](const auto& a, const auto& b) {
+    return a.first.line != b.first.line ? a.first.line < b.first.line : a.first.column < b.first.column;
+  });
+  if (!names.empty()) {
+    out.builtin = false;
+    out.entries.clear();
+    for (const auto& [pos, name] : names) out.entries.push_back({name, read_solver_options(p.table(name), solver)});
+  }
+  if (!out.enabled) {
+    if (!names.empty()) p.fail("enabled", "is false, yet entries are given (" + names.front().second + ", ...)");
+    out.entries.clear();
+  }
+  p.reject_unknown();
+}
+
 // `epoch_key` is the [transfer] key blamed when a body's ephemeris does not cover the epoch.
 void read_boundary(const ConfigReader& b, BoundaryConfig& out, const Epoch& epoch,
                    const ConfigReader& transfer, std::string_view epoch_key,
@@ -739,6 +786,8 @@ RendezvousConfig parse_rendezvous_config(std::string_view text, std::string sour
     read_initial_guess(*g, c.initial_guess, c.source);
   }
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s);
+  c.portfolio.entries = builtin_portfolio(c.solver);
+  if (auto p = root.optional_table("portfolio")) read_portfolio(*p, c.solver, c.portfolio);
   root.reject_unknown();
   return c;
 }

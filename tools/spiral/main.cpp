@@ -8,6 +8,7 @@
 // the memory limit), 3 internal error, 4 `search` could not write its archive (busy or full
 // beyond search.archive_retry_minutes), 128 + signal for a search stopped by SIGINT/TERM/HUP.
 #include "manyrev_cmd.hpp"
+#include "rendezvous_cmd.hpp"
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -49,129 +50,7 @@ int run_solve(const std::string& config_path, std::optional<int> stages, const s
               const std::string& output_path, bool quiet) {
   if (sp::config_kind(config_path) == "manyrev")
     return spiral::tool::run_solve_manyrev(config_path, stages, guess_path, output_path, quiet);
-  sp::RendezvousConfig cfg = sp::load_rendezvous_config(config_path);
-  if (stages) {
-    if (*stages < 1) throw BadInput(fmt::format("--stages = {}: must be at least 1", *stages));
-    cfg.transfer.stages = *stages;
-  }
-  const std::filesystem::path out_dir = std::filesystem::absolute(output_path).parent_path();
-  if (!std::filesystem::is_directory(out_dir))
-    throw BadInput(fmt::format("--output = {}: directory {} does not exist", output_path, out_dir.string()));
-
-  // The first iterate (from a file, a winding guess or constant controls) and, after a
-  // converged solve that does not re-integrate, the solution itself at twice the steps
-  // per stage (transfer.max_steps_per_stage).
-  dd::PhaseTrajectory guess;
-  int prior_iterations = 0;  // of the solves before a refinement, for the summary
-  double prior_seconds = 0.0;
-  for (int attempt = 0;; ++attempt) {
-    const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
-    const sp::RendezvousProblem problem(spec);
-    sp::require_solver_memory(problem, 1, stages ? "--stages" : "transfer.stages", std::to_string(spec.stages));
-    // [transfer] objective = "time": the variable-time problem with t0 fixed, started at tof_days.
-    std::optional<sp::VariableTimeRendezvousProblem> min_time;
-    if (cfg.transfer.objective == "time") min_time.emplace(sp::make_min_time_spec(cfg));
-    const dd::Problem& solved = min_time ? static_cast<const dd::Problem&>(*min_time) : problem;
-
-    std::optional<sp::RevolutionGuess> winding;
-    if (attempt == 0) {
-      const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
-      if (!gfile.empty()) {
-        guess = sp::guess_from_json(sp::read_json_file(gfile), gfile, problem);
-      } else if (cfg.initial_guess.revolutions) {
-        winding = sp::revolution_guess(problem, *cfg.initial_guess.revolutions);
-        guess = winding->trajectory;
-      } else {
-        guess.u.resize(3, spec.stages);
-        guess.u.row(0).setConstant(cfg.initial_guess.throttle);
-        guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
-        guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
-        guess.w.resize(0);
-        guess.lambda.setZero(6);
-      }
-      if (min_time) {
-        guess.w.resize(2);
-        guess.w << min_time->time_nd(spec.departure), min_time->time_nd(spec.departure.plus_days(spec.tof_days));
-      }
-    }
-    dd::Trajectory traj{guess};
-
-    if (!quiet && attempt == 0) {
-      fmt::print("Spiral solve: {}\n", config_path);
-      fmt::print("  {} -> {}, departure {} TDB, {:.2f} days, {} stages x {} RK8 steps\n",
-                 spec.departure_body.empty() ? "departure state" : spec.departure_body,
-                 spec.arrival_body.empty() ? "target state" : spec.arrival_body, sp::format_epoch_tdb(spec.departure),
-                 spec.tof_days, spec.stages, spec.steps_per_stage);
-      fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s\n", spec.mass_kg, spec.thrust_n, spec.isp_s);
-      if (winding)
-        fmt::print("  first iterate: {} revolutions, signed throttle along the velocity {:.4f} {:+.4f} (2t/tf - 1): "
-                   "{:.4f} of {:.4f} revolutions, semi-major axis {:.4f} of {:.4f} AU\n",
-                   *cfg.initial_guess.revolutions, winding->mean_throttle, -winding->throttle_tilt,
-                   winding->swept_angle_rad / (2 * M_PI), winding->target_angle_rad / (2 * M_PI),
-                   winding->semi_major_axis_au, winding->target_semi_major_axis_au);
-      if (min_time)
-        fmt::print("  minimum time of flight over [{:.0f}, {:.2f}] days, from {:.2f} days\n", sp::kMinTimeTofMinDays,
-                   cfg.transfer.tof_max_days, spec.tof_days);
-    }
-    if (winding && !winding->matched)
-      fmt::print(stderr, "spiral: warning: the first iterate winds {:.4f} revolutions to a semi-major axis of {:.4f} AU, "
-                 "not the {:.4f} to {:.4f} AU asked for (initial_guess.revolutions = {}): tangential thrust cannot "
-                 "reach them\n",
-                 winding->swept_angle_rad / (2 * M_PI), winding->semi_major_axis_au,
-                 winding->target_angle_rad / (2 * M_PI), winding->target_semi_major_axis_au,
-                 *cfg.initial_guess.revolutions);
-    dd::Solver solver(solved, cfg.solver);
-    if (!quiet && attempt == 0)
-      fmt::print("  per-stage storage {:.1f} KiB\n", solver.storage_bytes() / 1024.0 / spec.stages);
-    std::fflush(stdout);
-    dd::TablePrinter printer(std::cout);
-    dd::Summary sum = solver.solve(traj, quiet ? nullptr : &printer);
-    sum.iterations += prior_iterations;
-    sum.total_seconds += prior_seconds;
-
-    // A minimum-time solution is written as the fixed-date problem at its dates (for `spiral verify`).
-    std::optional<sp::RendezvousProblem> at_dates;
-    if (min_time && traj[0].w.allFinite() && traj[0].w[1] > traj[0].w[0])
-      at_dates.emplace(min_time->fixed_spec(traj[0].w));
-    auto j = sp::solution_to_json(at_dates ? *at_dates : problem, traj[0], sum, cfg.text);
-    if (min_time) {
-      j["transfer_objective"] = "time";
-      fmt::print("minimum time of flight {:.4f} days (arrival {} TDB)\n", j["tof_days"].get<double>(),
-                 j["arrival"]["epoch"].get<std::string>());
-    }
-    sp::write_json_file(output_path, j);
-    fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {:.4f} revolutions, {} iterations, "
-               "{:.3f} s -> {}\n",
-               j["final_mass_kg"].get<double>(), sum.constraint_norm, j["miss_position_km"].get<double>(),
-               j["miss_velocity_kms"].get<double>(), j["revolutions"].get<double>(), sum.iterations, sum.total_seconds,
-               output_path);
-    if (!sum.converged()) {
-      fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
-      return kExitFailed;
-    }
-    // A converged fixed-step solution can still be an artefact of a coarse step (the
-    // optimum then exploits the integration error). Check it as `spiral verify` would
-    // (adaptive RK8(7), rtol 1e-12; 10 km, 1 mm/s) and, if it misses, solve again from
-    // it with twice the steps: the controls stay, the model error shrinks 2^8-fold.
-    const sp::VerifyReport vr = sp::verify_solution(j, output_path);
-    if (vr.position_miss_km < 10.0 && vr.velocity_miss_kms * 1e6 < 1.0) return 0;
-    const int steps = cfg.transfer.steps_per_stage;
-    if (2 * steps > cfg.transfer.max_steps_per_stage) {
-      fmt::print(stderr,
-                 "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) misses the target by "
-                 "{:.3f} km and {:.4f} mm/s; raise transfer.max_steps_per_stage (now {}) or the stages, then solve "
-                 "again\n",
-                 vr.position_miss_km, vr.velocity_miss_kms * 1e6, cfg.transfer.max_steps_per_stage);
-      return 0;
-    }
-    fmt::print("re-integration misses by {:.3f} km and {:.4f} mm/s with {} RK8 steps per stage: solving again from "
-               "this solution with {} (transfer.max_steps_per_stage = {})\n",
-               vr.position_miss_km, vr.velocity_miss_kms * 1e6, steps, 2 * steps, cfg.transfer.max_steps_per_stage);
-    cfg.transfer.steps_per_stage = 2 * steps;
-    guess = traj[0];
-    prior_iterations = sum.iterations;
-    prior_seconds = sum.total_seconds;
-  }
+  return spiral::tool::run_solve_rendezvous(config_path, stages, guess_path, output_path, quiet);
 }
 
 int run_verify(const std::string& path, std::optional<double> rtol_opt, double max_km, double max_mms,

@@ -67,6 +67,9 @@ struct Options {
   // second thread and lost up to 5x with one.
   int threads = 0;
   double parallel_work_per_thread_s = 2e-3;
+  // Upper bound of the threads chosen with threads = 0; 0: omp_get_max_threads().
+  // Set by callers that run several solves at once (a portfolio) to share the cores.
+  int max_threads = 0;
   bool update_multipliers = true;         // eq. 3.33
   // Trust radius of the multiplier step (eq. 3.33, TRQP(-J_l, -J_ll, D) of
   // sec. 3.6): min(Delta, multiplier_step_cap * ||2 Sigma psi||), i.e. at most
@@ -90,7 +93,7 @@ struct Options {
   [[nodiscard]] std::string validate() const;
 };
 
-enum class Termination { Converged, IterationLimit, TimeLimit, Stalled, NumericalFailure, LocallyInfeasible };
+enum class Termination { Converged, IterationLimit, TimeLimit, Stalled, NumericalFailure, LocallyInfeasible, Cancelled };
 const char* to_string(Termination t);
 
 struct IterationInfo {

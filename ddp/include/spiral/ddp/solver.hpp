@@ -38,6 +38,9 @@ class Observer {
   virtual void on_start(const Problem& problem, const Options& options) {}
   virtual void on_iteration(const IterationInfo& info) = 0;
   virtual void on_finish(const Summary& summary) {}
+  // Polled once per iteration: true ends the solve with Termination::Cancelled (the
+  // best accepted iterate stays in the trajectory). Must be cheap and thread-safe.
+  [[nodiscard]] virtual bool should_stop() const { return false; }
 };
 
 // An IPOPT-like iteration table on a stream.

@@ -223,6 +223,30 @@ struct InitialGuessConfig {
   std::optional<int> revolutions;
 };
 
+// [portfolio]: further solver settings for the same rendezvous, tried with the [solver]
+// ones (entry 0) by `spiral solve`; see README, "Portfolio". Each entry is a table of
+// [solver] keys that override [solver]:
+//   [portfolio]
+//   concurrent = 2                      # solves at once (default: min(entries, cores))
+//   [portfolio.scaled]                  # any name; entries are tried in file order
+//   control_scaling = [1.0, 0.1, 0.1]
+// Without named entries the built-in ones apply (builtin_portfolio); enabled = false
+// leaves [solver] alone.
+struct PortfolioEntry {
+  std::string name;
+  ddp::Options options;
+};
+struct PortfolioConfig {
+  bool enabled = true;
+  int concurrent = 0;  // 0: min(number of entries, hardware threads)
+  bool builtin = true; // entries are builtin_portfolio's
+  std::vector<PortfolioEntry> entries;  // after [solver]; filled in by the reader
+};
+// The built-in alternatives to `solver`, in the order tried (config.cpp says why).
+std::vector<PortfolioEntry> builtin_portfolio(const ddp::Options& solver);
+// Largest `concurrent` accepted.
+inline constexpr int kMaxPortfolioConcurrency = 64;
+
 struct RendezvousConfig {
   std::string source;  // path (or source name) the config came from
   std::string text;    // the file contents, kept for provenance
@@ -234,6 +258,7 @@ struct RendezvousConfig {
   BoundaryConfig arrival;
   InitialGuessConfig initial_guess;
   ddp::Options solver;  // [solver], validated
+  PortfolioConfig portfolio;  // [portfolio]
 };
 
 // Readers shared by the problem schemas: [spacecraft]; [initial_guess] (relative
