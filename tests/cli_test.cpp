@@ -92,6 +92,22 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
     CHECK(r.err.find("--stages") != std::string::npos);
     CHECK_FALSE(fs::exists(dir / "out.json"));
   }
+  SECTION("verify of a solution whose mass runs out: not feasible, not an internal error") {
+    // 1 kg at 0.5 N and 2000 s burns out in 0.46 days, within the first 8.7-day stage
+    // at full throttle: the adaptive integration cannot pass m = 0.
+    std::ofstream(dir / "good.toml") << cfg;
+    REQUIRE(run("solve good.toml -o good.json --quiet", dir).code == 0);
+    std::ifstream js(dir / "good.json");
+    auto j = nlohmann::json::parse(js);
+    j["spacecraft"]["mass_kg"] = 1.0;
+    for (auto& row : j["trajectory"]) row["throttle"] = 1.0;
+    std::ofstream(dir / "burnout.json") << j.dump();
+    const Run r = run("verify burnout.json", dir);
+    INFO(r.out << r.err);
+    CHECK(r.code == 1);
+    CHECK(r.out.find("the integration failed at stage 0") != std::string::npos);
+    CHECK(r.out.find("NOT FEASIBLE") != std::string::npos);
+  }
   SECTION("verify of a file that is not a solution") {
     std::ofstream(dir / "other.json") << "{\"format\": \"something else\"}";
     const Run r = run("verify other.json", dir);

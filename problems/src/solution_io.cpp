@@ -1,4 +1,6 @@
 #include <spiral/problems/solution_io.hpp>
+
+#include <limits>
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/rendezvous_guess.hpp>
 #include <spiral/problems/rk8.hpp>
@@ -205,7 +207,17 @@ VerifyReport verify_solution(const json& j, const std::string& src, double rtol)
     Eigen::Matrix<double, 7, 1> x1;
     const Eigen::Matrix<double, 3, 1> u = g.u.col(k);
     AdaptiveStats st;
-    rk87_adaptive(p.model(), x, u, k * h, (k + 1) * h, rtol, rtol * 1e-2, x1, &st);
+    try {
+      rk87_adaptive(p.model(), x, u, k * h, (k + 1) * h, rtol, rtol * 1e-2, x1, &st);
+    } catch (const std::runtime_error& e) {
+      r.steps += st.accepted;
+      r.integration_error = "stage " + std::to_string(k) + " of " + std::to_string(s.stages) + " (mass " +
+                            std::to_string(x[6] * s.mass_kg) + " kg at its start): " + e.what();
+      r.position_miss_km = r.velocity_miss_kms = std::numeric_limits<double>::infinity();
+      r.final_mass_kg = x[6] * s.mass_kg;
+      r.claimed_final_mass_kg = j.value("final_mass_kg", 0.0);
+      return r;
+    }
     r.steps += st.accepted;
     x = x1;
   }

@@ -199,10 +199,12 @@ def rendezvous_config(case, template):
 
 
 def with_solver(text, penalty, radius, max_iterations):
-    """The config with a [solver] table: penalty and radius (None: the library's) and the
-    iteration limit."""
+    """The config with a [solver] table: penalty and radius (None: the library's, with
+    its built-in portfolio) and the iteration limit. A grid point is one setting, so it
+    has no portfolio."""
     opts = (f"penalty = {penalty}\ntrust_region_initial = {radius}\n" if penalty is not None else "")
-    return strip_solver(text) + f"\n[solver]\n{opts}max_iterations = {max_iterations}\n"
+    single = "\n[portfolio]\nenabled = false\n" if penalty is not None else ""
+    return strip_solver(text) + f"\n[solver]\n{opts}max_iterations = {max_iterations}\n{single}"
 
 
 def number(text, key):
@@ -267,8 +269,11 @@ def solve(spiral, cfg_path, out_path, timeout, reuse=False, report_only=False):
     if out_path.exists():
         j = json.loads(out_path.read_text())
         s = j.get("summary", {})
+        # With a portfolio the time is its wall time (every attempt, run concurrently).
+        pf = j.get("portfolio")
         r.update(final_mass_kg=j.get("final_mass_kg"), iterations=s.get("iterations"),
-                 seconds=s.get("total_seconds"), termination=s.get("termination"), tof_days=j.get("tof_days"))
+                 seconds=pf["wall_seconds"] if pf else s.get("total_seconds"), termination=s.get("termination"),
+                 tof_days=j.get("tof_days"), kept=pf["kept"] if pf else None)
         r["converged"] = rc == 0 and s.get("termination") == "converged"
     elif rc is not None:
         r["termination"] = "error: " + log.strip().splitlines()[-1][:120] if log.strip() else f"exit {rc}"
@@ -285,7 +290,9 @@ def status(r):
     if r is None:
         return "-"
     if r["converged"]:
-        return "ok" if r["verified"] else "conv/NOT-VERIFIED"
+        kept = r.get("kept")
+        ok = "ok" if not kept or kept == "solver" else f"ok ({kept})"
+        return ok if r["verified"] else "conv/NOT-VERIFIED"
     t = r["termination"] or "?"
     return {"iteration_limit": "iter-limit", "timeout": "timeout"}.get(t, t[:18])
 

@@ -64,6 +64,10 @@ int run_verify(const std::string& path, std::optional<double> rtol_opt, double m
   if (sp::is_manyrev_solution(j)) return spiral::tool::run_verify_manyrev(j, path, rtol, max_psi);
   const sp::VerifyReport r = sp::verify_solution(j, path, rtol);
   fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
+  if (!r.integration_error.empty()) {
+    fmt::print("  the integration failed at {}\n  NOT FEASIBLE\n", r.integration_error);
+    return kExitFailed;
+  }
   fmt::print("  terminal miss: position {:.4f} km, velocity {:.4f} mm/s\n", r.position_miss_km,
              r.velocity_miss_kms * 1e6);
   fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg)\n", r.final_mass_kg, r.claimed_final_mass_kg);

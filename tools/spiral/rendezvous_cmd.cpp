@@ -253,8 +253,9 @@ int run_solve_rendezvous(const std::string& config_path, std::optional<int> stag
       if (outcomes[static_cast<std::size_t>(i)].converged) keep = i;
   if (keep < 0) keep = 0;
   Outcome& o = outcomes[static_cast<std::size_t>(keep)];
+  if (n > 1 && !quiet) fmt::print("{}", tables[static_cast<std::size_t>(keep)].str());
+  fmt::print("{}", o.log);
   if (n > 1) {
-    if (!quiet) fmt::print("{}", tables[static_cast<std::size_t>(keep)].str());
     fmt::print("portfolio ({:.3f} s):\n", wall);
     for (int i = 0; i < n; ++i) {
       const auto k = static_cast<std::size_t>(i);
@@ -265,7 +266,6 @@ int run_solve_rendezvous(const std::string& config_path, std::optional<int> stag
                  ran ? fmt::format("{:5d} it {:8.3f} s", a.summary.iterations, a.wall_seconds) : std::string());
     }
   }
-  fmt::print("{}", o.log);
   nlohmann::json& j = o.solution;
   if (n > 1) {
     nlohmann::json arr = nlohmann::json::array();

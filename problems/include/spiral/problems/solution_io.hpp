@@ -72,6 +72,9 @@ struct VerifyReport {
   double claimed_final_mass_kg = 0.0;
   long steps = 0;
   double rtol = 0.0;
+  // Non-empty when the adaptive integration could not finish (e.g. a mass driven
+  // through zero): the misses are then infinite and the solution is not feasible.
+  std::string integration_error;
 };
 // Re-propagates the solution's controls from its departure state with the
 // adaptive RK8(7) at `rtol`, independent of the fixed-step transition used in
