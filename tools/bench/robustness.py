@@ -89,11 +89,16 @@ G0_M_S2 = 9.80665
 # The minimum-time problem has several local minima (2007 Earth-Mars case, measured:
 # 288.1 d with penalty 10, 312.0 d with the defaults from a coast, 336.0 d from full
 # throttle, 423.2 d with penalty 1 and radius 1). The evidence is the shortest verified
-# minimum time over these settings x first iterates (full throttle, then a coast);
-# None = the library's penalty and radius. Each has the grid's iteration limit. It stops
-# at the first one shorter than the case's time of flight (the case is then feasible).
+# minimum time over these settings x first iterates (full throttle, then a coast) x
+# starting times of flight (the case's, then halfway to the box's end); None = the
+# library's defaults with the built-in portfolio. Each has the grid's iteration limit.
+# It stops at the first one shorter than the case's time of flight (the case is then
+# feasible). Why the second start: from a time of flight too short to meet the target,
+# the time objective pulled tf down to the box's 1 day and the solve ended locally
+# infeasible (EMB-Venus 2025-07-14, 108.2 d; from 258.4 d it converges to 361.5 d).
 MIN_TIME_SETTINGS = [None, (10.0, 0.1)]
 MIN_TIME_THROTTLES = [1.0, 0.0]
+MIN_TIME_STARTS = ["case", "halfway"]
 
 
 def parse_args(argv):
@@ -215,9 +220,12 @@ def number(text, key):
     return float(m.group(1))
 
 
-def min_time_config(text, tof_max_days, throttle):
-    """The case with [transfer] objective = "time" (t0 fixed, tf free up to tof_max_days)."""
+def min_time_config(text, tof_max_days, throttle, start_days=None):
+    """The case with [transfer] objective = "time" (t0 fixed, tf free up to tof_max_days),
+    started at start_days (None: the case's tof_days)."""
     text = strip_solver(text)
+    if start_days is not None:
+        text = re.sub(r"(?m)^tof_days = .*$", f"tof_days = {start_days}", text, count=1)
     text = re.sub(r"(?m)^(tof_days = .*)$", rf'\1\nobjective = "time"\ntof_max_days = {tof_max_days}', text,
                   count=1)
     return re.sub(r"(?m)^throttle = .*$", f"throttle = {throttle}", text, count=1)
@@ -389,19 +397,22 @@ def main(argv):
         tof_max = round(max(c["tof_days"], min(c["tof_days"] + MIN_TIME_EXTRA_DAYS,
                                                MIN_TIME_BURN_FRACTION * burn_days)), 1)
         best = None
-        for setting in MIN_TIME_SETTINGS:
-            for throttle in MIN_TIME_THROTTLES:
-                pen, rad = setting or (None, None)
-                text = with_solver(min_time_config(c["text"], tof_max, throttle), pen, rad, a.grid_max_iterations)
-                tag = f"_mintime_u{throttle:g}" + (f"_p{pen:g}_r{rad:g}" if setting else "")
-                r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse, a.report_only)
-                r["start_throttle"], r["setting"], r["tof_max_days"] = throttle, setting, tof_max
-                ok = r["converged"] and r["verified"]
-                if best is None or (ok and not (best["converged"] and best["verified"])) or (
-                        ok and r["tof_days"] < best["tof_days"]):
-                    best = r
-                if ok and r["tof_days"] <= c["tof_days"]:
-                    return c, best
+        for start, setting, throttle in ((st, se, th) for st in MIN_TIME_STARTS for se in MIN_TIME_SETTINGS
+                                         for th in MIN_TIME_THROTTLES):
+            pen, rad = setting or (None, None)
+            start_days = None if start == "case" else round(0.5 * (c["tof_days"] + tof_max), 1)
+            text = with_solver(min_time_config(c["text"], tof_max, throttle, start_days), pen, rad,
+                               a.grid_max_iterations)
+            tag = (f"_mintime_u{throttle:g}" + (f"_p{pen:g}_r{rad:g}" if setting else "") +
+                   (f"_from{start_days:g}" if start_days is not None else ""))
+            r = solve(a.spiral, cfg(c, tag, text), sol(c, tag), a.timeout, a.reuse, a.report_only)
+            r["start_throttle"], r["setting"], r["tof_max_days"] = throttle, setting, tof_max
+            ok = r["converged"] and r["verified"]
+            if best is None or (ok and not (best["converged"] and best["verified"])) or (
+                    ok and r["tof_days"] < best["tof_days"]):
+                best = r
+            if ok and r["tof_days"] <= c["tof_days"]:
+                return c, best
         return c, best
 
     for c in cases:
