@@ -237,8 +237,10 @@ TEST_CASE("spiral solve: a converged solution that does not re-integrate is solv
     INFO(v.out);
     CHECK(v.code == 0);
   }
-  SECTION("max_steps_per_stage = steps_per_stage: a warning instead") {
-    std::ofstream(dir / "c05.toml") << replace(cfg, "steps_per_stage = 1", "steps_per_stage = 1\nmax_steps_per_stage = 1");
+  SECTION("max_steps_per_stage = steps_per_stage, no portfolio: a warning instead") {
+    // Without the portfolio: its scaled_angles entry converges elsewhere (359.98 kg) and verifies.
+    std::ofstream(dir / "c05.toml") << replace(cfg, "steps_per_stage = 1", "steps_per_stage = 1\nmax_steps_per_stage = 1") +
+                                           "\n[portfolio]\nenabled = false\n";
     const Run s = run("solve c05.toml -o c05.json --quiet", dir);
     INFO(s.out << s.err);
     CHECK(s.code == 0);
