@@ -22,8 +22,10 @@ if(SPIRAL_NATIVE)
   add_compile_options(-march=native)
 endif()
 if(SPIRAL_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # UB is fatal (-fno-sanitize-recover), so a UBSan report fails the test.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
