@@ -17,6 +17,7 @@ option(SPIRAL_NATIVE "Tune for this machine's CPU (-march=native)" OFF)
 option(SPIRAL_TESTS "Build the Catch2 tests" ON)
 option(SPIRAL_BENCH "Build the benchmarks" ON)
 option(SPIRAL_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
+option(SPIRAL_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only)" OFF)
 
 if(SPIRAL_NATIVE)
   add_compile_options(-march=native)
@@ -26,6 +27,17 @@ if(SPIRAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
+endif()
+if(SPIRAL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SPIRAL_FUZZ needs clang (libFuzzer): configure with the 'fuzz' preset "
+                        "or -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Everything instrumented for coverage and checked by ASan/UBSan (UB fatal); the
+  # fuzz targets alone link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
@@ -127,6 +139,15 @@ if(SPIRAL_TESTS)
   set_tests_properties(robustness_smoke_can_fail PROPERTIES TIMEOUT 60 WILL_FAIL TRUE)
 endif()
 
+if(SPIRAL_FUZZ)
+  # libFuzzer targets (README, "Sanitizers and fuzzing"); seed corpora in tests/fuzz/corpus.
+  foreach(name fuzz_config fuzz_solution)
+    add_executable(${name} tests/fuzz/${name}.cpp)
+    target_link_libraries(${name} PRIVATE spiral_problems)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()
+
 message(STATUS "Spiral ${PROJECT_VERSION}: ${CMAKE_BUILD_TYPE}, native=${SPIRAL_NATIVE}, "
-               "tests=${SPIRAL_TESTS}, bench=${SPIRAL_BENCH}, sanitize=${SPIRAL_SANITIZE}, "
+               "tests=${SPIRAL_TESTS}, bench=${SPIRAL_BENCH}, sanitize=${SPIRAL_SANITIZE}, fuzz=${SPIRAL_FUZZ}, "
                "OpenMP ${OpenMP_CXX_VERSION}, TBB ${TBB_VERSION}, Eigen ${Eigen3_VERSION}")
