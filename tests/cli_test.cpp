@@ -4,6 +4,8 @@
 
 #include "spiral_cli.hpp"
 
+#include <spiral/problems/solution_io.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -107,6 +109,21 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
     CHECK(r.code == 1);
     CHECK(r.out.find("the integration failed at stage 0") != std::string::npos);
     CHECK(r.out.find("NOT FEASIBLE") != std::string::npos);
+  }
+  SECTION("a JSON number beyond the range of a double is malformed JSON, not an internal error") {
+    // nlohmann::json reports it as out_of_range, not parse_error (found by tests/fuzz/fuzz_solution).
+    CHECK_THROWS_AS(spiral::problems::parse_json_text("{\"tof_days\": 1e400}", "x.json"),
+                    spiral::problems::SolutionError);
+    std::ofstream(dir / "huge.json") << "{\"format\": \"spiral-solution\", \"tof_days\": -1.6e606}";
+    const Run v = run("verify huge.json", dir);
+    CHECK(v.code == 2);
+    CHECK(v.err.find("huge.json: malformed JSON") != std::string::npos);
+    std::ofstream(dir / "good.toml") << cfg;
+    fs::remove(dir / "out.json");
+    const Run s = run("solve good.toml --initial-guess huge.json -o out.json --quiet", dir);
+    CHECK(s.code == 2);
+    CHECK(s.err.find("huge.json") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "out.json"));
   }
   SECTION("verify of a file that is not a solution") {
     std::ofstream(dir / "other.json") << "{\"format\": \"something else\"}";

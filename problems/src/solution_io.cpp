@@ -120,14 +120,21 @@ void write_json_file(const std::string& path, const json& j) {
   }
 }
 
-json read_json_file(const std::string& path) {
-  std::ifstream is(path);
-  if (!is) throw SolutionError(path + ": cannot open");
+json parse_json_text(std::string_view text, const std::string& source) {
   try {
-    return json::parse(is);
-  } catch (const json::parse_error& e) {
-    throw SolutionError(path + ": malformed JSON: " + e.what());
+    return json::parse(text);
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double (1e400)
+    throw SolutionError(source + ": malformed JSON: " + e.what());
   }
+}
+
+json read_json_file(const std::string& path) {
+  std::ifstream is(path, std::ios::binary);
+  if (!is) throw SolutionError(path + ": cannot open");
+  std::ostringstream text;
+  text << is.rdbuf();
+  if (is.bad()) throw SolutionError(path + ": cannot read");
+  return parse_json_text(text.str(), path);
 }
 
 RendezvousSpec spec_from_json(const json& j, const std::string& src) {

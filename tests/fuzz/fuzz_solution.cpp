@@ -6,7 +6,7 @@
 //   many-revolution ("spiral-manyrev-solution"): verify_manyrev_solution in both
 //     domains (rtol 1e-11, the default), manyrev_spec_from_json, the problem,
 //     require_solver_memory, manyrev_guess_from_json.
-// The JSON is parsed as read_json_file does (a parse error there is a SolutionError).
+// The JSON is parsed by parse_json_text, as read_json_file does.
 // Bad input must end in SolutionError or ConfigError (the memory limit), which the
 // program reports as bad input (exit status 2). Any other exception, a crash or a
 // sanitizer report is a finding; the target aborts so that libFuzzer keeps it.
@@ -27,6 +27,7 @@
 #include <cstdlib>
 #include <exception>
 #include <string>
+#include <string_view>
 
 namespace sp = spiral::problems;
 using nlohmann::json;
@@ -59,11 +60,12 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   json j;
-  try {
-    j = json::parse(data, data + size);
-  } catch (const json::parse_error&) {
-    return 0;  // read_json_file: SolutionError "malformed JSON"
-  }
+  bool parsed = false;
+  expect_clean("parse_json_text", [&] {
+    j = sp::parse_json_text(std::string_view(reinterpret_cast<const char*>(data), size), kSource);
+    parsed = true;
+  });
+  if (!parsed) return 0;
   if (sp::is_manyrev_solution(j)) {
     expect_clean("verify_manyrev_solution (anomaly)",
                  [&] { sp::verify_manyrev_solution(j, kSource, 1e-11, sp::VerifyDomain::anomaly); });

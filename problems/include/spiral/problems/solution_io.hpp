@@ -12,6 +12,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <type_traits>
 
 namespace spiral::problems {
@@ -55,7 +56,10 @@ nlohmann::json solution_to_json(const RendezvousProblem& problem, const ddp::Pha
 
 // Writes atomically (temporary file, then rename): a failed run leaves no file.
 void write_json_file(const std::string& path, const nlohmann::json& j);
+// SolutionError (naming `path` or `source`) when the file cannot be read or is not JSON,
+// including a number beyond the range of a double.
 nlohmann::json read_json_file(const std::string& path);
+nlohmann::json parse_json_text(std::string_view text, const std::string& source);
 
 // The problem a solution file describes.
 RendezvousSpec spec_from_json(const nlohmann::json& j, const std::string& source);
