@@ -160,6 +160,25 @@ TEST_CASE("spiral solve then verify round trip", "[cli]") {
     CHECK(h.err.find(mention) != std::string::npos);
     CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(10));
   }
+
+  // A solution the dynamics cannot re-integrate (a zero radius, an absurd thrust) is not
+  // feasible, not an internal error (found by fuzzing).
+  for (const auto& [name, edit] :
+       {std::pair<std::string, void (*)(nlohmann::json&)>{"zero state", [](nlohmann::json& k) {
+          k["departure"]["state_km"] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+        }},
+        {"1e30 N", [](nlohmann::json& k) { k["spacecraft"]["thrust_n"] = 1e30; }}}) {
+    INFO(name);
+    nlohmann::json k;
+    std::ifstream(dir / "em.json") >> k;
+    edit(k);
+    std::ofstream(dir / "odd.json") << k.dump();
+    const Run o = run("verify odd.json", dir);
+    INFO(o.out << o.err);
+    CHECK(o.code == 1);
+    CHECK(o.out.find("the integration failed at stage 0") != std::string::npos);
+    CHECK(o.out.find("NOT FEASIBLE") != std::string::npos);
+  }
   fs::remove_all(dir);
 }
 

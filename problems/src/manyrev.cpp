@@ -692,7 +692,11 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
       const double t0 = u.days_nd(td[k]), t1 = u.days_nd(td[k + 1]);
       if (!(t1 > t0)) throw SolutionError(src + ": stage times must increase (stage " + std::to_string(k) + ")");
       AdaptiveStats stats;
-      rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
+      try {
+        rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
+      } catch (const std::runtime_error& e) {
+        throw SolutionError(src + ": the re-integration in time failed in stage " + std::to_string(k) + ": " + e.what());
+      }
       rep.steps += stats.accepted;
       x = x1;
     }
@@ -708,8 +712,13 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
     for (std::size_t k = 0; k < N; ++k) {
       const Eigen::Vector3d c(th[k], al[k], be[k]);
       AdaptiveStats stats;
-      rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
-                    atol, x1, &stats);
+      try {
+        rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
+                      atol, x1, &stats);
+      } catch (const std::runtime_error& e) {
+        throw SolutionError(src + ": the re-integration in anomaly failed in stage " + std::to_string(k) + ": " +
+                            e.what());
+      }
       rep.steps += stats.accepted;
       x = x1;
     }
