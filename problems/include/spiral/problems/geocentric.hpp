@@ -263,7 +263,8 @@ struct MoonOrbit {
     // reduction's rounding, ~|M| 1e-16, is that of M itself.
     double M = M0 + n * (t - t_elements);
     const double turns = M * (0.5 / kPi);
-    M -= (2.0 * kPi) * static_cast<double>(static_cast<long long>(turns + (turns >= 0.0 ? 0.5 : -0.5)));
+    // std::round, not a cast to an integer: that is undefined for a NaN or |turns| >= 2^63.
+    M -= (2.0 * kPi) * std::round(turns);
     const double sM = std::sin(M), cM = std::cos(M);
     double E = M + e * sM * (1.0 + e * cM), last = std::numeric_limits<double>::infinity();
     for (int it = 0; it < 50; ++it) {
