@@ -1,7 +1,8 @@
 // "No allocation in hot loops": the number of heap allocations of a DDP solve
 // must not grow with the number of stages. malloc is interposed for this test
 // binary (glibc: forward to __libc_malloc) and counted only while enabled, so
-// Eigen's allocations (which bypass operator new) are seen too.
+// Eigen's allocations (which bypass operator new) are seen too; under AddressSanitizer
+// its allocator's hook counts them.
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
@@ -10,15 +11,40 @@
 #include <atomic>
 #include <cstddef>
 
-extern "C" void* __libc_malloc(std::size_t);
+#if defined(__SANITIZE_ADDRESS__)
+#define SPIRAL_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SPIRAL_TEST_ASAN 1
+#endif
+#endif
+
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_count{0};
 }  // namespace
+
+#ifdef SPIRAL_TEST_ASAN
+// Under AddressSanitizer malloc is its runtime's: a malloc of this binary would be
+// called by the runtime's own start-up before it is ready (a crash before main) and
+// would bypass its checks. Its allocator's hook counts every allocation instead.
+// (sanitizer/allocator_interface.h; declared here, as GCC does not install the header)
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
+namespace {
+void count_allocation(const volatile void*, std::size_t) {
+  if (g_counting.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
+}
+void ignore_free(const volatile void*) {}
+const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(count_allocation, ignore_free);
+}  // namespace
+#else
+extern "C" void* __libc_malloc(std::size_t);
 extern "C" void* malloc(std::size_t n) {
   if (g_counting.load(std::memory_order_relaxed)) g_count.fetch_add(1, std::memory_order_relaxed);
   return __libc_malloc(n);
 }
+#endif
 
 namespace {
 long allocations_of_solve(int stages, int iterations) {
