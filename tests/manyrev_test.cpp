@@ -355,17 +355,19 @@ TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2
     CHECK_THAT(r.err, Catch::Contains("broken.json"));
   }
   {
-    // A solution starting at the Earth's centre cannot be re-integrated: bad input naming
-    // the file and the stage, not an internal error (found by fuzzing; the Moon's
-    // position at the resulting NaN time was also undefined behaviour).
+    // A solution starting at the Earth's centre cannot be re-integrated: NOT FEASIBLE
+    // (exit 1, as for rendezvous), naming the file and the stage, not an internal error
+    // (found by fuzzing; the Moon's position at the resulting NaN time was also
+    // undefined behaviour).
     auto j = nlohmann::json::parse(
         read_text(std::string(SPIRAL_SOURCE_DIR) + "/tests/fuzz/corpus/solution/manyrev_short_mee_4_per_rev.json"));
     j["problem"]["initial_rv"] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     std::ofstream(dir / "centre.json") << j.dump();
-    CHECK_THROWS_AS(problems::verify_manyrev_solution(j, "centre.json"), problems::SolutionError);
+    CHECK_THROWS_AS(problems::verify_manyrev_solution(j, "centre.json"), problems::ReintegrationFailure);
     const auto r = spiral_test::run_spiral("verify centre.json", dir);
-    CHECK(r.code == 2);
-    CHECK_THAT(r.err, Catch::Contains("centre.json: the re-integration in anomaly failed in stage 0"));
+    CHECK(r.code == 1);
+    CHECK_THAT(r.out, Catch::Contains("centre.json: the re-integration in anomaly failed in stage 0"));
+    CHECK_THAT(r.out, Catch::Contains("NOT FEASIBLE"));
   }
   fs::remove_all(dir);
 }

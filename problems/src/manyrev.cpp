@@ -695,7 +695,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
       try {
         rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
       } catch (const std::runtime_error& e) {
-        throw SolutionError(src + ": the re-integration in time failed in stage " + std::to_string(k) + ": " + e.what());
+        throw ReintegrationFailure(src + ": the re-integration in time failed in stage " + std::to_string(k) + ": " + e.what());
       }
       rep.steps += stats.accepted;
       x = x1;
@@ -716,7 +716,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
         rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
                       atol, x1, &stats);
       } catch (const std::runtime_error& e) {
-        throw SolutionError(src + ": the re-integration in anomaly failed in stage " + std::to_string(k) + ": " +
+        throw ReintegrationFailure(src + ": the re-integration in anomaly failed in stage " + std::to_string(k) + ": " +
                             e.what());
       }
       rep.steps += stats.accepted;

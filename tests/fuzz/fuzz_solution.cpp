@@ -41,6 +41,7 @@ void expect_clean(const char* what, F&& f) {
   try {
     f();
   } catch (const sp::SolutionError&) {
+  } catch (const sp::ReintegrationFailure&) {  // NOT FEASIBLE, a documented outcome
   } catch (const sp::ConfigError&) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fuzz_solution: %s: unexpected exception (exit status 3 in spiral): %s\n", what, e.what());

@@ -98,8 +98,16 @@ int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double 
   fmt::print("verify {}: adaptive RK8(7), Cartesian, the solution's control schedule\n", path);
   std::optional<sp::ManyRevVerifyReport> judged;
   for (const D dom : {D::anomaly, D::time}) {
-    const sp::ManyRevVerifyReport a = sp::verify_manyrev_solution(j, path, rtol, dom);
-    const sp::ManyRevVerifyReport b = sp::verify_manyrev_solution(j, path, tight, dom);
+    std::optional<sp::ManyRevVerifyReport> ra, rb;
+    try {
+      ra = sp::verify_manyrev_solution(j, path, rtol, dom);
+      rb = sp::verify_manyrev_solution(j, path, tight, dom);
+    } catch (const sp::ReintegrationFailure& e) {
+      fmt::print("  {}\n  NOT FEASIBLE\n", e.what());
+      return 1;
+    }
+    const sp::ManyRevVerifyReport& a = *ra;
+    const sp::ManyRevVerifyReport& b = *rb;
     fmt::print("  {} domain ({}):\n", sp::to_string(dom),
                dom == D::anomaly ? "transformed equations in tau, controls over the solution's tau stages"
                                  : "equations in time, controls over the solution's stage times");

@@ -21,6 +21,12 @@ namespace spiral::problems {
 struct SolutionError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+// The re-integration of a well-formed solution could not finish (a state the dynamics
+// cannot take: a mass driven through zero, a zero radius): `spiral verify` reports the
+// solution NOT FEASIBLE (exit 1), for every kind.
+struct ReintegrationFailure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 namespace solution_io {
 // A typed field of a solution file, or a SolutionError naming the file (`src`)
