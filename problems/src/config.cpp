@@ -547,14 +547,17 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
 }
 
 std::vector<PortfolioEntry> builtin_portfolio(const ddp::Options& solver) {
-  // Alternatives to the [solver] settings for a rendezvous, tried in this order when
-  // they fail (README, "Portfolio"; the measurements are in CHANGELOG.md):
+  // Alternatives to the [solver] settings for a rendezvous, in the order tried (README,
+  // "Portfolio"). Chosen from the robustness benchmark's grid, where no single setting
+  // solved every feasible case; each entry below won a case the library's settings
+  // lost (tools/bench/robustness.sh, CHANGELOG.md):
   //  - the steering angles' trust region widened tenfold against the throttle's
   //    (D = diag(1, 0.1, 0.1), eq. 3.38; the thesis scales the angles by 1/pi, eq. 7.7):
-  //    long multi-revolution transfers whose steering must turn far (TOPS P0);
-  //  - a constant penalty 100 (penalty_growth = 1): a stiffer start for transfers the
-  //    default Sigma = 1 lets wander;
-  //  - penalty 1 with a small first radius (0.01): the cautious start.
+  //    EMB -> Mars 2025-05-18, EMB -> Venus 2035-03-14, Earth-Mars at 400 stages with
+  //    the shipped [solver];
+  //  - a constant penalty 100 (penalty_growth = 1): EMB -> Venus 2022-11-11;
+  //  - penalty 1 with a small first radius (0.01): TOPS P0 from its winding guess.
+  // Ordered by the cases each won (3, 1, 1).
   std::vector<PortfolioEntry> out;
   ddp::Options a = solver;
   a.control_scaling = {1.0, 0.1, 0.1};
