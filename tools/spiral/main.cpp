@@ -16,10 +16,6 @@
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rendezvous_guess.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
 #include <spiral/problems/solution_io.hpp>
 
 #include <CLI/CLI.hpp>
@@ -106,7 +102,7 @@ int main(int argc, char** argv) {
   auto* verify = app.add_subcommand("verify", "Re-propagate a solution with an adaptive integrator");
   std::string verify_path;
   std::optional<double> rtol;
-  double max_km = 10.0, max_mms = 1.0, max_psi = 1e-7;
+  double max_km = sp::kVerifyMaxPositionKm, max_mms = sp::kVerifyMaxVelocityMms, max_psi = 1e-7;
   verify->add_option("solution", verify_path, "JSON solution")->required();
   verify->add_option("--rtol", rtol, "Relative tolerance (default 1e-12; 1e-11 for many-revolution solutions)");
   verify->add_option("--max-psi", max_psi, "Many-revolution solutions: feasibility limit on the true ||psi|| (default 1e-7)");

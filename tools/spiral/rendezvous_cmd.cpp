@@ -39,9 +39,6 @@ namespace {
 namespace sp = spiral::problems;
 namespace dd = spiral::ddp;
 
-constexpr double kVerifyKm = 10.0;   // as `spiral verify`
-constexpr double kVerifyMms = 1.0;
-
 // Prints an iteration table and stops the solve when the portfolio cancels it.
 class AttemptObserver final : public dd::Observer {
  public:
@@ -138,7 +135,7 @@ Outcome attempt(sp::RendezvousConfig cfg, const dd::Options& options, const dd::
     const sp::VerifyReport vr = sp::verify_solution(out.solution, output_path);
     out.miss_km = vr.position_miss_km;
     out.miss_mms = vr.velocity_miss_kms * 1e6;
-    out.verified = out.miss_km < kVerifyKm && out.miss_mms < kVerifyMms;
+    out.verified = out.miss_km < sp::kVerifyMaxPositionKm && out.miss_mms < sp::kVerifyMaxVelocityMms;
     const int steps = cfg.transfer.steps_per_stage;
     if (out.verified || 2 * steps > cfg.transfer.max_steps_per_stage) break;
     out.log += fmt::format("re-integration misses by {:.3f} km and {:.4f} mm/s with {} RK8 steps per stage: solving "

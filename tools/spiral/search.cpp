@@ -266,7 +266,8 @@ mbh::LocalResult local_solve_uncancelled(const Context& ctx, const mbh::Candidat
       const sp::VerifyReport rep = sp::verify_solution(j, "search hop", 1e-12);
       if (std::getenv("SPIRAL_SEARCH_TRACE"))
         fmt::print(stderr, "  verify: miss {:.3f} km, {:.4f} mm/s\n", rep.position_miss_km, rep.velocity_miss_kms * 1e6);
-      ok = rep.position_miss_km < 10.0 && rep.velocity_miss_kms * 1e6 < 1.0 && std::isfinite(rep.final_mass_kg);
+      ok = rep.position_miss_km < sp::kVerifyMaxPositionKm && rep.velocity_miss_kms * 1e6 < sp::kVerifyMaxVelocityMms &&
+           std::isfinite(rep.final_mass_kg);
       j["verification"] = {{"rtol", rep.rtol},
                            {"position_miss_km", rep.position_miss_km},
                            {"velocity_miss_kms", rep.velocity_miss_kms},

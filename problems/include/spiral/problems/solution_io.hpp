@@ -75,6 +75,11 @@ RendezvousSpec spec_from_json(const nlohmann::json& j, const std::string& source
 ddp::PhaseTrajectory guess_from_json(const nlohmann::json& j, const std::string& source,
                                      const RendezvousProblem& problem);
 
+// The feasibility gate of `spiral verify`, `spiral solve` and the search: the adaptive
+// re-integration must end within these of the target.
+inline constexpr double kVerifyMaxPositionKm = 10.0;
+inline constexpr double kVerifyMaxVelocityMms = 1.0;
+
 struct VerifyReport {
   double position_miss_km = 0.0;
   double velocity_miss_kms = 0.0;
