@@ -88,15 +88,8 @@ constexpr std::array<BodyInfo, 9> kBodies{{
     {"neptune", Body::Neptune, 8, 20.0},
 }};
 
-std::string lower(std::string_view s) {
-  std::string out(s);
-  std::transform(out.begin(), out.end(), out.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return out;
-}
-
 std::optional<BodyInfo> find_body(const std::string& name) {
-  const std::string key = lower(name);
+  const std::string key = ascii_lower(name);
   for (const auto& b : kBodies)
     if (b.name == key) return b;
   return std::nullopt;
@@ -235,7 +228,7 @@ double mean_motion(const BodyState& s, const std::string& name) {
 }  // namespace
 
 Epoch parse_epoch(const std::string& text, const std::string& scale) {
-  const std::string sc = lower(scale);
+  const std::string sc = ascii_lower(scale);
   if (sc != "tdb" && sc != "tt" && sc != "tai" && sc != "utc")
     throw EphemerisError("parse_epoch: unknown time scale '" + scale +
                          "' (expected TDB, TT, TAI or UTC) for \"" + text + "\"");
@@ -322,7 +315,23 @@ std::string format_epoch_tdb(const Epoch& e) {
   return buf;
 }
 
+std::string ascii_lower(std::string_view s) {
+  std::string out(s);
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return out;
+}
+
 bool is_known_body(const std::string& name) { return find_body(name).has_value(); }
+
+std::string known_bodies() {
+  std::string out;
+  for (const auto& b : kBodies) {
+    if (!out.empty()) out += ", ";
+    out += b.name;
+  }
+  return out;
+}
 
 Epoch ephemeris_first_epoch(const std::string& body) {
   const BodyInfo b = require_body(body, "ephemeris_first_epoch");

@@ -19,9 +19,6 @@ namespace {
 constexpr double kJerkMarginDays = 1.0;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Difference of two epochs in days, part by part to keep the precision of the
-// two-part Julian dates.
-double days_between(const Epoch& from, const Epoch& to) { return (to.jd1 - from.jd1) + (to.jd2 - from.jd2); }
 
 bool finite_epoch(const Epoch& e) { return std::isfinite(e.jd1) && std::isfinite(e.jd2); }
 
@@ -57,15 +54,15 @@ VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeS
   if (!is_known_body(spec.arrival_body)) bad("unknown arrival body '" + spec.arrival_body + "'");
   for (const Epoch* e : {&spec.reference, &spec.t0_min, &spec.t0_max, &spec.tf_min, &spec.tf_max})
     if (!finite_epoch(*e)) bad("epochs must be finite");
-  if (days_between(spec.t0_min, spec.t0_max) < 0) bad("t0_min is after t0_max");
-  if (days_between(spec.tf_min, spec.tf_max) < 0) bad("tf_min is after tf_max");
+  if (spec.t0_max.days_since(spec.t0_min) < 0) bad("t0_min is after t0_max");
+  if (spec.tf_max.days_since(spec.tf_min) < 0) bad("tf_min is after tf_max");
   if (!(spec.tof_min_days > 0) || !(spec.tof_max_days >= spec.tof_min_days))
     bad("need 0 < tof_min_days <= tof_max_days");
-  if (!(days_between(spec.t0_min, spec.tf_max) > 0)) bad("the arrival window ends before the departure window opens");
+  if (!(spec.tf_max.days_since(spec.t0_min) > 0)) bad("the arrival window ends before the departure window opens");
   // The boundary functions must stay inside the ephemeris (see kJerkMarginDays).
   const double margin = kJerkMarginDays;
   const auto check_range = [&](const std::string& body, const Epoch& lo, const Epoch& hi, const char* what) {
-    if (days_between(ephemeris_first_epoch(body), lo) < margin || days_between(hi, ephemeris_last_epoch(body)) < margin)
+    if (lo.days_since(ephemeris_first_epoch(body)) < margin || ephemeris_last_epoch(body).days_since(hi) < margin)
       bad(std::string(what) + " window is outside the ephemeris range of '" + body + "'");
   };
   check_range(spec.departure_body, spec.t0_min, spec.t0_max, "departure");
@@ -77,7 +74,7 @@ VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeS
 }
 
 double VariableTimeRendezvousProblem::time_nd(const Epoch& e) const {
-  return units_.days_nd(days_between(spec_.reference, e));
+  return units_.days_nd(e.days_since(spec_.reference));
 }
 
 Epoch VariableTimeRendezvousProblem::epoch_of(double t_nd) const {

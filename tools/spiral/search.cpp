@@ -165,7 +165,6 @@ struct Context {
   std::shared_ptr<const Payload> fallback;  // for starts without a payload (restarts)
 };
 
-double days_between(const sp::Epoch& a, const sp::Epoch& b) { return (b.jd1 - a.jd1) + (b.jd2 - a.jd2); }
 
 std::string iso_date(const sp::Epoch& e) {
   try {
@@ -182,7 +181,7 @@ Eigen::VectorXd w_of_days(const sp::VariableTimeRendezvousProblem& p, const Eige
 }
 Eigen::VectorXd days_of_w(const sp::VariableTimeRendezvousProblem& p, const Eigen::VectorXd& w) {
   Eigen::VectorXd x(2);
-  for (int i = 0; i < 2; ++i) x[i] = days_between(p.spec().reference, p.epoch_of(w[i]));
+  for (int i = 0; i < 2; ++i) x[i] = p.epoch_of(w[i]).days_since(p.spec().reference);
   return x;
 }
 
@@ -392,7 +391,7 @@ int run_search(const SearchArgs& args) {
   // K solves at once, each with its own solver storage: refused before anything of that size is allocated.
   sp::require_solver_memory(problem, static_cast<std::uint64_t>(cfg.search.concurrency), "transfer.stages",
                             std::to_string(cfg.stages));
-  const double span = days_between(spec.reference, spec.t0_max);
+  const double span = spec.t0_max.days_since(spec.reference);
 
   Context ctx;
   ctx.problem = &problem;
@@ -436,7 +435,7 @@ int run_search(const SearchArgs& args) {
     if (!best) throw ToolBadInput(fmt::format("--resume: archive {} holds no solution to resume from", archive_path));
     json j = json::parse(best->solution_json);
     const sp::RendezvousSpec fs = sp::spec_from_json(j, archive_path);
-    clip_dates(days_between(spec.reference, fs.departure), fs.tof_days);
+    clip_dates(fs.departure.days_since(spec.reference), fs.tof_days);
     traj0 = trajectory_from_json(problem, j, archive_path, w_of_days(problem, x0));
     resumed_from = best->id;
     notes = fmt::format("resumed from solution {} (run {}, {:.3f} kg)", best->id, best->run_id, best->final_mass_kg);
@@ -444,10 +443,10 @@ int run_search(const SearchArgs& args) {
     json j = sp::read_json_file(cfg.initial_guess.file);
     const sp::RendezvousSpec fs = sp::spec_from_json(j, cfg.initial_guess.file);
     const sp::Epoch dep = cfg.initial_guess.departure.value_or(fs.departure);
-    clip_dates(days_between(spec.reference, dep), cfg.initial_guess.tof_days.value_or(fs.tof_days));
+    clip_dates(dep.days_since(spec.reference), cfg.initial_guess.tof_days.value_or(fs.tof_days));
     traj0 = trajectory_from_json(problem, j, cfg.initial_guess.file, w_of_days(problem, x0));
   } else {
-    clip_dates(days_between(spec.reference, *cfg.initial_guess.departure), *cfg.initial_guess.tof_days);
+    clip_dates(cfg.initial_guess.departure->days_since(spec.reference), *cfg.initial_guess.tof_days);
     traj0 = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
   }
   {

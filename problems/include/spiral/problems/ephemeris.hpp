@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <string_view>
 #include <stdexcept>
 
 namespace spiral::problems {
@@ -19,6 +20,9 @@ struct Epoch {
   [[nodiscard]] double jd() const { return jd1 + jd2; }
   [[nodiscard]] double days_since_j2000() const { return (jd1 - 2451545.0) + jd2; }
   [[nodiscard]] Epoch plus_days(double d) const { return Epoch{jd1, jd2 + d}; }
+  // Days from `earlier` to this epoch, part by part to keep the precision of the
+  // two-part Julian dates.
+  [[nodiscard]] double days_since(const Epoch& earlier) const { return (jd1 - earlier.jd1) + (jd2 - earlier.jd2); }
 };
 
 // Thrown for a malformed date, an unknown time scale or body, or an epoch outside
@@ -36,6 +40,10 @@ std::string format_epoch_tdb(const Epoch& e);
 // Bodies: "mercury", "venus", "earth", "emb" (Earth-Moon barycentre), "mars", "jupiter",
 // "saturn", "uranus", "neptune" (case-insensitive).
 bool is_known_body(const std::string& name);
+// The known bodies' names, comma-separated, in the order above (for error messages).
+std::string known_bodies();
+// ASCII lower case (body names, time scales, key suggestions).
+std::string ascii_lower(std::string_view s);
 // First and last epoch for which body_state accepts the body (ERFA's stated validity):
 // earth and emb J1900.0-J2100.0 TDB (eraEpv00), the others J1000.0-J3000.0 TDB (eraPlan94).
 Epoch ephemeris_first_epoch(const std::string& body);

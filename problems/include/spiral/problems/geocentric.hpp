@@ -69,15 +69,7 @@ inline constexpr double kREarth_km = 6378.136;
 // time unit is ten times the canonical one, so mu_nd = mu TU^2/DU^3 = 100.
 inline Units thesis_units_4_27(double thrust_newtons, double du_km = 42164.0,
                                double mu_km3_s2 = kMuEarth_km3_s2) {
-  if (!(thrust_newtons > 0.0) || !(du_km > 0.0) || !(mu_km3_s2 > 0.0))
-    throw std::invalid_argument("thesis_units_4_27: arguments must be positive");
-  Units u;
-  u.du_km = du_km;
-  u.tu_s = 10.0 * std::sqrt(du_km * du_km * du_km / mu_km3_s2);
-  // FU = T_max in kg km/s^2 (kN); MU = FU TU^2 / DU so that FU = MU DU/TU^2.
-  u.mu_kg = thrust_newtons * 1e-3 * u.tu_s * u.tu_s / du_km;
-  u.gm_km3_s2 = mu_km3_s2;
-  return u;
+  return Units::thrust_scaled(du_km, mu_km3_s2, thrust_newtons, 10.0);
 }
 
 // Sundman transformation dt = eta dtau (eq. 4.2a-c, 4.18a-c).

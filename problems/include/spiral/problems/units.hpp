@@ -36,6 +36,18 @@ struct Units {
     u.gm_km3_s2 = mu_km3_s2;
     return u;
   }
+  // Thrust units (eq. 4.17d, 4.27): DU = du_km, TU = time_factor sqrt(DU^3 / mu), FU =
+  // T_max, MU = FU TU^2 / DU (kN s^2 / km = kg), so that the maximum thrust is 1 FU.
+  static Units thrust_scaled(double du_km, double mu_km3_s2, double thrust_newtons, double time_factor) {
+    if (!(du_km > 0.0) || !(mu_km3_s2 > 0.0) || !(thrust_newtons > 0.0) || !(time_factor > 0.0))
+      throw std::invalid_argument("Units::thrust_scaled: arguments must be positive");
+    Units u;
+    u.du_km = du_km;
+    u.tu_s = time_factor * std::sqrt(du_km * du_km * du_km / mu_km3_s2);
+    u.mu_kg = (thrust_newtons * 1e-3) * u.tu_s * u.tu_s / du_km;
+    u.gm_km3_s2 = mu_km3_s2;
+    return u;
+  }
   // DU = 1 AU.
   static Units heliocentric(double mu_sun_km3_s2, double mass_kg) {
     return from(kAU_km, mu_sun_km3_s2, mass_kg);
