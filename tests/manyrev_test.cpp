@@ -378,7 +378,7 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
     if (e.path().extension() != ".toml") continue;
     const std::string path = e.path().string();
     INFO(path);
-    const std::string kind = problems::config_kind(path);
+    const std::string kind = problems::config_kind(problems::load_config_document(path));
     if (kind == "manyrev") {
       const auto c = problems::load_manyrev_config(path);
       CHECK_NOTHROW(problems::ManyRevProblem(c.spec));

@@ -26,13 +26,6 @@ std::string num(double v) {
   return std::string(buf, res.ptr);
 }
 
-std::string lower(std::string_view s) {
-  std::string out(s);
-  std::transform(out.begin(), out.end(), out.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return out;
-}
-
 // A key as it would be written in a dotted path: bare when possible, quoted otherwise.
 std::string quote_key(std::string_view k) {
   const bool bare = !k.empty() && std::all_of(k.begin(), k.end(), [](unsigned char c) {
@@ -137,11 +130,11 @@ std::string Bounds::describe() const {
 }
 
 std::string closest_key(std::string_view word, const std::vector<std::string>& candidates) {
-  const std::string w = lower(word);
+  const std::string w = ascii_lower(word);
   std::string best;
   std::size_t best_d = std::string::npos;
   for (const std::string& cand : candidates) {
-    const std::string c = lower(cand);
+    const std::string c = ascii_lower(cand);
     const std::size_t d = edit_distance(w, c);
     const std::size_t longest = std::max(w.size(), c.size());
     const std::size_t shortest = std::min(w.size(), c.size());
@@ -159,18 +152,46 @@ std::string closest_key(std::string_view word, const std::vector<std::string>& c
 
 // ---------------------------------------------------------------------------------------
 
+std::vector<std::string_view> split_lines(std::string_view text) {
+  std::vector<std::string_view> lines;
+  std::size_t start = 0;
+  while (start <= text.size() && !text.empty()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(start, end - start);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    lines.push_back(line);
+    if (end == text.size()) break;
+    start = end + 1;
+  }
+  return lines;
+}
+
 struct ConfigReader::State {
   std::string source;
-  std::string_view text;
-  std::vector<std::string_view> lines;
+  // Lines of each file of the document, by source name (one file unless it extends others).
+  std::map<std::string, std::vector<std::string_view>, std::less<>> lines_by_source;
   // Keys asked for, per table (including absent optional keys: they are the schema).
   std::map<const toml::table*, std::set<std::string, std::less<>>> known;
   std::map<const toml::table*, std::string> paths;
+
+  // The file a node was written in (the document's own name when the parser gave none).
+  [[nodiscard]] std::string_view file_of(const toml::source_region& src) const {
+    return src.path ? std::string_view(*src.path) : std::string_view(source);
+  }
+  // " (set in base.toml)" for a node of a file this one extends; "" otherwise.
+  [[nodiscard]] std::string origin_note(const toml::source_region& src) const {
+    const std::string_view f = file_of(src);
+    return f == source ? std::string() : " (set in " + std::string(f) + ")";
+  }
 
   // The node's text as written in the document, or a re-formatting of it.
   [[nodiscard]] std::string quote(const toml::node& n) const {
     if (const auto* t = n.as_table(); t && !t->is_inline()) return "(table)";
     const auto& src = n.source();
+    const auto it = lines_by_source.find(file_of(src));
+    static const std::vector<std::string_view> kNone;
+    const auto& lines = it == lines_by_source.end() ? kNone : it->second;
     if (!lines.empty() && src.begin.line > 0 && src.begin.line == src.end.line &&
         src.begin.line <= lines.size() && src.end.column > src.begin.column) {
       const std::string_view line = lines[src.begin.line - 1];
@@ -196,17 +217,15 @@ struct ConfigReader::State {
 ConfigReader::ConfigReader(const toml::table& root, std::string source_name, std::string_view text)
     : state_(std::make_shared<State>()), table_(&root) {
   state_->source = std::move(source_name);
-  state_->text = text;
-  std::size_t start = 0;
-  while (start <= text.size() && !text.empty()) {
-    std::size_t end = text.find('\n', start);
-    if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(start, end - start);
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    state_->lines.push_back(line);
-    if (end == text.size()) break;
-    start = end + 1;
-  }
+  state_->lines_by_source[state_->source] = split_lines(text);
+  state_->known[table_];
+  state_->paths[table_] = "";
+}
+
+ConfigReader::ConfigReader(const ConfigDocument& doc)
+    : state_(std::make_shared<State>()), table_(&doc.root) {
+  state_->source = doc.source;
+  for (const auto& [name, text] : doc.texts) state_->lines_by_source[name] = split_lines(text);
   state_->known[table_];
   state_->paths[table_] = "";
 }
@@ -219,6 +238,10 @@ ConfigReader::ConfigReader(std::shared_ptr<State> state, const toml::table* tabl
 
 std::string ConfigReader::key_path(std::string_view key) const { return join_path(path_, key); }
 const std::string& ConfigReader::source_name() const { return state_->source; }
+std::string ConfigReader::source_of(std::string_view key) const {
+  const toml::node* n = table_->get(key);
+  return n ? std::string(state_->file_of(n->source())) : state_->source;
+}
 
 const toml::node* ConfigReader::node(std::string_view key) const {
   state_->known[table_].emplace(key);
@@ -235,12 +258,14 @@ std::string ConfigReader::written(std::string_view key) const {
 void ConfigReader::fail(std::string_view key, std::string_view reason) const {
   const toml::node* n = table_->get(key);
   int line = 0, column = 0;
+  std::string why(reason), file = state_->source;
   if (n) {
     line = static_cast<int>(n->source().begin.line);
     column = static_cast<int>(n->source().begin.column);
+    why += state_->origin_note(n->source());
+    file = state_->file_of(n->source());
   }
-  throw ConfigError(key_path(key), n ? state_->quote(*n) : std::string(), std::string(reason),
-                    state_->source, line, column);
+  throw ConfigError(key_path(key), n ? state_->quote(*n) : std::string(), why, file, line, column);
 }
 
 void ConfigReader::fail_missing(std::string_view key, std::string_view why) const {
@@ -250,7 +275,8 @@ void ConfigReader::fail_missing(std::string_view key, std::string_view why) cons
     if (known.count(k.str())) continue;
     if (!closest_key(k.str(), {std::string(key)}).empty()) {
       throw ConfigError(key_path(k.str()), "",
-                        "unknown key (did you mean '" + std::string(key) + "'?)", state_->source,
+                        "unknown key (did you mean '" + std::string(key) + "'?)" + state_->origin_note(k.source()),
+                        std::string(state_->file_of(k.source())),
                         static_cast<int>(k.source().begin.line),
                         static_cast<int>(k.source().begin.column));
     }
@@ -435,6 +461,7 @@ void ConfigReader::reject_unknown() const {
     std::string path;
     std::string key;
     toml::source_position pos;
+    toml::source_region source;
   };
   std::optional<Unknown> first;
   // Depth-first over this subtree; report the unknown key that comes first in the file.
@@ -444,7 +471,7 @@ void ConfigReader::reject_unknown() const {
       const bool known = it != state_->known.end() && it->second.count(k.str()) > 0;
       if (!known) {
         if (!first || earlier(k.source().begin, first->pos))
-          first = Unknown{&t, path, std::string(k.str()), k.source().begin};
+          first = Unknown{&t, path, std::string(k.str()), k.source().begin, k.source()};
         continue;
       }
       if (const auto* sub = v.as_table()) self(self, *sub, join_path(path, k.str()));
@@ -459,11 +486,11 @@ void ConfigReader::reject_unknown() const {
                              std::vector<std::string>(it->second.begin(), it->second.end()));
   if (suggestion.empty()) {
     // Perhaps a key of another table (e.g. written above its table header).
-    const std::string k = lower(first->key);
+    const std::string k = ascii_lower(first->key);
     for (const auto& [t, keys] : state_->known) {
       if (t == first->table) continue;
       for (const auto& known : keys)
-        if (lower(known) == k) {
+        if (ascii_lower(known) == k) {
           suggestion = join_path(state_->paths[t], known);
           break;
         }
@@ -471,9 +498,10 @@ void ConfigReader::reject_unknown() const {
     }
   }
   throw ConfigError(join_path(first->path, first->key), "",
-                    suggestion.empty() ? "unknown key"
-                                       : "unknown key (did you mean '" + suggestion + "'?)",
-                    state_->source, static_cast<int>(first->pos.line),
+                    (suggestion.empty() ? "unknown key"
+                                        : "unknown key (did you mean '" + suggestion + "'?)") +
+                        state_->origin_note(first->source),
+                    std::string(state_->file_of(first->source)), static_cast<int>(first->pos.line),
                     static_cast<int>(first->pos.column));
 }
 
@@ -578,9 +606,6 @@ std::vector<PortfolioEntry> builtin_portfolio(const ddp::Options& solver) {
 // turn, so a new table is one more function and one more line there.
 namespace {
 
-constexpr const char* kKnownBodies =
-    "mercury, venus, earth, emb, mars, jupiter, saturn, uranus, neptune";
-
 std::string describe_epoch(const Epoch& e) {
   try {
     return format_epoch_tdb(e) + " TDB";
@@ -628,9 +653,15 @@ void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc) {
 }
 
 Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text) {
+  if (auto e = optional_epoch(t, key, scale, text)) return *e;
+  t.fail_missing(key);
+}
+
+std::optional<Epoch> optional_epoch(const ConfigReader& t, std::string_view key, const std::string& scale,
+                                    std::string* text) {
   // The epoch is a string; a TOML local date or date-time (unquoted) is taken as its text.
   const toml::node* e = t.node(key);
-  if (!e) t.fail_missing(key);
+  if (!e) return std::nullopt;
   std::string written;
   if (const auto* s = e->as_string()) {
     written = s->get();
@@ -708,8 +739,8 @@ void read_boundary(const ConfigReader& b, BoundaryConfig& out, const Epoch& epoc
                    std::string_view what) {
   out.epoch = epoch;
   if (auto body = b.optional_string("body")) {
-    if (!is_known_body(*body)) b.fail("body", std::string("unknown body (known: ") + kKnownBodies + ")");
-    out.body = lower(*body);
+    if (!is_known_body(*body)) b.fail("body", "unknown body (known: " + known_bodies() + ")");
+    out.body = ascii_lower(*body);
   }
   auto pos = b.optional_numbers("position_km", 3);
   auto vel = b.optional_numbers("velocity_kms", 3);
@@ -739,16 +770,21 @@ void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std
   ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
   ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
   ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
-  if (auto f = g.optional_string("file")) {
-    if (f->empty()) g.fail("file", "must not be empty");
-    std::filesystem::path p(*f);
-    if (p.is_relative()) p = std::filesystem::path(source).parent_path() / p;
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(p, ec))
-      g.fail("file", "no such file (looked for '" + p.string() + "')");
-    ig.file = p.string();
-  }
+  ig.file = read_file_path(g, "file", source);
   g.reject_unknown();
+}
+
+std::string read_file_path(const ConfigReader& t, std::string_view key, const std::string& source) {
+  const auto f = t.optional_string(key);
+  if (!f) return {};
+  if (f->empty()) t.fail(key, "must not be empty");
+  std::filesystem::path p(*f);
+  // Relative to the file that set it: a base file's own directory for a key it set.
+  const std::string set_in = t.source_of(key) == t.source_name() ? source : t.source_of(key);
+  if (p.is_relative()) p = std::filesystem::path(set_in).parent_path() / p;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(p, ec)) t.fail(key, "no such file (looked for '" + p.string() + "')");
+  return p.string();
 }
 
 void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig) {
@@ -760,11 +796,14 @@ void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig) {
 }
 
 RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name) {
+  return parse_rendezvous_config(parse_config_document(text, std::move(source_name)));
+}
+
+RendezvousConfig parse_rendezvous_config(const ConfigDocument& doc) {
   RendezvousConfig c;
-  c.source = std::move(source_name);
-  c.text = std::string(text);
-  const toml::table doc = parse_toml(c.text, c.source);
-  const ConfigReader root(doc, c.source, c.text);
+  c.source = doc.source;
+  c.text = doc.provenance_text;
+  const ConfigReader root(doc);
 
   read_problem(root.table("problem"), c);
   read_spacecraft(root.table("spacecraft"), c.spacecraft);
@@ -796,8 +835,7 @@ RendezvousConfig parse_rendezvous_config(std::string_view text, std::string sour
 }
 
 RendezvousConfig load_rendezvous_config(const std::string& path) {
-  const std::string text = read_config_file(path);
-  return parse_rendezvous_config(text, path);
+  return parse_rendezvous_config(load_config_document(path));
 }
 
 }  // namespace spiral::problems

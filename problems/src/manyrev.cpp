@@ -33,7 +33,6 @@ geo::Anomaly anomaly_from(const std::string& s) {
   if (s == "mean") return geo::Anomaly::mean;
   throw std::invalid_argument("unknown anomaly '" + s + "'");
 }
-double days_between(const Epoch& a, const Epoch& b) { return (b.jd1 - a.jd1) + (b.jd2 - a.jd2); }
 }  // namespace
 
 int ManyRevSpec::stages() const {
@@ -57,13 +56,7 @@ void ManyRevSpec::validate() const {
 }
 
 Units manyrev_units(const ManyRevSpec& s) {
-  Units u;
-  u.du_km = s.du_km;
-  u.tu_s = s.time_factor * std::sqrt(s.du_km * s.du_km * s.du_km / s.mu_earth_km3s2);
-  u.gm_km3_s2 = s.mu_earth_km3s2;
-  // MU = FU TU^2 / DU with FU = T_max (eq. 4.17d): kN s^2 / km = kg.
-  u.mu_kg = (s.thrust_n * 1e-3) * u.tu_s * u.tu_s / u.du_km;
-  return u;
+  return Units::thrust_scaled(s.du_km, s.mu_earth_km3s2, s.thrust_n, s.time_factor);
 }
 
 ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
@@ -83,7 +76,7 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   pert_.J4 = spec_.J4;
   pert_.r_earth = units_.length_nd(spec_.r_earth_km);
   pert_.mu_moon = units_.mu_nd(spec_.mu_moon_km3s2);
-  const double t_el = units_.days_nd(days_between(spec_.epoch, spec_.moon_elements_epoch));
+  const double t_el = units_.days_nd(spec_.moon_elements_epoch.days_since(spec_.epoch));
   pert_.moon_orbit =
       geo::MoonOrbit::table_4_2(units_.du_km, units_.tu_s, spec_.mu_earth_km3s2, spec_.mu_moon_km3s2, t_el);
   const auto setup = [&](auto& m) {
@@ -419,11 +412,14 @@ void read_units_table(const ConfigReader& u, ManyRevSpec& s) {
 }  // namespace
 
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name) {
+  return parse_manyrev_config(parse_config_document(text, std::move(source_name)));
+}
+
+ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   ManyRevConfig c;
-  c.source = std::move(source_name);
-  c.text = std::string(text);
-  const toml::table doc = parse_toml(c.text, c.source);
-  const ConfigReader root(doc, c.source, c.text);
+  c.source = doc.source;
+  c.text = doc.provenance_text;
+  const ConfigReader root(doc);
   auto& s = c.spec;
   read_problem_table(root.table("problem"), s);
   SpacecraftConfig sc;
@@ -463,15 +459,7 @@ ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_nam
   return c;
 }
 
-ManyRevConfig load_manyrev_config(const std::string& path) { return parse_manyrev_config(read_config_file(path), path); }
-
-std::string config_kind(const std::string& path) {
-  const std::string text = read_config_file(path);
-  const toml::table doc = parse_toml(text, path);
-  if (const auto* k = doc["problem"]["kind"].as_string()) return k->get();
-  if (doc.contains("search")) return "search";
-  return "";
-}
+ManyRevConfig load_manyrev_config(const std::string& path) { return parse_manyrev_config(load_config_document(path)); }
 
 // ---------------------------------------------------------------------------
 // Solution files

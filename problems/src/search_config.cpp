@@ -11,54 +11,18 @@
 namespace spiral::problems {
 namespace {
 
-constexpr const char* kKnownBodies =
-    "mercury, venus, earth, emb, mars, jupiter, saturn, uranus, neptune";
-
-std::string lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
-
-double days_between(const Epoch& a, const Epoch& b) {  // b - a
-  return (b.jd1 - a.jd1) + (b.jd2 - a.jd2);
-}
-
 std::string fmt_num(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.10g", v);
   return buf;
 }
 
-// A TDB epoch given as a string or a TOML local date / date-time; nullopt when absent.
+// A TDB epoch given as a string or a TOML local date / date-time, and its text;
+// nullopt when absent.
 std::optional<std::pair<std::string, Epoch>> read_epoch(const ConfigReader& r, std::string_view key) {
-  const toml::node* n = r.node(key);
-  if (!n) return std::nullopt;
   std::string text;
-  char buf[64];
-  if (const auto* s = n->as_string()) {
-    text = s->get();
-  } else if (const auto* d = n->as_date()) {
-    std::snprintf(buf, sizeof buf, "%04d-%02d-%02d", int(d->get().year), int(d->get().month),
-                  int(d->get().day));
-    text = buf;
-  } else if (const auto* dt = n->as_date_time()) {
-    if (dt->get().offset) r.fail(key, "time-zone offsets are not supported: give a TDB date");
-    const auto& dd = dt->get().date;
-    const auto& tt = dt->get().time;
-    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d", int(dd.year), int(dd.month),
-                  int(dd.day), int(tt.hour), int(tt.minute), int(tt.second));
-    text = buf;
-  } else {
-    r.fail(key, "expected a date string");
-  }
-  try {
-    return std::make_pair(text, parse_epoch(text, "TDB"));
-  } catch (const EphemerisError& err) {
-    std::string why = err.what();
-    if (why.rfind("parse_epoch: ", 0) == 0) why = why.substr(13);
-    r.fail(key, why);
-  }
+  if (auto e = optional_epoch(r, key, "TDB", &text)) return std::make_pair(text, *e);
+  return std::nullopt;
 }
 
 std::pair<std::string, Epoch> require_epoch(const ConfigReader& r, std::string_view key) {
@@ -69,19 +33,22 @@ std::pair<std::string, Epoch> require_epoch(const ConfigReader& r, std::string_v
 
 std::string read_body(const ConfigReader& b) {
   const std::string body = b.string("body");
-  if (!is_known_body(body)) b.fail("body", std::string("unknown body (known: ") + kKnownBodies + ")");
+  if (!is_known_body(body)) b.fail("body", "unknown body (known: " + known_bodies() + ")");
   b.reject_unknown();
-  return lower(body);
+  return ascii_lower(body);
 }
 
 }  // namespace
 
 SearchConfig parse_search_config(std::string_view text, std::string source_name) {
+  return parse_search_config(parse_config_document(text, std::move(source_name)));
+}
+
+SearchConfig parse_search_config(const ConfigDocument& doc) {
   SearchConfig c;
-  c.source = std::move(source_name);
-  c.text = std::string(text);
-  const toml::table doc = parse_toml(c.text, c.source);
-  const ConfigReader root(doc, c.source, c.text);
+  c.source = doc.source;
+  c.text = doc.provenance_text;
+  const ConfigReader root(doc);
 
   {
     const ConfigReader p = root.table("problem");
@@ -114,7 +81,7 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
     c.window.departure_max_text = t0max_text;
     c.window.departure_min = t0min;
     c.window.departure_max = t0max;
-    if (!(days_between(t0min, t0max) > 0.0))
+    if (!(t0max.days_since(t0min) > 0.0))
       w.fail("departure_max", "must be after window.departure_min = " + w.written("departure_min"));
     c.window.tof_min_days = w.number("tof_min_days", Bounds::positive());
     c.window.tof_max_days = w.number("tof_max_days", Bounds::positive());
@@ -124,14 +91,14 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
     // Ephemeris coverage of the whole box.
     const Epoch dep_first = ephemeris_first_epoch(c.departure_body);
     const Epoch dep_last = ephemeris_last_epoch(c.departure_body);
-    if (days_between(dep_first, t0min) < 0.0 || days_between(t0max, dep_last) < 0.0)
+    if (t0min.days_since(dep_first) < 0.0 || dep_last.days_since(t0max) < 0.0)
       w.fail("departure_min", "departure window " + format_epoch_tdb(t0min) + " to " + format_epoch_tdb(t0max) +
                                   " is outside the ephemeris of '" + c.departure_body + "' (" +
                                   format_epoch_tdb(dep_first) + " to " + format_epoch_tdb(dep_last) + ")");
     const Epoch arr_last = ephemeris_last_epoch(c.arrival_body);
     const Epoch arr_first = ephemeris_first_epoch(c.arrival_body);
-    if (days_between(t0max.plus_days(c.window.tof_max_days), arr_last) < 0.0 ||
-        days_between(arr_first, t0min.plus_days(c.window.tof_min_days)) < 0.0)
+    if (arr_last.days_since(t0max.plus_days(c.window.tof_max_days)) < 0.0 ||
+        t0min.plus_days(c.window.tof_min_days).days_since(arr_first) < 0.0)
       w.fail("tof_max_days", "latest arrival is outside the ephemeris of '" + c.arrival_body + "'");
   }
 
@@ -141,19 +108,12 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
     ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
     ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
     ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
-    if (auto f = g.optional_string("file")) {
-      if (f->empty()) g.fail("file", "must not be empty");
-      std::filesystem::path p(*f);
-      if (p.is_relative()) p = std::filesystem::path(c.source).parent_path() / p;
-      std::error_code ec;
-      if (!std::filesystem::is_regular_file(p, ec)) g.fail("file", "no such file (looked for '" + p.string() + "')");
-      ig.file = p.string();
-    }
+    ig.file = read_file_path(g, "file", c.source);
     if (auto e = read_epoch(g, "departure_epoch")) {
       ig.departure_epoch_text = e->first;
       ig.departure = e->second;
-      const double d0 = days_between(c.window.departure_min, *ig.departure);
-      const double span = days_between(c.window.departure_min, c.window.departure_max);
+      const double d0 = ig.departure->days_since(c.window.departure_min);
+      const double span = c.window.departure_max.days_since(c.window.departure_min);
       if (d0 < 0.0 || d0 > span) g.fail("departure_epoch", "must lie in the departure window");
     } else if (ig.file.empty()) {
       g.fail_missing("departure_epoch", "required without initial_guess.file");
@@ -228,8 +188,7 @@ SearchConfig parse_search_config(std::string_view text, std::string source_name)
 }
 
 SearchConfig load_search_config(const std::string& path) {
-  const std::string text = read_config_file(path);
-  return parse_search_config(text, path);
+  return parse_search_config(load_config_document(path));
 }
 
 VariableTimeSpec make_variable_time_spec(const SearchConfig& c) {

@@ -7,8 +7,7 @@
 // verification miss too large), 2 bad input (config, arguments, files, paths, sizes beyond
 // the memory limit), 3 internal error, 4 `search` could not write its archive (busy or full
 // beyond search.archive_retry_minutes), 128 + signal for a search stopped by SIGINT/TERM/HUP.
-#include "manyrev_cmd.hpp"
-#include "rendezvous_cmd.hpp"
+#include "kinds.hpp"
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -42,34 +41,22 @@ struct BadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-int run_solve(const std::string& config_path, std::optional<int> stages, const std::string& guess_path,
-              const std::string& output_path, bool quiet) {
-  if (sp::config_kind(config_path) == "manyrev")
-    return spiral::tool::run_solve_manyrev(config_path, stages, guess_path, output_path, quiet);
-  return spiral::tool::run_solve_rendezvous(config_path, stages, guess_path, output_path, quiet);
+// The config is read once; its [problem] kind chooses the registry entry (kinds.cpp).
+int run_solve(const std::string& config_path, const spiral::tool::SolveArgs& args) {
+  const sp::ConfigDocument doc = sp::load_config_document(config_path);
+  return spiral::tool::kind_of_config(doc).solve(doc, args);
 }
 
+// The solution's "format" chooses the registry entry.
 int run_verify(const std::string& path, std::optional<double> rtol_opt, double max_km, double max_mms,
                double max_psi) {
   const auto j = sp::read_json_file(path);
-  // Many-revolution solutions: rtol 1e-11 as in the thesis (Fig. 4.5).
-  const double rtol = rtol_opt.value_or(sp::is_manyrev_solution(j) ? 1e-11 : 1e-12);
+  const spiral::tool::ProblemKind& kind = spiral::tool::kind_of_solution(j);
+  const double rtol = rtol_opt.value_or(kind.default_verify_rtol);
   if (!(rtol > 0 && rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", rtol));
   for (auto [name, v] : {std::pair{"--max-position-km", max_km}, {"--max-velocity-mms", max_mms}, {"--max-psi", max_psi}})
     if (!(v > 0 && std::isfinite(v))) throw BadInput(fmt::format("{} = {}: must be a positive finite number", name, v));
-  if (sp::is_manyrev_solution(j)) return spiral::tool::run_verify_manyrev(j, path, rtol, max_psi);
-  const sp::VerifyReport r = sp::verify_solution(j, path, rtol);
-  fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
-  if (!r.integration_error.empty()) {
-    fmt::print("  the integration failed at {}\n  NOT FEASIBLE\n", r.integration_error);
-    return kExitFailed;
-  }
-  fmt::print("  terminal miss: position {:.4f} km, velocity {:.4f} mm/s\n", r.position_miss_km,
-             r.velocity_miss_kms * 1e6);
-  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg)\n", r.final_mass_kg, r.claimed_final_mass_kg);
-  const bool ok = r.position_miss_km < max_km && r.velocity_miss_kms * 1e6 < max_mms;
-  fmt::print("  {} (limits {} km, {} mm/s)\n", ok ? "FEASIBLE" : "NOT FEASIBLE", max_km, max_mms);
-  return ok ? 0 : kExitFailed;
+  return kind.verify(j, path, {rtol, max_km, max_mms, max_psi});
 }
 
 }  // namespace
@@ -154,7 +141,7 @@ int main(int argc, char** argv) {
     return kExitBadInput;
   }
   try {
-    if (*solve) return run_solve(config_path, stages, guess_path, output_path, quiet);
+    if (*solve) return run_solve(config_path, {stages, guess_path, output_path, quiet});
     if (*verify) return run_verify(verify_path, rtol, max_km, max_mms, max_psi);
     if (*search) return spiral::tool::run_search(sargs);
     if (*arch) {

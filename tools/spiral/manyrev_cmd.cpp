@@ -18,9 +18,12 @@ namespace dd = spiral::ddp;
 
 namespace spiral::tool {
 
-int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_per_rev, const std::string& guess_path,
-                      const std::string& output_path, bool quiet) {
-  sp::ManyRevConfig cfg = sp::load_manyrev_config(config_path);
+int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
+  const std::optional<int>& stages_per_rev = args.stages;
+  const std::string& guess_path = args.guess_path;
+  const std::string& output_path = args.output_path;
+  const bool quiet = args.quiet;
+  sp::ManyRevConfig cfg = sp::parse_manyrev_config(doc);
   if (stages_per_rev) {
     // For many-revolution problems --stages sets the stages per revolution.
     if (*stages_per_rev < 1)
@@ -54,7 +57,7 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
   }
   dd::Trajectory traj{guess};
   if (!quiet) {
-    fmt::print("Spiral solve: {}\n", config_path);
+    fmt::print("Spiral solve: {}\n", describe_config(doc));
     fmt::print("  {}: {} revolutions, {} state, {} anomaly, {} stages ({} per revolution) x {} RK8 steps\n",
                s.name.empty() ? "many-revolution transfer" : s.name, s.revolutions, sp::to_string(s.state),
                sp::to_string(s.anomaly), problem.stages(), s.stages_per_revolution, s.steps_per_stage);
@@ -85,7 +88,8 @@ int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_
   return 0;
 }
 
-int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double rtol, double max_psi) {
+int run_verify_manyrev(const nlohmann::json& j, const std::string& path, const VerifyArgs& args) {
+  const double rtol = args.rtol, max_psi = args.max_psi;
   // Adaptive RK8(7), Cartesian, the solution's perturbations and controls
   // (see sp::VerifyDomain). The integrator's own global error grows with the
   // number of steps (tens of thousands over a 300-day transfer), so each

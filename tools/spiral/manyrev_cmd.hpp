@@ -2,15 +2,17 @@
 // (kind = "manyrev", thesis ch. 4).
 #pragma once
 
+#include "kinds.hpp"
+
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
 namespace spiral::tool {
 
-int run_solve_manyrev(const std::string& config_path, std::optional<int> stages_per_rev, const std::string& guess_path,
-                      const std::string& output_path, bool quiet);
-// Exit 0 when the true ||psi|| is within max_psi, else 1.
-int run_verify_manyrev(const nlohmann::json& j, const std::string& path, double rtol, double max_psi);
+// --stages sets the stages per revolution.
+int run_solve_manyrev(const problems::ConfigDocument& doc, const SolveArgs& args);
+// Exit 0 when the true ||psi|| is within args.max_psi, else 1.
+int run_verify_manyrev(const nlohmann::json& j, const std::string& path, const VerifyArgs& args);
 
 }  // namespace spiral::tool

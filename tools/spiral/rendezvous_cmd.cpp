@@ -163,9 +163,12 @@ std::string describe(const Outcome& o) {
 
 }  // namespace
 
-int run_solve_rendezvous(const std::string& config_path, std::optional<int> stages, const std::string& guess_path,
-                         const std::string& output_path, bool quiet) {
-  sp::RendezvousConfig cfg = sp::load_rendezvous_config(config_path);
+int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
+  const std::optional<int>& stages = args.stages;
+  const std::string& guess_path = args.guess_path;
+  const std::string& output_path = args.output_path;
+  const bool quiet = args.quiet;
+  sp::RendezvousConfig cfg = sp::parse_rendezvous_config(doc);
   if (stages) {
     if (*stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *stages));
     cfg.transfer.stages = *stages;
@@ -196,7 +199,7 @@ int run_solve_rendezvous(const std::string& config_path, std::optional<int> stag
   const dd::PhaseTrajectory first = first_iterate(cfg, problem, min_time, guess_path, winding);
 
   if (!quiet) {
-    fmt::print("Spiral solve: {}\n", config_path);
+    fmt::print("Spiral solve: {}\n", describe_config(doc));
     fmt::print("  {} -> {}, departure {} TDB, {:.2f} days, {} stages x {} RK8 steps\n",
                spec.departure_body.empty() ? "departure state" : spec.departure_body,
                spec.arrival_body.empty() ? "target state" : spec.arrival_body, sp::format_epoch_tdb(spec.departure),
@@ -301,6 +304,22 @@ int run_solve_rendezvous(const std::string& config_path, std::optional<int> stag
                "again\n",
                o.miss_km, o.miss_mms, cfg.transfer.max_steps_per_stage);
   return 0;
+}
+
+int run_verify_rendezvous(const nlohmann::json& j, const std::string& path, const VerifyArgs& args) {
+  const sp::VerifyReport r = sp::verify_solution(j, path, args.rtol);
+  fmt::print("verify {}: adaptive RK8(7) at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
+  if (!r.integration_error.empty()) {
+    fmt::print("  the integration failed at {}\n  NOT FEASIBLE\n", r.integration_error);
+    return 1;
+  }
+  fmt::print("  terminal miss: position {:.4f} km, velocity {:.4f} mm/s\n", r.position_miss_km,
+             r.velocity_miss_kms * 1e6);
+  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg)\n", r.final_mass_kg, r.claimed_final_mass_kg);
+  const bool ok = r.position_miss_km < args.max_position_km && r.velocity_miss_kms * 1e6 < args.max_velocity_mms;
+  fmt::print("  {} (limits {} km, {} mm/s)\n", ok ? "FEASIBLE" : "NOT FEASIBLE", args.max_position_km,
+             args.max_velocity_mms);
+  return ok ? 0 : 1;
 }
 
 }  // namespace spiral::tool

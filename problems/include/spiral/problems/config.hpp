@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -60,6 +61,36 @@ struct Bounds {
   [[nodiscard]] std::string describe() const;
 };
 
+// A config file with its `extends` chain resolved (README, "Configs that extend
+// others"). A file may start with
+//   extends = "base.toml"      # relative to this file's directory
+// and then says only what differs: its tables are merged into the base's key by key,
+// recursively; a value (numbers, strings, arrays) replaces the base's. A base may extend
+// another, up to kMaxExtendsDepth files. Refused, as ConfigError on `extends`: a value
+// that is not a string, a file that cannot be read or parsed, a cycle, a deeper chain;
+// and a key that is a table in one file and a value in the other, or a [problem] kind
+// that differs from the base's. Unknown keys are refused by the schema as in one file,
+// naming the file that set them.
+struct ConfigDocument {
+  std::string source;   // the file (or source name) given
+  toml::table root;     // the merged document, without `extends`
+  // Every file's text by its source name (the given one's included), for quoting values.
+  std::map<std::string, std::string, std::less<>> texts;
+  std::vector<std::string> chain;  // the given file first, then what it extends, and so on
+  // The text kept with solutions for provenance: the file's own text, or for a chain the
+  // merged document as one self-contained TOML file, headed by a comment naming the chain.
+  std::string provenance_text;
+  [[nodiscard]] bool extends() const { return chain.size() > 1; }
+};
+inline constexpr int kMaxExtendsDepth = 8;
+// `source_name` names the text in messages; a relative `extends` is resolved against its
+// directory.
+ConfigDocument parse_config_document(std::string_view text, std::string source_name);
+ConfigDocument load_config_document(const std::string& path);
+// [problem] kind of a document; "search" for a document with a [search] table and no
+// kind; "" otherwise (the schemas then say what is missing).
+std::string config_kind(const ConfigDocument& doc);
+
 // Reads one table of a parsed document and records which keys were asked for, so that
 // reject_unknown() can refuse anything else (typos included). Readers of nested tables
 // share the record with the reader they came from. Integers are accepted where numbers
@@ -72,10 +103,15 @@ class ConfigReader {
   // `text` is the document's source text, used to quote values as written (without it,
   // values are re-formatted); it and `root` must outlive the reader and its children.
   ConfigReader(const toml::table& root, std::string source_name, std::string_view text = {});
+  // The root of a document; `doc` must outlive the reader and its children.
+  explicit ConfigReader(const ConfigDocument& doc);
 
   [[nodiscard]] const std::string& path() const { return path_; }  // "" at the root
   [[nodiscard]] std::string key_path(std::string_view key) const;  // "<path>.<key>"
   [[nodiscard]] const std::string& source_name() const;
+  // The file that set `key` (differs from source_name() for a key a base file set);
+  // source_name() when the key is absent.
+  [[nodiscard]] std::string source_of(std::string_view key) const;
   [[nodiscard]] const toml::table& table_node() const { return *table_; }
 
   // Marks `key` as known and tells whether it is present.
@@ -269,10 +305,17 @@ void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std
 // [initial_guess] revolutions (a non-negative integer) of the rendezvous schema; call
 // before read_initial_guess, which refuses the keys no schema asked for.
 void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig);
+// A path to an existing regular file ("" when the key is absent); relative to the
+// directory of the file that set the key (`source` for the document's own file).
+std::string read_file_path(const ConfigReader& t, std::string_view key, const std::string& source);
 Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text = nullptr);
+// The same; nullopt when the key is absent.
+std::optional<Epoch> optional_epoch(const ConfigReader& t, std::string_view key, const std::string& scale,
+                                    std::string* text = nullptr);
 
 // Parse and validate; throw ConfigError. `source_name` is used in messages and to
 // resolve relative paths inside the config.
+RendezvousConfig parse_rendezvous_config(const ConfigDocument& doc);
 RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name);
 RendezvousConfig load_rendezvous_config(const std::string& path);
 

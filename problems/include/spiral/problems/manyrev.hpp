@@ -162,10 +162,9 @@ struct ManyRevConfig {
   // 0; empty: one fuel-optimal solve.
   std::vector<double> energy_to_fuel;
 };
+ManyRevConfig parse_manyrev_config(const ConfigDocument& doc);
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name);
 ManyRevConfig load_manyrev_config(const std::string& path);
-// [problem] kind of a config file ("rendezvous", "manyrev", "search", ...).
-std::string config_kind(const std::string& path);
 
 // ---------------------------------------------------------------------------
 // Solution files (format "spiral-manyrev-solution"): self-contained, with the

@@ -77,6 +77,7 @@ struct SearchConfig {
   SearchOptionsConfig search;
 };
 
+SearchConfig parse_search_config(const ConfigDocument& doc);
 SearchConfig parse_search_config(std::string_view text, std::string source_name);
 SearchConfig load_search_config(const std::string& path);
 

@@ -1,0 +1,58 @@
+// The registry of problem kinds (kinds.hpp).
+#include "kinds.hpp"
+
+#include "manyrev_cmd.hpp"
+#include "rendezvous_cmd.hpp"
+
+#include <spiral/problems/manyrev.hpp>
+#include <spiral/problems/solution_io.hpp>
+
+namespace spiral::tool {
+
+namespace {
+bool is_rendezvous_solution(const nlohmann::json& j) {
+  return j.is_object() && j.contains("format") && j["format"] == "spiral-solution";
+}
+}  // namespace
+
+const std::vector<ProblemKind>& problem_kinds() {
+  static const std::vector<ProblemKind> kinds{
+      {"rendezvous", "heliocentric rendezvous (thesis sec. 3.9), fixed or minimum time", run_solve_rendezvous, 1e-12,
+       is_rendezvous_solution, run_verify_rendezvous},
+      {"manyrev", "many-revolution geocentric transfer (thesis ch. 4)", run_solve_manyrev,
+       1e-11,  // as in the thesis (Fig. 4.5)
+       problems::is_manyrev_solution, run_verify_manyrev},
+  };
+  return kinds;
+}
+
+std::string describe_config(const problems::ConfigDocument& doc) {
+  std::string out = doc.source;
+  for (std::size_t i = 1; i < doc.chain.size(); ++i) out += (i == 1 ? " (extends " : ", ") + doc.chain[i];
+  return doc.extends() ? out + ")" : out;
+}
+
+const ProblemKind& kind_of_config(const problems::ConfigDocument& doc) {
+  std::string kind = problems::config_kind(doc);
+  if (kind.empty()) kind = "rendezvous";  // its schema then names what is missing
+  std::string known;
+  for (const auto& k : problem_kinds()) {
+    if (k.name == kind) return k;
+    known += (known.empty() ? "" : ", ") + std::string(k.name);
+  }
+  const problems::ConfigReader root(doc);
+  const auto p = root.optional_table("problem");
+  const std::string written = p ? p->written("kind") : kind;
+  if (kind == "search")
+    throw problems::ConfigError("problem.kind", written, "a search config: run it with `spiral search`", doc.source);
+  throw problems::ConfigError("problem.kind", written, "unknown problem kind (known: " + known + ")", doc.source);
+}
+
+const ProblemKind& kind_of_solution(const nlohmann::json& j) {
+  for (const auto& k : problem_kinds())
+    if (k.owns_solution(j)) return k;
+  // Not one of ours: the rendezvous reader names the field and the value it expects.
+  return problem_kinds().front();
+}
+
+}  // namespace spiral::tool
