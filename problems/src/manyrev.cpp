@@ -53,6 +53,13 @@ void ManyRevSpec::validate() const {
   if (!(mu_earth_km3s2 > 0) || !(r_earth_km > 0) || !(du_km > 0) || !(time_factor > 0)) bad("constants must be positive");
   if (!(target_radius_km > 0)) bad("target radius must be positive");
   if (!(initial_mee[0] > 0)) bad("initial semi-latus rectum must be positive");
+  if (!(periapsis_weight >= 0) || !(apoapsis_weight >= 0) || !std::isfinite(periapsis_weight) ||
+      !std::isfinite(apoapsis_weight))
+    bad("path-constraint weights must be finite and non-negative");
+  if (periapsis_weight > 0 && !(periapsis_min_km > 0 && std::isfinite(periapsis_min_km)))
+    bad("periapsis_min_km must be positive");
+  if (apoapsis_weight > 0 && !(apoapsis_max_km > 0 && std::isfinite(apoapsis_max_km)))
+    bad("apoapsis_max_km must be positive");
 }
 
 Units manyrev_units(const ManyRevSpec& s) {
@@ -92,6 +99,8 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   eta_mee_ = mee_;
   for (auto* pert : {&eta_cart_.perturbations, &eta_mee_.perturbations}) *pert = geo::Perturbations{};
   eta_cart_.thrust = eta_mee_.thrust = 0.0;
+  if (spec_.state == StateRep::mee) add_stage_terms(eta_mee_);
+  else add_stage_terms(eta_cart_);
   p_target_ = units_.length_nd(spec_.target_radius_km);
   r_target_ = p_target_;
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
@@ -214,47 +223,26 @@ void ManyRevProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorE
 void ManyRevProblem::set_energy_homotopy(double epsilon) {
   if (!(epsilon >= 0.0 && epsilon <= 1.0))
     throw std::invalid_argument(fmt::format("energy homotopy epsilon {} is outside [0, 1]", epsilon));
-  homotopy_ = epsilon;
+  energy_->set_epsilon(epsilon);
 }
 
-namespace {
-// eta(x) = dt/dtau is the first component of the transformed rhs (eq. 4.3, 4.6).
-template <class M, class T>
-T sundman_factor(const M& model, const std::array<T, 8>& x, const std::array<T, 3>& u, double tau) {
-  std::array<T, 8> dx;
-  model.rhs(x, u, tau, dx);
-  return dx[0];
+template <class Model>
+void ManyRevProblem::add_stage_terms(const Model& eta_model) {
+  auto& energy = stage_cost_.add<EnergyToFuelTerm<Model>>(eta_model, thrust_ / c_);
+  energy_ = &energy;
+  if (spec_.periapsis_weight > 0.0)
+    stage_cost_.add<PeriapsisPenaltyTerm<Model>>(mu_, units_.length_nd(spec_.periapsis_min_km), spec_.periapsis_weight);
+  if (spec_.apoapsis_weight > 0.0)
+    stage_cost_.add<ApoapsisPenaltyTerm<Model>>(mu_, units_.length_nd(spec_.apoapsis_max_km), spec_.apoapsis_weight);
 }
-}  // namespace
 
 void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,
                                 ddp::ScalarExpansion& out, bool derivs) const {
-  constexpr int nz = nx + nu;
-  out.resize(nz);
-  const double w = -homotopy_ * (thrust_ / c_) * dtau_;
-  const double tau = k * dtau_;
-  const auto eta_of = [&](const auto& xs, const auto& us) {
-    return spec_.state == StateRep::mee ? sundman_factor(eta_mee_, xs, us, tau) : sundman_factor(eta_cart_, xs, us, tau);
-  };
-  if (!derivs) {
-    std::array<double, nx> xs;
-    std::array<double, nu> us;
-    for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
-    for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
-    const double T = u[0];
-    out.value = w * T * (1.0 - T) * eta_of(xs, us);
-    return;
-  }
-  using D = ad::Dual2<nz>;
-  std::array<D, nx> xs;
-  std::array<D, nu> us;
-  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = D::variable(x[i], i);
-  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = D::variable(u[i], nx + i);
-  const D T = us[0];
-  const D L = w * (T * (1.0 - T) * eta_of(xs, us));
-  out.value = L.v;
-  out.grad = L.g;
-  out.hess = L.h;
+  std::array<double, nx> xs;
+  std::array<double, nu> us;
+  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
+  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
+  stage_cost_.evaluate({k, k * dtau_, dtau_}, xs, us, out, derivs);
 }
 
 ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,
@@ -409,6 +397,26 @@ void read_units_table(const ConfigReader& u, ManyRevSpec& s) {
   s.time_factor = u.number_or("time_factor", s.time_factor, Bounds::positive());
   u.reject_unknown();
 }
+
+// [path_constraints] (eq. 6.2-6.3): each bound with its weight; the weight defaults to
+// 1e6 for the periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3).
+void read_path_constraints(const ConfigReader& p, ManyRevSpec& s) {
+  if (auto r = p.optional_number("periapsis_min_km", Bounds::positive())) {
+    s.periapsis_min_km = *r;
+    s.periapsis_weight = p.number_or("periapsis_weight", 1e6, Bounds::positive());
+  } else if (p.contains("periapsis_weight")) {
+    p.fail_missing("periapsis_min_km", "required with " + p.key_path("periapsis_weight"));
+  }
+  if (auto r = p.optional_number("apoapsis_max_km", Bounds::positive())) {
+    s.apoapsis_max_km = *r;
+    s.apoapsis_weight = p.number_or("apoapsis_weight", 1e3, Bounds::positive());
+  } else if (p.contains("apoapsis_weight")) {
+    p.fail_missing("apoapsis_max_km", "required with " + p.key_path("apoapsis_weight"));
+  }
+  if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
+    p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));
+  p.reject_unknown();
+}
 }  // namespace
 
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name) {
@@ -434,6 +442,7 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   read_initial_orbit(root.table("initial_orbit"), s);
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
+  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s);
   if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess, c.source);
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
   if (auto h = root.optional_table("continuation")) {

@@ -16,6 +16,7 @@
 #include <spiral/problems/config.hpp>
 #include <spiral/problems/ephemeris.hpp>
 #include <spiral/problems/geocentric.hpp>
+#include <spiral/problems/stage_terms.hpp>
 #include <spiral/problems/units.hpp>
 
 #include <Eigen/Core>
@@ -59,6 +60,11 @@ struct ManyRevSpec {
   // Scaling (eq. 4.17, 4.27): DU, TU = time_factor sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
   double du_km = 42164.0;
   double time_factor = 10.0;
+  // Path inequality constraints on the osculating orbit of every stage (eq. 6.2-6.3,
+  // [path_constraints]): r_per >= periapsis_min_km and r_apo <= apoapsis_max_km, each by
+  // the penalty c g^2 with g in DU; a weight of 0 (the default) leaves it out.
+  double periapsis_min_km = 0.0, periapsis_weight = 0.0;
+  double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
 
   [[nodiscard]] int stages() const;  // N_rev * stages_per_revolution (an integer, checked)
   void validate() const;             // std::invalid_argument naming the field
@@ -115,12 +121,16 @@ class ManyRevProblem final : public ddp::Problem {
   // the stage's duration to first order (eq. 4.6). Only a path to the
   // fuel-optimal problem: results are reported at epsilon = 0.
   void set_energy_homotopy(double epsilon);
-  [[nodiscard]] double energy_homotopy() const { return homotopy_; }
-  bool has_stage_cost(int) const override { return homotopy_ > 0.0; }
+  [[nodiscard]] double energy_homotopy() const { return energy_->epsilon(); }
+  bool has_stage_cost(int) const override { return stage_cost_.active(); }
+  // The stage's running cost: the sum of the terms (stage_terms.hpp): the energy-to-fuel
+  // homotopy, and the apsis penalties of [path_constraints] (eq. 6.2-6.3).
+  [[nodiscard]] const ManyRevStageCost& stage_terms() const { return stage_cost_; }
   void stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
                   ddp::ScalarExpansion& out, bool derivs) const override;
 
  private:
+  template <class Model> void add_stage_terms(const Model& eta_model);
   void constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const;
   ManyRevSpec spec_;
   Units units_;
@@ -136,7 +146,8 @@ class ManyRevProblem final : public ddp::Problem {
   int n_ = 0;
   double dtau_ = 0.0;
   double p_target_ = 0.0, r_target_ = 0.0, v_target_ = 0.0;
-  double homotopy_ = 0.0;
+  ManyRevStageCost stage_cost_;
+  EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_
   State x0_;
 };
 
