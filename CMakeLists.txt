@@ -82,6 +82,13 @@ if(SPIRAL_MBH_SRC)
   target_link_libraries(spiral_mbh PUBLIC spiral_ddp TBB::tbb Boost::boost)
 endif()
 
+# mbh/search/: the date search's hop (DDP solve, re-solve, feasibility criteria) on
+# mbh, the rendezvous problems and the archive's tickets.
+file(GLOB SPIRAL_SEARCH_SRC CONFIGURE_DEPENDS mbh/search/src/*.cpp)
+add_library(spiral_search ${SPIRAL_SEARCH_SRC})
+target_include_directories(spiral_search PUBLIC mbh/search/include)
+target_link_libraries(spiral_search PUBLIC spiral_mbh spiral_problems spiral_archive fmt::fmt)
+
 # tools/: the spiral program wires everything together.
 file(GLOB SPIRAL_TOOL_SRC CONFIGURE_DEPENDS tools/spiral/*.cpp)
 add_executable(spiral ${SPIRAL_TOOL_SRC})
@@ -90,7 +97,7 @@ if(TARGET spiral_archive)
   target_link_libraries(spiral PRIVATE spiral_archive)
 endif()
 if(TARGET spiral_mbh)
-  target_link_libraries(spiral PRIVATE spiral_mbh)
+  target_link_libraries(spiral PRIVATE spiral_mbh spiral_search)
 endif()
 
 if(SPIRAL_BENCH)
@@ -115,7 +122,7 @@ if(SPIRAL_TESTS)
     target_link_libraries(spiral_tests PRIVATE spiral_archive)
   endif()
   if(TARGET spiral_mbh)
-    target_link_libraries(spiral_tests PRIVATE spiral_mbh)
+    target_link_libraries(spiral_tests PRIVATE spiral_mbh spiral_search)
   endif()
   target_compile_definitions(spiral_tests PRIVATE
     SPIRAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SPIRAL_BINARY="$<TARGET_FILE:spiral>")

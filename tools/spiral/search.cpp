@@ -3,13 +3,9 @@
 //
 // - MBH's decision vector is w in days since the start of the departure window; the
 //   payload carries the DDP trajectory (controls and multipliers) through each hop.
-// - A hop is feasible when the DDP solve converged, ||psi|| <= the solver's
-//   feasibility tolerance, the time of flight lies in the window's bounds and the
-//   independent re-propagation (verify_solution at rtol 1e-12) of the equivalent
-//   fixed-date solution misses the target by < 10 km and < 1 mm/s.
-// - The DDP box bounds t0 and tf separately, not the time of flight: when a
-//   solve ends outside [tof_min, tof_max], it is solved again from there in a box of
-//   +/- 1 day around its t0 whose every point has an admissible time of flight.
+// - One hop is a spiral::search::HopSolver call (mbh/search/include/spiral/search/hop.hpp):
+//   the DDP solve, its re-solve when the time of flight leaves the window, and the
+//   feasibility criteria (converged, within the window, verified by re-propagation).
 // - Every feasible hop result (the initial solve included, not only improvements) is
 //   archived from the coordinating thread, with its parent (the incumbent it was
 //   perturbed from) when that one is archived too.
@@ -47,6 +43,7 @@
 #include <spiral/problems/rendezvous_tv.hpp>
 #include <spiral/problems/search_config.hpp>
 #include <spiral/problems/solution_io.hpp>
+#include <spiral/search/hop.hpp>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
@@ -69,6 +66,10 @@ namespace {
 namespace sp = spiral::problems;
 namespace dd = spiral::ddp;
 namespace ar = spiral::archive;
+namespace se = spiral::search;
+using se::days_of_w;
+using se::trajectory_from_json;
+using se::w_of_days;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
@@ -128,25 +129,6 @@ class Console {
   bool closed_ = false;
 };
 
-// Thrown from a DDP iteration when a stop signal arrived: the solve is abandoned.
-struct Cancelled {};
-class CancelOnSignal final : public dd::Observer {
- public:
-  void on_iteration(const dd::IterationInfo&) override {
-    if (stop_signalled()) throw Cancelled{};
-  }
-};
-
-// What a hop carries: the trajectory, and for feasible results the archive record.
-struct Payload {
-  dd::Trajectory traj;
-  bool feasible = false;
-  double final_mass_kg = 0.0, t0_jd = 0.0, tf_jd = 0.0, tof_days = 0.0;
-  std::string solution_json;
-  // The archive id once written; set and read on the coordinating thread only.
-  mutable std::shared_ptr<const ar::Ticket> ticket;
-};
-
 // The search's own connection waits this long for another client's lock; then
 // the result waits in the SolutionQueue and the insert is retried with backoff.
 constexpr std::chrono::milliseconds kSearchBusyTimeout{250};
@@ -156,154 +138,12 @@ constexpr int kMaxSolverErrors = 10;
 constexpr Clock::duration kSignalDrainLimit = std::chrono::seconds(30);
 constexpr int kExitInternal = 3;  // as for every internal error (main.cpp)
 
-struct Context {
-  const sp::VariableTimeRendezvousProblem* problem = nullptr;
-  dd::Options solver;
-  std::string config_text;
-  double tof_min = 0.0, tof_max = 0.0;
-  double span = 0.0;  // departure window length, days
-  std::shared_ptr<const Payload> fallback;  // for starts without a payload (restarts)
-};
-
-
 std::string iso_date(const sp::Epoch& e) {
   try {
     return sp::format_epoch_tdb(e).substr(0, 10);
   } catch (const std::exception&) {
     return "?";
   }
-}
-
-Eigen::VectorXd w_of_days(const sp::VariableTimeRendezvousProblem& p, const Eigen::VectorXd& x) {
-  Eigen::VectorXd w(2);
-  for (int i = 0; i < 2; ++i) w[i] = p.time_nd(p.spec().reference.plus_days(x[i]));
-  return w;
-}
-Eigen::VectorXd days_of_w(const sp::VariableTimeRendezvousProblem& p, const Eigen::VectorXd& w) {
-  Eigen::VectorXd x(2);
-  for (int i = 0; i < 2; ++i) x[i] = p.epoch_of(w[i]).days_since(p.spec().reference);
-  return x;
-}
-
-mbh::LocalResult local_solve_uncancelled(const Context& ctx, const mbh::Candidate& c);
-
-// A solve abandoned for a stop signal returns iterations = -1, which the event
-// handler recognizes and skips.
-mbh::LocalResult local_solve(const Context& ctx, const mbh::Candidate& c) {
-  try {
-    if (!stop_signalled()) return local_solve_uncancelled(ctx, c);
-  } catch (const Cancelled&) {
-  }
-  mbh::LocalResult r;
-  r.x = c.x;
-  r.iterations = -1;
-  return r;
-}
-
-mbh::LocalResult local_solve_uncancelled(const Context& ctx, const mbh::Candidate& c) {
-  mbh::LocalResult r;
-  r.x = c.x;
-  CancelOnSignal cancel;
-  const auto* in = c.payload ? static_cast<const Payload*>(c.payload.get()) : ctx.fallback.get();
-  const auto& p = *ctx.problem;
-  Eigen::VectorXd x = c.x;
-  const double tof = x[1] - x[0];
-  if (!(tof >= ctx.tof_min)) x[1] = x[0] + ctx.tof_min;
-  else if (tof > ctx.tof_max) x[1] = x[0] + ctx.tof_max;
-
-  auto out = std::make_shared<Payload>();
-  out->traj = in->traj;
-  out->traj[0].w = w_of_days(p, x);
-  dd::Summary s;
-  {
-    dd::Solver solver(p, ctx.solver);
-    s = solver.solve(out->traj, &cancel);
-  }
-  // The DDP box bounds t0 and tf separately; when the solve (converged or not) ended with a time of flight outside
-  // [tof_min, tof_max], solve again from there in a small box around its t0 in which every
-  // point has an admissible time of flight (the TOF bound becomes active).
-  {
-    const Eigen::VectorXd xr = days_of_w(p, out->traj[0].w);
-    const double tof_r = xr[1] - xr[0];
-    if (xr.allFinite() && out->traj[0].u.allFinite() && (tof_r < ctx.tof_min || tof_r > ctx.tof_max)) {
-      const double a = std::min(1.0, 0.25 * (ctx.tof_max - ctx.tof_min));
-      const double t0_lo = std::max(0.0, xr[0] - a), t0_hi = std::min(ctx.span, xr[0] + a);
-      const double tf_lo = t0_hi + ctx.tof_min, tf_hi = t0_lo + ctx.tof_max;
-      sp::VariableTimeSpec sub = p.spec();
-      sub.t0_min = sub.reference.plus_days(t0_lo);
-      sub.t0_max = sub.reference.plus_days(t0_hi);
-      sub.tf_min = sub.reference.plus_days(tf_lo);
-      sub.tf_max = sub.reference.plus_days(tf_hi);
-      const sp::VariableTimeRendezvousProblem boxed(sub);
-      Eigen::VectorXd xs(2);
-      xs[0] = std::clamp(xr[0], t0_lo, t0_hi);
-      xs[1] = std::clamp(xr[1], tf_lo, tf_hi);
-      out->traj[0].w = w_of_days(p, xs);
-      dd::Solver solver(boxed, ctx.solver);
-      dd::Summary s2 = solver.solve(out->traj, &cancel);
-      s2.iterations += s.iterations;
-      s2.total_seconds += s.total_seconds;
-      s = std::move(s2);
-    }
-  }
-  const dd::PhaseTrajectory& t = out->traj[0];
-  r.x = days_of_w(p, t.w);
-  r.objective = s.objective;
-  r.constraint_norm = s.constraint_norm;
-  r.iterations = s.iterations;
-  r.seconds = s.total_seconds;
-  const double tof_days = r.x[1] - r.x[0];
-  bool ok = s.converged() && std::isfinite(s.objective) && std::isfinite(s.constraint_norm) &&
-            s.constraint_norm <= ctx.solver.feasibility_tolerance && t.x.allFinite() && t.u.allFinite() &&
-            t.w.allFinite() && tof_days >= ctx.tof_min - 1e-9 && tof_days <= ctx.tof_max + 1e-9;
-  if (ok) {
-    try {
-      const sp::RendezvousProblem fixed(p.fixed_spec(t.w));
-      // The config text is stored once, with the run; `spiral archive export` puts it back.
-      json j = sp::solution_to_json(fixed, t, s, ctx.config_text);
-      j.erase("config");
-      const sp::VerifyReport rep = sp::verify_solution(j, "search hop", 1e-12);
-      if (std::getenv("SPIRAL_SEARCH_TRACE"))
-        fmt::print(stderr, "  verify: miss {:.3f} km, {:.4f} mm/s\n", rep.position_miss_km, rep.velocity_miss_kms * 1e6);
-      ok = rep.position_miss_km < sp::kVerifyMaxPositionKm && rep.velocity_miss_kms * 1e6 < sp::kVerifyMaxVelocityMms &&
-           std::isfinite(rep.final_mass_kg);
-      j["verification"] = {{"rtol", rep.rtol},
-                           {"position_miss_km", rep.position_miss_km},
-                           {"velocity_miss_kms", rep.velocity_miss_kms},
-                           {"final_mass_kg", rep.final_mass_kg}};
-      if (ok) {
-        out->final_mass_kg = j["final_mass_kg"].get<double>();
-        out->t0_jd = fixed.spec().departure.jd();
-        out->tf_jd = p.epoch_of(t.w[1]).jd();
-        out->tof_days = fixed.spec().tof_days;
-        out->solution_json = j.dump();
-        ok = std::isfinite(out->final_mass_kg);
-      }
-    } catch (const sp::SolutionError&) {
-      ok = false;  // a solution the verifier cannot read is not verified; anything else is an error
-    } catch (const sp::EphemerisError&) {
-      ok = false;
-    }
-  }
-  out->feasible = ok;
-  r.feasible = ok;
-  if (std::getenv("SPIRAL_SEARCH_TRACE"))
-    fmt::print(stderr, "  solve [{:.2f}, {:.2f}] -> [{:.2f}, {:.2f}] d: {} after {} it, ||psi|| {:.3e}, J {:.6f}, {}\n",
-               c.x[0], c.x[1], r.x[0], r.x[1], dd::to_string(s.termination), s.iterations, s.constraint_norm,
-               s.objective, ok ? "feasible" : "infeasible");
-  r.payload = out;
-  return r;
-}
-
-// Initial trajectory of the problem from a solution JSON (controls, multipliers).
-dd::Trajectory trajectory_from_json(const sp::VariableTimeRendezvousProblem& p, const json& j,
-                                    const std::string& source, const Eigen::VectorXd& w) {
-  const sp::RendezvousProblem fixed(p.fixed_spec(w));
-  const dd::PhaseTrajectory g = sp::guess_from_json(j, source, fixed);
-  dd::Trajectory traj = dd::make_trajectory(p, {Eigen::VectorXd::Zero(3)}, {w});
-  traj[0].u = g.u;
-  traj[0].lambda = g.lambda;
-  return traj;
 }
 
 struct Progress {
@@ -393,8 +233,10 @@ int run_search(const SearchArgs& args) {
                             std::to_string(cfg.stages));
   const double span = spec.t0_max.days_since(spec.reference);
 
-  Context ctx;
+  se::HopSolver ctx;
   ctx.problem = &problem;
+  ctx.stop = [] { return stop_signalled(); };
+  ctx.trace = std::getenv("SPIRAL_SEARCH_TRACE") != nullptr;
   ctx.solver = cfg.solver;
   ctx.config_text = cfg.text;
   ctx.tof_min = cfg.window.tof_min_days;
@@ -450,13 +292,13 @@ int run_search(const SearchArgs& args) {
     traj0 = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
   }
   {
-    auto fb = std::make_shared<Payload>();
+    auto fb = std::make_shared<se::HopPayload>();
     fb->traj = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
     ctx.fallback = fb;
   }
   if (!archive_holder) open_archive();
   ar::Archive& archive = *archive_holder;
-  auto init_payload = std::make_shared<Payload>();
+  auto init_payload = std::make_shared<se::HopPayload>();
   init_payload->traj = std::move(traj0);
   if (resumed_from > 0) init_payload->ticket = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
   mbh::Candidate initial{x0, init_payload};
@@ -540,7 +382,7 @@ int run_search(const SearchArgs& args) {
     }
     if (!e.result.error.empty())
       fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
-    const auto* out = static_cast<const Payload*>(e.result.payload.get());
+    const auto* out = se::payload_of(e.result);
     if (!e.result.feasible || !out || !out->feasible) return;
     ar::SolutionRecord rec;
     rec.run_id = run_id;
@@ -560,7 +402,7 @@ int run_search(const SearchArgs& args) {
     // The incumbent this start was perturbed from (for hop 0 of a resumed run: the
     // solution resumed from); its id is known by the time this record is written.
     std::shared_ptr<const ar::Ticket> parent;
-    if (const auto* from = static_cast<const Payload*>(e.start.payload.get())) parent = from->ticket;
+    if (const auto* from = se::payload_of(e.start)) parent = from->ticket;
     auto ticket = queue.push(rec, parent);
     while (!ticket) {
       // The queue is full: the search waits for the archive rather than drop a result.
@@ -620,7 +462,7 @@ int run_search(const SearchArgs& args) {
     if (status.joinable()) status.join();
   };
 
-  const mbh::LocalSolve solve = [&ctx](const mbh::Candidate& c) { return local_solve(ctx, c); };
+  const mbh::LocalSolve solve = [&ctx](const mbh::Candidate& c) { return ctx(c); };
   mbh::Result result;
   try {
     result = mbh::run(solve, initial, mo);
