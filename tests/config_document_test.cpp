@@ -16,30 +16,8 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kBase = R"([problem]
-kind = "rendezvous"
-name = "base"
-
-[spacecraft]
-mass_kg = 1000.0
-thrust_n = 0.5
-isp_s = 2000.0
-
-[transfer]
-departure_epoch = "2007-04-10"
-tof_days = 348.79
-stages = 40
-
-[departure]
-body = "emb"
-
-[arrival]
-body = "mars"
-
-[solver]
-penalty = 10.0
-control_scaling = [1.0, 0.1, 0.1]
-)";
+// The shipped ERFA Earth-Mars config (no arrays, [solver] penalty 10, 40 stages).
+const std::string kBase = read_config_file(std::string(SPIRAL_SOURCE_DIR) + "/configs/earth_mars_2007_erfa.toml");
 
 // A directory of config files, removed at the end of the test.
 struct Dir {
@@ -71,14 +49,15 @@ std::string load_error(const std::string& path) {
 TEST_CASE("extends: a file says only what differs from its base", "[config][extends]") {
   const Dir d("merge");
   d.write("base.toml", kBase);
-  const std::string child = d.write("child.toml", R"(extends = "base.toml"
+  d.write("mid.toml", "extends = \"base.toml\"\n[solver]\ncontrol_scaling = [1.0, 0.1, 0.1]\n");
+  const std::string child = d.write("child.toml", R"(extends = "mid.toml"
 [problem]
 name = "child"
 [transfer]
 stages = 20              # replaces 40; the other [transfer] keys stay the base's
 [solver]
 control_scaling = [1.0, 0.5, 0.5]   # an array replaces the base's as a whole
-max_iterations = 77                 # a key the base does not have
+threads = 1                         # a key no base has
 )");
   const RendezvousConfig c = load_rendezvous_config(child);
   CHECK(c.name == "child");
@@ -86,13 +65,17 @@ max_iterations = 77                 # a key the base does not have
   CHECK(c.transfer.tof_days == 348.79);
   CHECK(c.arrival.body == "mars");
   CHECK(c.solver.penalty == std::vector<double>{10.0});
+  CHECK(c.solver.max_iterations == 1000);
   CHECK(c.solver.control_scaling == std::vector<double>{1.0, 0.5, 0.5});
-  CHECK(c.solver.max_iterations == 77);
+  CHECK(c.solver.threads == 1);
+  CHECK(load_rendezvous_config((d.path / "mid.toml").string()).solver.control_scaling ==
+        std::vector<double>{1.0, 0.1, 0.1});
 
   const ConfigDocument doc = load_config_document(child);
-  REQUIRE(doc.chain.size() == 2);
+  REQUIRE(doc.chain.size() == 3);
   CHECK(doc.chain[0] == child);
-  CHECK(fs::equivalent(doc.chain[1], d.path / "base.toml"));
+  CHECK(fs::equivalent(doc.chain[1], d.path / "mid.toml"));
+  CHECK(fs::equivalent(doc.chain[2], d.path / "base.toml"));
   CHECK(config_kind(doc) == "rendezvous");
 
   // The provenance text is one self-contained document: it parses to the same config.
@@ -102,7 +85,7 @@ max_iterations = 77                 # a key the base does not have
   CHECK(again.transfer.stages == 20);
   CHECK(again.transfer.departure.jd() == c.transfer.departure.jd());
   CHECK(again.solver.control_scaling == c.solver.control_scaling);
-  CHECK(again.solver.max_iterations == 77);
+  CHECK(again.solver.threads == 1);
   CHECK_FALSE(load_config_document(d.path.string() + "/base.toml").extends());
   // Without extends the text is the file's own, byte for byte.
   CHECK(load_rendezvous_config((d.path / "base.toml").string()).text == kBase);
@@ -197,8 +180,8 @@ TEST_CASE("extends: what is refused, naming the key, the value and the file", "[
     CHECK_THAT(load_error(c), StartsWith("config error: problem.kind = \"manyrev\": differs from kind = \"rendezvous\" in "));
   }
   SECTION("extends below the root is an unknown key") {
-    const std::string c = d.write("c.toml", kBase + "\n[initial_guess]\nextends = \"base.toml\"\n");
-    CHECK_THAT(load_error(c), StartsWith("config error: initial_guess.extends: unknown key"));
+    const std::string c = d.write("c.toml", kBase + "\n[portfolio]\nextends = \"base.toml\"\n");
+    CHECK_THAT(load_error(c), StartsWith("config error: portfolio.extends: unknown key"));
   }
 }
 

@@ -137,27 +137,27 @@ TEST_CASE("Apsis penalties equal c g^2 of the osculating orbit, and nothing wher
         CHECK(eval(t, at, x, u, false).value == Approx(expected).epsilon(1e-8));
       };
       if (rep == "mee") {
-        check_value(PeriapsisPenaltyTerm<MeeSundman>(kMu, 2.0, 3.0), 2.0 - r_per, 3.0);
-        check_value(PeriapsisPenaltyTerm<MeeSundman>(kMu, 0.05, 3.0), 0.05 - r_per, 3.0);
-        check_value(ApoapsisPenaltyTerm<MeeSundman>(kMu, 0.2, 5.0), r_apo - 0.2, 5.0);
-        check_value(ApoapsisPenaltyTerm<MeeSundman>(kMu, 5.0, 5.0), r_apo - 5.0, 5.0);
+        check_value(ApsisPenaltyTerm<MeeSundman>(Apsis::periapsis_min, kMu, 2.0, 3.0), 2.0 - r_per, 3.0);
+        check_value(ApsisPenaltyTerm<MeeSundman>(Apsis::periapsis_min, kMu, 0.05, 3.0), 0.05 - r_per, 3.0);
+        check_value(ApsisPenaltyTerm<MeeSundman>(Apsis::apoapsis_max, kMu, 0.2, 5.0), r_apo - 0.2, 5.0);
+        check_value(ApsisPenaltyTerm<MeeSundman>(Apsis::apoapsis_max, kMu, 5.0, 5.0), r_apo - 5.0, 5.0);
       } else {
-        check_value(PeriapsisPenaltyTerm<CartesianSundman>(kMu, 2.0, 3.0), 2.0 - r_per, 3.0);
-        check_value(PeriapsisPenaltyTerm<CartesianSundman>(kMu, 0.05, 3.0), 0.05 - r_per, 3.0);
-        check_value(ApoapsisPenaltyTerm<CartesianSundman>(kMu, 0.2, 5.0), r_apo - 0.2, 5.0);
-        check_value(ApoapsisPenaltyTerm<CartesianSundman>(kMu, 5.0, 5.0), r_apo - 5.0, 5.0);
+        check_value(ApsisPenaltyTerm<CartesianSundman>(Apsis::periapsis_min, kMu, 2.0, 3.0), 2.0 - r_per, 3.0);
+        check_value(ApsisPenaltyTerm<CartesianSundman>(Apsis::periapsis_min, kMu, 0.05, 3.0), 0.05 - r_per, 3.0);
+        check_value(ApsisPenaltyTerm<CartesianSundman>(Apsis::apoapsis_max, kMu, 0.2, 5.0), r_apo - 0.2, 5.0);
+        check_value(ApsisPenaltyTerm<CartesianSundman>(Apsis::apoapsis_max, kMu, 5.0, 5.0), r_apo - 5.0, 5.0);
       }
     }
   }
   // Where the bound holds the term adds nothing, derivatives included.
   const auto x = state("mee", kOrbits[0]);
-  const Eval e = eval(PeriapsisPenaltyTerm<MeeSundman>(kMu, 0.01, 3.0), at, x, u, true);
+  const Eval e = eval(ApsisPenaltyTerm<MeeSundman>(Apsis::periapsis_min, kMu, 0.01, 3.0), at, x, u, true);
   CHECK(e.value == 0.0);
   CHECK(e.grad.isZero(0.0));
   CHECK(e.hess.isZero(0.0));
   // An open orbit has no apoapsis: +inf, which the forward pass rejects.
   std::array<double, 8> hyperbolic{0.3, 1.0, 0.0, 0.0, 0.0, 15.0, 0.0, 0.9};  // v > sqrt(2 mu / r) = 14.1
-  CHECK(std::isinf(eval(ApoapsisPenaltyTerm<CartesianSundman>(kMu, 5.0, 1.0), at, hyperbolic, u, false).value));
+  CHECK(std::isinf(eval(ApsisPenaltyTerm<CartesianSundman>(Apsis::apoapsis_max, kMu, 5.0, 1.0), at, hyperbolic, u, false).value));
 }
 
 TEST_CASE("The energy-to-fuel term is -epsilon (T_max/c) T (1 - T) eta dtau", "[stage_terms]") {

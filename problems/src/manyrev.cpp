@@ -231,9 +231,11 @@ void ManyRevProblem::add_stage_terms(const Model& eta_model) {
   auto& energy = stage_cost_.add<EnergyToFuelTerm<Model>>(eta_model, thrust_ / c_);
   energy_ = &energy;
   if (spec_.periapsis_weight > 0.0)
-    stage_cost_.add<PeriapsisPenaltyTerm<Model>>(mu_, units_.length_nd(spec_.periapsis_min_km), spec_.periapsis_weight);
+    stage_cost_.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu_, units_.length_nd(spec_.periapsis_min_km),
+                                            spec_.periapsis_weight);
   if (spec_.apoapsis_weight > 0.0)
-    stage_cost_.add<ApoapsisPenaltyTerm<Model>>(mu_, units_.length_nd(spec_.apoapsis_max_km), spec_.apoapsis_weight);
+    stage_cost_.add<ApsisPenaltyTerm<Model>>(Apsis::apoapsis_max, mu_, units_.length_nd(spec_.apoapsis_max_km),
+                                            spec_.apoapsis_weight);
 }
 
 void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,

@@ -19,32 +19,28 @@ namespace dd = spiral::ddp;
 namespace spiral::tool {
 
 int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
-  const std::optional<int>& stages_per_rev = args.stages;
-  const std::string& guess_path = args.guess_path;
-  const std::string& output_path = args.output_path;
-  const bool quiet = args.quiet;
   sp::ManyRevConfig cfg = sp::parse_manyrev_config(doc);
-  if (stages_per_rev) {
+  if (args.stages) {
     // For many-revolution problems --stages sets the stages per revolution.
-    if (*stages_per_rev < 1)
-      throw sp::ConfigError("--stages", std::to_string(*stages_per_rev), "must be at least 1");
-    const double n = cfg.spec.revolutions * *stages_per_rev;
+    if (*args.stages < 1)
+      throw sp::ConfigError("--stages", std::to_string(*args.stages), "must be at least 1");
+    const double n = cfg.spec.revolutions * *args.stages;
     if (std::abs(n - std::round(n)) > 1e-9 * n)
-      throw sp::ConfigError("--stages", std::to_string(*stages_per_rev),
+      throw sp::ConfigError("--stages", std::to_string(*args.stages),
                             fmt::format("{} revolutions x {} stages per revolution is not a whole number",
-                                        cfg.spec.revolutions, *stages_per_rev));
-    cfg.spec.stages_per_revolution = *stages_per_rev;
+                                        cfg.spec.revolutions, *args.stages));
+    cfg.spec.stages_per_revolution = *args.stages;
   }
-  const std::filesystem::path out_dir = std::filesystem::absolute(output_path).parent_path();
+  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
   if (!std::filesystem::is_directory(out_dir))
-    throw sp::ConfigError("--output", output_path, "directory " + out_dir.string() + " does not exist");
+    throw sp::ConfigError("--output", args.output_path, "directory " + out_dir.string() + " does not exist");
 
   sp::ManyRevProblem problem(cfg.spec);
   const auto& s = problem.spec();
-  sp::require_solver_memory(problem, 1, stages_per_rev ? "--stages" : "transfer.stages_per_revolution",
+  sp::require_solver_memory(problem, 1, args.stages ? "--stages" : "transfer.stages_per_revolution",
                             std::to_string(s.stages_per_revolution));
   dd::PhaseTrajectory guess;
-  const std::string gfile = !guess_path.empty() ? guess_path : cfg.initial_guess.file;
+  const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
   if (!gfile.empty()) {
     guess = sp::manyrev_guess_from_json(sp::read_json_file(gfile), gfile, problem);
   } else {
@@ -56,7 +52,7 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     guess.lambda.setZero(sp::ManyRevProblem::nc);
   }
   dd::Trajectory traj{guess};
-  if (!quiet) {
+  if (!args.quiet) {
     fmt::print("Spiral solve: {}\n", describe_config(doc));
     fmt::print("  {}: {} revolutions, {} state, {} anomaly, {} stages ({} per revolution) x {} RK8 steps\n",
                s.name.empty() ? "many-revolution transfer" : s.name, s.revolutions, sp::to_string(s.state),
@@ -74,13 +70,13 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   dd::TablePrinter printer(std::cout);
   // Energy-to-fuel continuation if the config asks for it ([continuation]).
   const dd::Summary sum =
-      sp::solve_manyrev(problem, cfg.energy_to_fuel, cfg.solver, traj, quiet ? nullptr : &printer, quiet ? nullptr : &std::cout);
+      sp::solve_manyrev(problem, cfg.energy_to_fuel, cfg.solver, traj, args.quiet ? nullptr : &printer, args.quiet ? nullptr : &std::cout);
   const auto j = sp::manyrev_solution_to_json(problem, traj[0], sum, cfg.text);
-  sp::write_json_file(output_path, j);
+  sp::write_json_file(args.output_path, j);
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), time of flight {:.4f} days, ||psi|| {:.3e}, {} iterations, "
              "{:.1f} s -> {}\n",
              j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), j["tof_days"].get<double>(),
-             sum.constraint_norm, sum.iterations, sum.total_seconds, output_path);
+             sum.constraint_norm, sum.iterations, sum.total_seconds, args.output_path);
   if (!sum.converged()) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return 1;

@@ -164,18 +164,14 @@ std::string describe(const Outcome& o) {
 }  // namespace
 
 int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
-  const std::optional<int>& stages = args.stages;
-  const std::string& guess_path = args.guess_path;
-  const std::string& output_path = args.output_path;
-  const bool quiet = args.quiet;
   sp::RendezvousConfig cfg = sp::parse_rendezvous_config(doc);
-  if (stages) {
-    if (*stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *stages));
-    cfg.transfer.stages = *stages;
+  if (args.stages) {
+    if (*args.stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *args.stages));
+    cfg.transfer.stages = *args.stages;
   }
-  const std::filesystem::path out_dir = std::filesystem::absolute(output_path).parent_path();
+  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
   if (!std::filesystem::is_directory(out_dir))
-    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", output_path, out_dir.string()));
+    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
 
   // Attempt 0 is [solver]; the portfolio's entries follow.
   std::vector<sp::PortfolioEntry> entries{{"solver", cfg.solver}};
@@ -191,14 +187,14 @@ int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
 
   const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
   const sp::RendezvousProblem problem(spec);
-  sp::require_solver_memory(problem, static_cast<std::uint64_t>(concurrent), stages ? "--stages" : "transfer.stages",
+  sp::require_solver_memory(problem, static_cast<std::uint64_t>(concurrent), args.stages ? "--stages" : "transfer.stages",
                             std::to_string(spec.stages));
   std::optional<sp::VariableTimeRendezvousProblem> min_time;
   if (cfg.transfer.objective == "time") min_time.emplace(sp::make_min_time_spec(cfg));
   std::optional<sp::RevolutionGuess> winding;
-  const dd::PhaseTrajectory first = first_iterate(cfg, problem, min_time, guess_path, winding);
+  const dd::PhaseTrajectory first = first_iterate(cfg, problem, min_time, args.guess_path, winding);
 
-  if (!quiet) {
+  if (!args.quiet) {
     fmt::print("Spiral solve: {}\n", describe_config(doc));
     fmt::print("  {} -> {}, departure {} TDB, {:.2f} days, {} stages x {} RK8 steps\n",
                spec.departure_body.empty() ? "departure state" : spec.departure_body,
@@ -240,8 +236,8 @@ int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
   const mbh::PortfolioResult pr =
       mbh::run_portfolio(n, concurrent, [&](int i, const std::function<bool()>& cancelled) {
         const auto k = static_cast<std::size_t>(i);
-        std::ostream* table = quiet ? nullptr : (n == 1 ? static_cast<std::ostream*>(&std::cout) : &tables[k]);
-        outcomes[k] = attempt(cfg, entries[k].options, first, output_path, table, &cancelled);
+        std::ostream* table = args.quiet ? nullptr : (n == 1 ? static_cast<std::ostream*>(&std::cout) : &tables[k]);
+        outcomes[k] = attempt(cfg, entries[k].options, first, args.output_path, table, &cancelled);
         return outcomes[k].converged && outcomes[k].verified;
       });
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -253,7 +249,7 @@ int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
       if (outcomes[static_cast<std::size_t>(i)].converged) keep = i;
   if (keep < 0) keep = 0;
   Outcome& o = outcomes[static_cast<std::size_t>(keep)];
-  if (n > 1 && !quiet) fmt::print("{}", tables[static_cast<std::size_t>(keep)].str());
+  if (n > 1 && !args.quiet) fmt::print("{}", tables[static_cast<std::size_t>(keep)].str());
   fmt::print("{}", o.log);
   if (n > 1) {
     fmt::print("portfolio ({:.3f} s):\n", wall);
@@ -286,13 +282,13 @@ int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
   if (min_time)
     fmt::print("minimum time of flight {:.4f} days (arrival {} TDB)\n", j["tof_days"].get<double>(),
                j["arrival"]["epoch"].get<std::string>());
-  sp::write_json_file(output_path, j);
+  sp::write_json_file(args.output_path, j);
   const dd::Summary& sum = o.summary;
   fmt::print("final mass {:.4f} kg, ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), {:.4f} revolutions, {} iterations, "
              "{:.3f} s -> {}\n",
              j["final_mass_kg"].get<double>(), sum.constraint_norm, j["miss_position_km"].get<double>(),
              j["miss_velocity_kms"].get<double>(), j["revolutions"].get<double>(), sum.iterations, sum.total_seconds,
-             output_path);
+             args.output_path);
   if (!o.converged) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return 1;

@@ -6,7 +6,7 @@
 //
 // Terms of the many-revolution problems (x = [t, 6 elements, m], u = [T, alpha, beta]):
 //   - EnergyToFuelTerm: the energy-to-fuel homotopy of the continuation;
-//   - PeriapsisPenaltyTerm / ApoapsisPenaltyTerm: the path inequality constraints
+//   - ApsisPenaltyTerm (periapsis_min, apoapsis_max): the path inequality constraints
 //     r_per >= r_per,min and r_apo <= r_apo,max (eq. 6.3a-b) on the osculating orbit of
 //     the stage's state, with the quadratic penalty L = c g^2 for g > 0 (eq. 6.2).
 // A new term is a class here (or in its own header) and one line where its problem
@@ -196,49 +196,43 @@ template <class T> T smooth_eccentricity(const T& e2) {
 }
 }  // namespace detail
 
-// r_per >= r_min (eq. 6.3a) by L = c g^2 for g = r_min - r_per > 0 (eq. 6.2), r_per = p/(1+e).
+// The apsis bounds of eq. 6.3 on the osculating orbit of the stage's state, by the
+// quadratic penalty L = c g^2 for g > 0 (eq. 6.2):
+//   periapsis_min: g = r_min - r_per (eq. 6.3a), r_per = p / (1 + e);
+//   apoapsis_max:  g = r_apo - r_max (eq. 6.3b), r_apo = p / (1 - e). An open orbit
+//   (e >= 1) has no apoapsis: its cost is +inf, the limit of c g^2 as e -> 1, so the
+//   forward pass rejects an iterate that escapes.
 // Lengths nondimensional (DU); c is the weight of g^2 in the nondimensional cost.
+enum class Apsis { periapsis_min, apoapsis_max };
+
 template <class Model>
-class PeriapsisPenaltyTerm final : public ScalarStageTerm<PeriapsisPenaltyTerm<Model>, kManyRevNx, kManyRevNu> {
+class ApsisPenaltyTerm final : public ScalarStageTerm<ApsisPenaltyTerm<Model>, kManyRevNx, kManyRevNu> {
  public:
-  PeriapsisPenaltyTerm(double mu, double r_min, double weight) : mu_(mu), r_min_(r_min), c_(weight) {}
-  [[nodiscard]] std::string name() const override { return "periapsis_min"; }
-  [[nodiscard]] bool active() const override { return c_ > 0.0; }
-  template <class T>
-  T value(const StageAt&, const std::array<T, kManyRevNx>& x, const std::array<T, kManyRevNu>&) const {
-    T p, e2;
-    detail::osculating_p_e2(static_cast<const Model*>(nullptr), mu_, x, p, e2);
-    const T g = r_min_ - p / (1.0 + detail::smooth_eccentricity(e2));
-    if (!(detail::value_of(g) > 0.0)) return T(0.0);
-    return c_ * (g * g);
+  ApsisPenaltyTerm(Apsis which, double mu, double bound, double weight)
+      : which_(which), mu_(mu), bound_(bound), c_(weight) {}
+  [[nodiscard]] std::string name() const override {
+    return which_ == Apsis::periapsis_min ? "periapsis_min" : "apoapsis_max";
   }
-
- private:
-  double mu_, r_min_, c_;
-};
-
-// r_apo <= r_max (eq. 6.3b) by L = c g^2 for g = r_apo - r_max > 0 (eq. 6.2), r_apo = p/(1-e).
-// An open orbit (e >= 1) has no apoapsis: its cost is +inf, the limit of c g^2 as e -> 1,
-// so the forward pass rejects an iterate that escapes.
-template <class Model>
-class ApoapsisPenaltyTerm final : public ScalarStageTerm<ApoapsisPenaltyTerm<Model>, kManyRevNx, kManyRevNu> {
- public:
-  ApoapsisPenaltyTerm(double mu, double r_max, double weight) : mu_(mu), r_max_(r_max), c_(weight) {}
-  [[nodiscard]] std::string name() const override { return "apoapsis_max"; }
   [[nodiscard]] bool active() const override { return c_ > 0.0; }
   template <class T>
   T value(const StageAt&, const std::array<T, kManyRevNx>& x, const std::array<T, kManyRevNu>&) const {
     T p, e2;
     detail::osculating_p_e2(static_cast<const Model*>(nullptr), mu_, x, p, e2);
     const T e = detail::smooth_eccentricity(e2);
-    if (!(detail::value_of(e) < 1.0)) return T(std::numeric_limits<double>::infinity());
-    const T g = p / (1.0 - e) - r_max_;
+    T g;
+    if (which_ == Apsis::periapsis_min) {
+      g = bound_ - p / (1.0 + e);
+    } else {
+      if (!(detail::value_of(e) < 1.0)) return T(std::numeric_limits<double>::infinity());
+      g = p / (1.0 - e) - bound_;
+    }
     if (!(detail::value_of(g) > 0.0)) return T(0.0);
     return c_ * (g * g);
   }
 
  private:
-  double mu_, r_max_, c_;
+  Apsis which_;
+  double mu_, bound_, c_;
 };
 
 // One of every many-revolution term on each state representation, with settings that
@@ -262,10 +256,10 @@ inline std::vector<NamedManyRevTerm> every_manyrev_stage_term(const geo::MeeSund
     return t;
   });
   both([](const auto& m) -> std::unique_ptr<ManyRevStageTerm> {
-    return std::make_unique<PeriapsisPenaltyTerm<std::decay_t<decltype(m)>>>(m.mu, 2.0, 1.0);
+    return std::make_unique<ApsisPenaltyTerm<std::decay_t<decltype(m)>>>(Apsis::periapsis_min, m.mu, 2.0, 1.0);
   });
   both([](const auto& m) -> std::unique_ptr<ManyRevStageTerm> {
-    return std::make_unique<ApoapsisPenaltyTerm<std::decay_t<decltype(m)>>>(m.mu, 0.1, 1.0);
+    return std::make_unique<ApsisPenaltyTerm<std::decay_t<decltype(m)>>>(Apsis::apoapsis_max, m.mu, 0.1, 1.0);
   });
   return out;
 }
