@@ -766,22 +766,21 @@ void read_boundary(const ConfigReader& b, BoundaryConfig& out, const Epoch& epoc
 
 }  // namespace
 
-void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std::string& source) {
+void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig) {
   ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
   ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
   ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
-  ig.file = read_file_path(g, "file", source);
+  ig.file = read_file_path(g, "file");
   g.reject_unknown();
 }
 
-std::string read_file_path(const ConfigReader& t, std::string_view key, const std::string& source) {
+std::string read_file_path(const ConfigReader& t, std::string_view key) {
   const auto f = t.optional_string(key);
   if (!f) return {};
   if (f->empty()) t.fail(key, "must not be empty");
   std::filesystem::path p(*f);
   // Relative to the file that set it: a base file's own directory for a key it set.
-  const std::string set_in = t.source_of(key) == t.source_name() ? source : t.source_of(key);
-  if (p.is_relative()) p = std::filesystem::path(set_in).parent_path() / p;
+  if (p.is_relative()) p = std::filesystem::path(t.source_of(key)).parent_path() / p;
   std::error_code ec;
   if (!std::filesystem::is_regular_file(p, ec)) t.fail(key, "no such file (looked for '" + p.string() + "')");
   return p.string();
@@ -825,7 +824,7 @@ RendezvousConfig parse_rendezvous_config(const ConfigDocument& doc) {
   }
   if (auto g = root.optional_table("initial_guess")) {
     read_guess_revolutions(*g, c.initial_guess);
-    read_initial_guess(*g, c.initial_guess, c.source);
+    read_initial_guess(*g, c.initial_guess);
   }
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s);
   c.portfolio.entries = builtin_portfolio(c.solver);

@@ -95,12 +95,15 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   };
   setup(cart_);
   setup(mee_);
-  eta_cart_ = cart_;
-  eta_mee_ = mee_;
-  for (auto* pert : {&eta_cart_.perturbations, &eta_mee_.perturbations}) *pert = geo::Perturbations{};
-  eta_cart_.thrust = eta_mee_.thrust = 0.0;
-  if (spec_.state == StateRep::mee) add_stage_terms(eta_mee_);
-  else add_stage_terms(eta_cart_);
+  // The energy term's eta(x) = dt/dtau depends on the state alone (eq. 4.2, 4.18): it
+  // evaluates the model without thrust and perturbations, whose terms it would not use.
+  const auto without_forces = [](auto m) {
+    m.perturbations = geo::Perturbations{};
+    m.thrust = 0.0;
+    return m;
+  };
+  if (spec_.state == StateRep::mee) add_stage_terms(without_forces(mee_));
+  else add_stage_terms(without_forces(cart_));
   p_target_ = units_.length_nd(spec_.target_radius_km);
   r_target_ = p_target_;
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
@@ -445,7 +448,7 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
   if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s);
-  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess, c.source);
+  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
   if (auto h = root.optional_table("continuation")) {
     // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy): a

@@ -19,7 +19,6 @@ namespace {
 constexpr double kJerkMarginDays = 1.0;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-
 bool finite_epoch(const Epoch& e) { return std::isfinite(e.jd1) && std::isfinite(e.jd2); }
 
 // Nondimensional ephemeris state of a body at TU time t and its first two time

@@ -108,7 +108,7 @@ SearchConfig parse_search_config(const ConfigDocument& doc) {
     ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
     ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
     ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
-    ig.file = read_file_path(g, "file", c.source);
+    ig.file = read_file_path(g, "file");
     if (auto e = read_epoch(g, "departure_epoch")) {
       ig.departure_epoch_text = e->first;
       ig.departure = e->second;

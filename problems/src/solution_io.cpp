@@ -137,6 +137,10 @@ json read_json_file(const std::string& path) {
   return parse_json_text(text.str(), path);
 }
 
+bool is_rendezvous_solution(const json& j) {
+  return j.is_object() && j.contains("format") && j["format"] == "spiral-solution";
+}
+
 RendezvousSpec spec_from_json(const json& j, const std::string& src) {
   if (!j.is_object() || j.value("format", "") != "spiral-solution")
     throw SolutionError(src + ": not a Spiral solution file (field 'format' must be \"spiral-solution\")");

@@ -9,16 +9,10 @@
 
 namespace spiral::tool {
 
-namespace {
-bool is_rendezvous_solution(const nlohmann::json& j) {
-  return j.is_object() && j.contains("format") && j["format"] == "spiral-solution";
-}
-}  // namespace
-
 const std::vector<ProblemKind>& problem_kinds() {
   static const std::vector<ProblemKind> kinds{
       {"rendezvous", "heliocentric rendezvous (thesis sec. 3.9), fixed or minimum time", run_solve_rendezvous, 1e-12,
-       is_rendezvous_solution, run_verify_rendezvous},
+       problems::is_rendezvous_solution, run_verify_rendezvous},
       {"manyrev", "many-revolution geocentric transfer (thesis ch. 4)", run_solve_manyrev,
        1e-11,  // as in the thesis (Fig. 4.5)
        problems::is_manyrev_solution, run_verify_manyrev},

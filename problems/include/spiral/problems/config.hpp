@@ -298,16 +298,16 @@ struct RendezvousConfig {
 };
 
 // Readers shared by the problem schemas: [spacecraft]; [initial_guess] (relative
-// `file` resolved against `source`'s directory); an epoch key (a string or a TOML
+// `file` resolved against the directory of the file that set it); an epoch key (a string or a TOML
 // local date/date-time) in time scale `scale`, returned as TDB, its text in `text`.
 void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc);
-void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig, const std::string& source);
+void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig);
 // [initial_guess] revolutions (a non-negative integer) of the rendezvous schema; call
 // before read_initial_guess, which refuses the keys no schema asked for.
 void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig);
 // A path to an existing regular file ("" when the key is absent); relative to the
-// directory of the file that set the key (`source` for the document's own file).
-std::string read_file_path(const ConfigReader& t, std::string_view key, const std::string& source);
+// directory of the file that set the key (ConfigReader::source_of).
+std::string read_file_path(const ConfigReader& t, std::string_view key);
 Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string& scale, std::string* text = nullptr);
 // The same; nullopt when the key is absent.
 std::optional<Epoch> optional_epoch(const ConfigReader& t, std::string_view key, const std::string& scale,

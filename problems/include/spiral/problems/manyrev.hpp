@@ -137,11 +137,6 @@ class ManyRevProblem final : public ddp::Problem {
   geo::Perturbations pert_;
   geo::CartesianSundman cart_;
   geo::MeeSundman mee_;
-  // The same models without thrust and perturbations, for the stage cost's
-  // eta(x) = dt/dtau: eta depends on the state alone (eq. 4.2, 4.18), and
-  // these skip the thrust and perturbation terms the full rhs would compute.
-  geo::CartesianSundman eta_cart_;
-  geo::MeeSundman eta_mee_;
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
   double dtau_ = 0.0;

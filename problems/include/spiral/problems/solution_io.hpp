@@ -67,6 +67,8 @@ void write_json_file(const std::string& path, const nlohmann::json& j);
 nlohmann::json read_json_file(const std::string& path);
 nlohmann::json parse_json_text(std::string_view text, const std::string& source);
 
+// Whether a JSON document is a rendezvous solution (format "spiral-solution").
+bool is_rendezvous_solution(const nlohmann::json& j);
 // The problem a solution file describes.
 RendezvousSpec spec_from_json(const nlohmann::json& j, const std::string& source);
 
