@@ -135,6 +135,11 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
     const Run r = run("verify other.json", dir);
     CHECK(r.code == 2);
     CHECK(r.err.find("other.json") != std::string::npos);
+    // A format that is not even a string is bad input too, not an internal error.
+    std::ofstream(dir / "numeric.json") << "{\"format\": 3}";
+    const Run n = run("verify numeric.json", dir);
+    CHECK(n.code == 2);
+    CHECK(n.err.find("numeric.json: not a Spiral solution file") != std::string::npos);
   }
   fs::remove_all(dir);
 }

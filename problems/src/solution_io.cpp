@@ -142,7 +142,7 @@ bool is_rendezvous_solution(const json& j) {
 }
 
 RendezvousSpec spec_from_json(const json& j, const std::string& src) {
-  if (!j.is_object() || j.value("format", "") != "spiral-solution")
+  if (!is_rendezvous_solution(j))
     throw SolutionError(src + ": not a Spiral solution file (field 'format' must be \"spiral-solution\")");
   RendezvousSpec s;
   const json sc = field<json>(j, "spacecraft", src);
