@@ -60,7 +60,7 @@ target_include_directories(spiral_ddp PUBLIC ddp/include)
 target_link_libraries(spiral_ddp PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX)
 
 # problems/: integrators, dynamics, ephemerides, units, configs, problem builders.
-file(GLOB SPIRAL_PROBLEMS_SRC CONFIGURE_DEPENDS problems/src/*.cpp)
+file(GLOB_RECURSE SPIRAL_PROBLEMS_SRC CONFIGURE_DEPENDS problems/src/*.cpp)
 add_library(spiral_problems ${SPIRAL_PROBLEMS_SRC})
 target_include_directories(spiral_problems PUBLIC problems/include)
 target_link_libraries(spiral_problems PUBLIC spiral_ddp PkgConfig::ERFA PkgConfig::TOMLPP
@@ -133,6 +133,10 @@ if(SPIRAL_TESTS)
   # The plot scripts on synthetic solutions and archives (Debian's python3-matplotlib).
   add_test(NAME plot_selftest COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/plot/selftest.py)
   set_tests_properties(plot_selftest PROPERTIES TIMEOUT 300)
+  # The layers of problems/ (README, "Layout"): no layer includes one above it; and the
+  # check finds an upward include in a synthetic tree.
+  add_test(NAME layers COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/check_layers.py)
+  add_test(NAME layers_self_test COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/check_layers.py --self-test)
   # The robustness benchmark's CI version: the reference cases with the library
   # defaults; fails if one does not converge or does not pass `spiral verify`.
   add_test(NAME robustness_smoke

@@ -6,7 +6,7 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
 
 #include <atomic>
 #include <cstddef>

@@ -4,7 +4,7 @@
 
 #include "spiral_cli.hpp"
 
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <nlohmann/json.hpp>
 

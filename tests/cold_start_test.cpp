@@ -1,6 +1,6 @@
 // Cold starts: the mechanisms that let a rendezvous converge from a coast with
 // the library's defaults (issue: solves that converge on cases nobody tuned).
-//   - coasting stages steer along the primer vector (problems/steering.hpp,
+//   - coasting stages steer along the primer vector (dynamics/steering.hpp,
 //     ddp::Problem::orient_idle_controls);
 //   - the penalty grows when ||psi|| stalls (Options::penalty_growth);
 //   - a case that cannot be met ends as locally infeasible, quickly.
@@ -8,11 +8,11 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/heliocentric.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rk8.hpp>
-#include <spiral/problems/steering.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/dynamics/heliocentric.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/dynamics/rk8.hpp>
+#include <spiral/dynamics/steering.hpp>
 
 #include <cmath>
 #include <numbers>

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <string>
 
-#include "spiral/problems/config.hpp"
-#include "spiral/problems/manyrev.hpp"
+#include "spiral/kinds/rendezvous/config.hpp"
+#include "spiral/kinds/manyrev/manyrev.hpp"
 
 using namespace spiral::problems;
 using Catch::Matchers::Contains;

@@ -10,8 +10,8 @@
 #include <vector>
 
 #include "spiral/ddp/options.hpp"
-#include "spiral/problems/config.hpp"
-#include "spiral/problems/ephemeris.hpp"
+#include "spiral/kinds/rendezvous/config.hpp"
+#include "spiral/astro/ephemeris.hpp"
 
 using namespace spiral::problems;
 using Catch::Matchers::Contains;

@@ -7,9 +7,9 @@
 #include "problem_fd.hpp"
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <random>
 

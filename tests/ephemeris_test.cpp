@@ -1,6 +1,6 @@
 // Tests of epochs, time scales and the ERFA-based ephemeris (problems/src/ephemeris.cpp).
 // Reference states are those of /work/shared/REFERENCE.md (JPL DE, ecliptic J2000).
-#include "spiral/problems/ephemeris.hpp"
+#include "spiral/astro/ephemeris.hpp"
 
 #include <catch2/catch.hpp>
 #include <erfa.h>

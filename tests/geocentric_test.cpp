@@ -33,8 +33,9 @@
 #include <type_traits>
 #include <vector>
 
-#include <spiral/problems/geocentric.hpp>
-#include <spiral/problems/rk8.hpp>
+#include <spiral/dynamics/geocentric.hpp>
+#include <spiral/kinds/manyrev/geo_target.hpp>
+#include <spiral/dynamics/rk8.hpp>
 
 using namespace spiral::problems;
 using namespace spiral::problems::geo;

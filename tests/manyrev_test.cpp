@@ -7,9 +7,9 @@
 #include "spiral_cli.hpp"
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/search_config.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/rendezvous/search_config.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <filesystem>
 #include <fstream>

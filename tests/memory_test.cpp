@@ -3,9 +3,9 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
 
 #include <cstdlib>
 #include <string>

@@ -3,7 +3,7 @@
 // z = [x, p] (eq. 3.20), for finite differences.
 #pragma once
 
-#include <spiral/problems/rk8.hpp>
+#include <spiral/dynamics/rk8.hpp>
 
 #include <Eigen/Core>
 #include <array>

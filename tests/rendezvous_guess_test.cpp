@@ -1,4 +1,4 @@
-// The multi-revolution first iterate of a rendezvous (rendezvous_guess.hpp) on the
+// The multi-revolution first iterate of a rendezvous (kinds/rendezvous/guess.hpp) on the
 // geometry of pykep's TOPS problems, the swept-angle count it rests on, and the shipped
 // TOPS configs against their MEE source (geo::mee_to_cartesian, eq. 2.22).
 #include <catch2/catch.hpp>
@@ -6,10 +6,10 @@
 #include "spiral_cli.hpp"
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/rendezvous_guess.hpp>
-#include <spiral/problems/solution_io.hpp>
-#include <spiral/problems/geocentric.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/kinds/rendezvous/guess.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
+#include <spiral/dynamics/geocentric.hpp>
 
 #include <cmath>
 #include <filesystem>

@@ -4,9 +4,9 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
 
 #include <cstdio>
 

@@ -4,9 +4,9 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
-#include <spiral/problems/search_config.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
+#include <spiral/kinds/rendezvous/search_config.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 #include <spiral/search/hop.hpp>
 
 #include <nlohmann/json.hpp>

@@ -8,9 +8,9 @@
 #include "spiral_cli.hpp"
 
 #include <spiral/archive/archive.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/search_config.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/kinds/rendezvous/search_config.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <nlohmann/json.hpp>
 

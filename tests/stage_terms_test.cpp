@@ -8,9 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "spiral/problems/geocentric.hpp"
-#include "spiral/problems/manyrev.hpp"
-#include "spiral/problems/stage_terms.hpp"
+#include "spiral/dynamics/geocentric.hpp"
+#include "spiral/kinds/manyrev/manyrev.hpp"
+#include "spiral/phase/stage_terms.hpp"
 
 using namespace spiral::problems;
 using namespace spiral::problems::geo;

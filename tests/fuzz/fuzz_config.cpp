@@ -13,14 +13,14 @@
 //
 // Build and run: README.md, "Sanitizers and fuzzing".
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
-#include <spiral/problems/search_config.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
+#include <spiral/kinds/rendezvous/search_config.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <cstdint>
 #include <cstdio>

@@ -13,12 +13,12 @@
 //
 // Build and run: README.md, "Sanitizers and fuzzing".
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <nlohmann/json.hpp>
 

@@ -24,7 +24,7 @@
 #include <omp.h>
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/manyrev.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
 
 #include <algorithm>
 #include <chrono>

@@ -2,8 +2,8 @@
 // coast guess, one OpenMP thread, median of repeated runs. Prints one line
 // per run and the median. Usage: bench_solve [CONFIG] [REPEATS] [THREADS]
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
 
 #include <algorithm>
 #include <chrono>

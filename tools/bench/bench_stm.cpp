@@ -10,9 +10,9 @@
 #include <cstdlib>
 #include <vector>
 
-#include <spiral/problems/heliocentric.hpp>
-#include <spiral/problems/rk8.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/dynamics/heliocentric.hpp>
+#include <spiral/dynamics/rk8.hpp>
+#include <spiral/astro/units.hpp>
 
 using namespace spiral::problems;
 

@@ -4,8 +4,8 @@
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>

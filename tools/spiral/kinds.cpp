@@ -4,8 +4,8 @@
 #include "manyrev_cmd.hpp"
 #include "rendezvous_cmd.hpp"
 
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 namespace spiral::tool {
 

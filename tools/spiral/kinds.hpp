@@ -3,7 +3,7 @@
 // command file (solve and verify) plus one line in kinds.cpp.
 #pragma once
 
-#include <spiral/problems/config.hpp>
+#include <spiral/io/config.hpp>
 
 #include <nlohmann/json.hpp>
 

@@ -12,10 +12,10 @@
 
 #include <spiral/archive/archive.hpp>
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <CLI/CLI.hpp>
 #include <fmt/core.h>

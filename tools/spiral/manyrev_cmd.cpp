@@ -1,9 +1,9 @@
 #include "manyrev_cmd.hpp"
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/manyrev.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <fmt/core.h>
 

@@ -13,12 +13,12 @@
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/mbh/portfolio.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rendezvous_guess.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/guess.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <fmt/core.h>
 #include <omp.h>

@@ -37,12 +37,12 @@
 #include <spiral/archive/queue.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/mbh/mbh.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/memory.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
-#include <spiral/problems/search_config.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
+#include <spiral/kinds/rendezvous/search_config.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 #include <spiral/search/hop.hpp>
 
 #include <fmt/core.h>

@@ -2,8 +2,8 @@
 #include "spiral/search/hop.hpp"
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/solution_io.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <fmt/core.h>
 

@@ -7,7 +7,7 @@
 // feasibility tolerance, every value is finite, the time of flight lies in
 // [tof_min, tof_max], and an independent re-propagation (problems::verify_solution,
 // adaptive RK8(7) at rtol 1e-12) of the equivalent fixed-date solution misses the target
-// by less than kVerifyMaxPositionKm and kVerifyMaxVelocityMms (solution_io.hpp), the
+// by less than kVerifyMaxPositionKm and kVerifyMaxVelocityMms (kinds/rendezvous/solution.hpp), the
 // limits of `spiral verify`. The DDP box bounds t0 and tf separately: a solve that ends
 // with a time of flight outside the window is solved again from there in a box of at most
 // +/- 1 day around its t0 whose every point has an admissible time of flight.
@@ -18,7 +18,7 @@
 #include <spiral/ddp/problem.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/mbh/mbh.hpp>
-#include <spiral/problems/rendezvous_tv.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
 
 #include <nlohmann/json.hpp>
 

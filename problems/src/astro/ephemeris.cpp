@@ -20,7 +20,7 @@
 // the derivative, 2.5 m/s for eraPlan94's velocity; eraPlan94's documented Mars velocity
 // RMS error is 2 m/s.) eraEpv00's velocity is the derivative of its position to 1e-8, so
 // Earth and EMB keep it and only a is differenced.
-#include "spiral/problems/ephemeris.hpp"
+#include "spiral/astro/ephemeris.hpp"
 
 #include <erfa.h>
 

@@ -8,9 +8,9 @@
 #pragma once
 
 #include "spiral/ddp/options.hpp"
-#include "spiral/problems/config.hpp"
-#include "spiral/problems/ephemeris.hpp"
-#include "spiral/problems/rendezvous_tv.hpp"
+#include "spiral/io/config.hpp"
+#include "spiral/astro/ephemeris.hpp"
+#include "spiral/kinds/rendezvous/rendezvous_tv.hpp"
 
 #include <cstdint>
 #include <optional>

@@ -7,8 +7,9 @@
 #include <cmath>
 #include <type_traits>
 
-#include <spiral/problems/dual2.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/dynamics/dual2.hpp>
+#include <spiral/dynamics/rsw_thrust.hpp>
+#include <spiral/astro/units.hpp>
 
 namespace spiral::problems {
 
@@ -36,9 +37,7 @@ struct HeliocentricThrust {
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/,
            std::array<T, nx>& dx) const {
-    using std::cos;
     using std::pow;
-    using std::sin;
     using std::sqrt;
     const T& rx = x[0];
     const T& ry = x[1];
@@ -50,13 +49,10 @@ struct HeliocentricThrust {
     const T& u = p[0];
 
     const T r2 = rx * rx + ry * ry + rz * rz;
-    // RSW frame (eq. 2.10): r_hat = r/r, w_hat = h/|h|, s_hat = w_hat x r_hat
-    // = (h x r)/(|h| r) because h is normal to r. Undefined for rectilinear
-    // motion (h = 0), which low-thrust transfers never approach.
-    const T hx = ry * vz - rz * vy;
-    const T hy = rz * vx - rx * vz;
-    const T hz = rx * vy - ry * vx;
-    const T h2 = hx * hx + hy * hy + hz * hz;
+    // RSW frame (eq. 2.10) from h = r x v (rsw_thrust.hpp).
+    std::array<T, 3> h, s;
+    angular_momentum(rx, ry, rz, vx, vy, vz, h);
+    const T h2 = h[0] * h[0] + h[1] * h[1] + h[2] * h[2];
     // 1/r, 1/r^3, 1/|h|. For jets one chain-rule step each (pow) is cheaper
     // than sqrt, reciprocal and products.
     const auto inv_pow = [](const T& a, double e) -> T {
@@ -68,25 +64,18 @@ struct HeliocentricThrust {
     const T ir = inv_pow(r2, -0.5);
     const T ir3 = inv_pow(r2, -1.5);
     const T ih = inv_pow(h2, -0.5);
-    // Thrust acceleration (T/m) [u_r u_s u_w] in RSW (eq. 2.11), eq. 2.3.
-    const T k = (thrust * u) / m;
-    const T sa = sin(p[1]), ca = cos(p[1]);
-    const T sb = sin(p[2]), cb = cos(p[2]);
-    const T kcb = k * cb;
+    // Thrust acceleration (T/m) [u_r u_s u_w] in RSW (eq. 2.11), eq. 2.3, as
     // a = c_r r + c_s (h x r) + c_w h, with gravity -mu/r^3 folded into c_r.
-    const T c_r = (kcb * sa) * ir - mu * ir3;
-    const T c_s = (kcb * ca) * (ih * ir);
-    const T c_w = (k * sb) * ih;
-    const T sx = hy * rz - hz * ry;
-    const T sy = hz * rx - hx * rz;
-    const T sz = hx * ry - hy * rx;
+    const RswCartesianCoefficients<T> c = rsw_thrust_cartesian(T((thrust * u) / m), p[1], p[2], ir, ih);
+    const T c_r = c.r - mu * ir3;
+    along_track(h, rx, ry, rz, s);
 
     dx[0] = vx;
     dx[1] = vy;
     dx[2] = vz;
-    dx[3] = c_r * rx + c_s * sx + c_w * hx;
-    dx[4] = c_r * ry + c_s * sy + c_w * hy;
-    dx[5] = c_r * rz + c_s * sz + c_w * hz;
+    dx[3] = c_r * rx + c.s * s[0] + c.w * h[0];
+    dx[4] = c_r * ry + c.s * s[1] + c.w * h[1];
+    dx[5] = c_r * rz + c.s * s[2] + c.w * h[2];
     dx[6] = (-thrust / exhaust_velocity) * u;  // eq. 2.6, mass decreasing
   }
 };

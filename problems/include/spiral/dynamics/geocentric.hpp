@@ -6,9 +6,9 @@
 // verification with rk87_adaptive. Perturbations: zonal harmonics J2 (eq.
 // 4.14c), J3, J4 and the Moon as a third body on a two-body orbit (eq. 4.14d,
 // Table 4.2). Thrust: constant-power model T_a = T_max with throttle T in
-// [0, 1] and RSW angles (eq. 2.11, 4.14b, 4.22). Conversions between
-// classical elements, MEE and Cartesian states, and the GEO terminal
-// constraints of eq. 4.16b / 4.26a with their Jacobians and Hessians.
+// [0, 1] and RSW angles (eq. 2.11, 4.14b, 4.22; rsw_thrust.hpp). The element
+// conversions are in astro/elements.hpp, the GEO terminal constraints of eq.
+// 4.16b / 4.26a in kinds/manyrev/geo_target.hpp.
 //
 // Everything is nondimensional; the caller picks the units (thesis_units_4_27
 // builds the DU/TU/FU/MU of eq. 4.27). All models follow the concept of
@@ -47,8 +47,11 @@
 #include <type_traits>
 #include <utility>
 
-#include <spiral/problems/dual2.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/astro/elements.hpp>
+#include <spiral/astro/units.hpp>
+#include <spiral/dynamics/dual2.hpp>
+#include <spiral/dynamics/rsw_thrust.hpp>
+#include <spiral/dynamics/scalar.hpp>
 // rk8.hpp (the integrators and jet::SymJet2) is deliberately not included:
 // nothing here needs it, and including it before heliocentric.hpp makes
 // TimeScaledStage's `using ad::value; value(x)` ambiguous for SymJet2
@@ -56,8 +59,16 @@
 
 namespace spiral::problems::geo {
 
-inline constexpr double kPi = std::numbers::pi;
-inline constexpr double kDeg = kPi / 180.0;
+namespace detail {
+using scalar::HasChain;
+using scalar::is_double_v;
+using scalar::pow_d;
+using scalar::rpow;
+using scalar::sincos;
+using scalar::sq;
+using scalar::time_function;
+using scalar::val;
+}  // namespace detail
 
 // Table 4.1 constants (km, km^3/s^2).
 inline constexpr double kMuEarth_km3_s2 = 398600.44;
@@ -74,117 +85,6 @@ inline Units thesis_units_4_27(double thrust_newtons, double du_km = 42164.0,
 
 // Sundman transformation dt = eta dtau (eq. 4.2a-c, 4.18a-c).
 enum class Anomaly { true_anomaly, eccentric, mean };
-
-// ---------------------------------------------------------------------------
-// Scalar helpers for double / Dual2 / SymJet2.
-namespace detail {
-
-template <class T>
-inline constexpr bool is_double_v = std::is_same_v<T, double>;
-
-template <class T>
-concept HasChain = requires(const T& a) {
-  { T::chain(a, 0.0, 0.0, 0.0) } -> std::convertible_to<T>;
-};
-
-// Value of a scalar without relying on unqualified `value` lookup (the
-// ad::value overload for SymJet2 in rk8.hpp and jet::value found by ADL
-// would be ambiguous after `using ad::value`).
-template <class T>
-inline double val(const T& a) {
-  if constexpr (is_double_v<T>)
-    return a;
-  else if constexpr (requires { a.val(); })
-    return a.val();
-  else if constexpr (requires { a.v; })
-    return a.v;
-  else {
-    using ad::value;
-    return value(a);
-  }
-}
-
-// x^e for x > 0 and the exponents used here, by sqrt and products (the
-// branches fold at compile time after inlining); std::pow otherwise.
-inline double pow_d(double x, double e) {
-  if (e == 1.0) return x;
-  if (e == -1.0) return 1.0 / x;
-  if (e == 2.0) return x * x;
-  if (e == 0.5) return std::sqrt(x);
-  if (e == -0.5) return 1.0 / std::sqrt(x);
-  if (e == 1.5) return x * std::sqrt(x);
-  if (e == -1.5) return 1.0 / (x * std::sqrt(x));
-  if (e == -2.0) return 1.0 / (x * x);
-  if (e == -2.5) return 1.0 / (x * x * std::sqrt(x));
-  if (e == -3.5) return 1.0 / (x * x * x * std::sqrt(x));
-  if (e == -4.0) { const double i2 = 1.0 / (x * x); return i2 * i2; }
-  if (e == -5.0) { const double i = 1.0 / x, i2 = i * i; return i2 * i2 * i; }
-  if (e == -6.0) { const double i = 1.0 / x, i3 = i * i * i; return i3 * i3; }
-  return std::pow(x, e);
-}
-
-// a^e (a > 0): one chain step for jets.
-template <class T>
-inline T rpow(const T& a, double e) {
-  if constexpr (is_double_v<T>) {
-    return pow_d(a, e);
-  } else if constexpr (HasChain<T>) {
-    const double x = val(a), f = pow_d(x, e), ix = 1.0 / x;
-    return T::chain(a, f, e * f * ix, e * (e - 1.0) * f * ix * ix);
-  } else {
-    using std::pow;
-    return pow(a, e);
-  }
-}
-
-// a^2 as one chain step (half a product), valid at a = 0.
-template <class T>
-inline T sq(const T& a) {
-  if constexpr (is_double_v<T>) {
-    return a * a;
-  } else if constexpr (HasChain<T>) {
-    const double x = val(a);
-    return T::chain(a, x * x, 2.0 * x, 2.0);
-  } else {
-    return a * a;
-  }
-}
-
-// sin and cos of one argument: two libm calls for both jets.
-template <class T>
-inline void sincos(const T& a, T& s, T& c) {
-  if constexpr (is_double_v<T>) {
-    s = std::sin(a);
-    c = std::cos(a);
-  } else if constexpr (HasChain<T>) {
-    const double x = val(a), sx = std::sin(x), cx = std::cos(x);
-    s = T::chain(a, sx, cx, -sx);
-    c = T::chain(a, cx, -sx, -cx);
-  } else {
-    using std::cos;
-    using std::sin;
-    s = sin(a);
-    c = cos(a);
-  }
-}
-
-// F(t) for a function known by its value and first two derivatives at
-// value(t): F(value(t) + d) = f0 + f1 d + f2 d^2/2 + O(d^3) with d = t -
-// value(t) a jet of value 0, so value, gradient and Hessian of F(t) are
-// exact. For jets this expansion is one chain step (identical result).
-template <class T>
-inline T time_function(const T& t, double f0, double f1, double f2) {
-  if constexpr (is_double_v<T>) {
-    return T(f0);
-  } else if constexpr (HasChain<T>) {
-    return T::chain(t, f0, f1, f2);
-  } else {
-    const T d = t - val(t);
-    return f0 + f1 * d + (0.5 * f2) * (d * d);
-  }
-}
-
-}  // namespace detail
 
 // ---------------------------------------------------------------------------
 // The Moon on a geocentric two-body (Kepler) orbit, Table 4.2, eq. 4.15.
@@ -469,25 +369,18 @@ inline void cartesian_acceleration(double mu, double thrust, const Perturbations
   T cz(0.0);
   if (P.zonal()) zonal_cartesian(P, mu, r2, rz, ir, cr, cz);
   if (thrust != 0.0 || need_ih) {
-    const T hx = ry * vz - rz * vy;
-    const T hy = rz * vx - rx * vz;
-    const T hz = rx * vy - ry * vx;
-    ih = rpow(sq(hx) + sq(hy) + sq(hz), -0.5);
+    std::array<T, 3> h;
+    angular_momentum(rx, ry, rz, vx, vy, vz, h);
+    ih = rpow(sq(h[0]) + sq(h[1]) + sq(h[2]), -0.5);
     if (thrust != 0.0) {
-      const T k = (thrust * thr) / m;  // T_a T / m, T_a = T_max (eq. 4.14b)
-      T sa, ca, sb, cb;
-      sincos(alpha, sa, ca);
-      sincos(beta, sb, cb);
-      const T kcb = k * cb;
-      cr += (kcb * sa) * ir;                // u_r r_hat = (u_r / r) r
-      const T cs = (kcb * ca) * (ih * ir);  // u_s s_hat = u_s (h x r)/(|h| r)
-      const T cw = (k * sb) * ih;           // u_w w_hat = u_w h/|h|
-      const T sx = hy * rz - hz * ry;
-      const T sy = hz * rx - hx * rz;
-      const T sz = hx * ry - hy * rx;
-      acc[0] = cr * rx + cs * sx + cw * hx;
-      acc[1] = cr * ry + cs * sy + cw * hy;
-      acc[2] = cr * rz + cs * sz + cw * hz + cz;
+      // T_a T / m, T_a = T_max (eq. 4.14b), in RSW (rsw_thrust.hpp).
+      const RswCartesianCoefficients<T> c = rsw_thrust_cartesian(T((thrust * thr) / m), alpha, beta, ir, ih);
+      cr += c.r;
+      std::array<T, 3> s;
+      along_track(h, rx, ry, rz, s);
+      acc[0] = cr * rx + c.s * s[0] + c.w * h[0];
+      acc[1] = cr * ry + c.s * s[1] + c.w * h[1];
+      acc[2] = cr * rz + c.s * s[2] + c.w * h[2] + cz;
     } else {
       acc[0] = cr * rx;
       acc[1] = cr * ry;
@@ -679,14 +572,10 @@ struct MeeSundman {
     // RSW accelerations: thrust (eq. 2.11, A.1) ...
     T Dr, Ds, Dw;
     if (thrust != 0.0) {
-      const T kt = (thrust * u[0]) / m;
-      T sa, ca, sb, cb;
-      detail::sincos(u[1], sa, ca);
-      detail::sincos(u[2], sb, cb);
-      const T kcb = kt * cb;
-      Dr = kcb * sa;
-      Ds = kcb * ca;
-      Dw = kt * sb;
+      const RswComponents<T> d = rsw_thrust(T((thrust * u[0]) / m), u[1], u[2]);
+      Dr = d.r;
+      Ds = d.s;
+      Dw = d.w;
     } else {
       Dr = T(0.0);
       Ds = T(0.0);
@@ -735,191 +624,5 @@ struct MeeSundman {
     dx[7] = eta * ((-thrust / exhaust_velocity) * u[0]);       // eq. 4.22
   }
 };
-
-// ---------------------------------------------------------------------------
-// Element conversions (double). MEE vector [p, f, g, h, k, L]; angles in
-// radians. The MEE are singular at i = 180 deg only (retrograde equatorial
-// orbits; h, k -> infinity), the classical elements at e = 0 and i = 0.
-using Vec3 = Eigen::Vector3d;
-using Mee = Eigen::Matrix<double, 6, 1>;
-using State8 = Eigen::Matrix<double, 8, 1>;
-
-struct Classical {
-  double a = 1.0, e = 0.0, i = 0.0, raan = 0.0, argp = 0.0, nu = 0.0;
-};
-
-// Eq. 2.14a-f.
-inline Mee classical_to_mee(double a, double e, double i, double raan, double argp, double nu) {
-  const double ti = std::tan(0.5 * i);
-  Mee m;
-  m << a * (1.0 - e * e), e * std::cos(argp + raan), e * std::sin(argp + raan),
-      ti * std::cos(raan), ti * std::sin(raan), raan + argp + nu;
-  return m;
-}
-inline Mee classical_to_mee(const Classical& c) {
-  return classical_to_mee(c.a, c.e, c.i, c.raan, c.argp, c.nu);
-}
-
-// Eq. 2.22a-b.
-inline void mee_to_cartesian(const Mee& x, double mu, Vec3& r, Vec3& v) {
-  const double p = x[0], f = x[1], g = x[2], h = x[3], k = x[4], L = x[5];
-  const double cL = std::cos(L), sL = std::sin(L);
-  const double q = 1.0 + f * cL + g * sL, rr = p / q;
-  const double al2 = h * h - k * k, s2 = 1.0 + h * h + k * k, hk2 = 2.0 * h * k;
-  const double sm = std::sqrt(mu / p) / s2;
-  r << rr / s2 * ((1.0 + al2) * cL + hk2 * sL), rr / s2 * ((1.0 - al2) * sL + hk2 * cL),
-      2.0 * rr / s2 * (h * sL - k * cL);
-  v << -sm * ((1.0 + al2) * (sL + g) - hk2 * (cL + f)),
-      -sm * ((al2 - 1.0) * (cL + f) + hk2 * (sL + g)),
-      2.0 * sm * (h * (cL + f) + k * (sL + g));
-}
-
-// Inverse of eq. 2.22 (prograde MEE): h_vec = r x v, p = |h|^2/mu, w_hat =
-// h_vec/|h| = [2k, -2h, 1 - h^2 - k^2]/s^2 gives k = w_x/(1 + w_z), h =
-// -w_y/(1 + w_z) (singular at i = 180 deg, w_z = -1); f, g are the
-// eccentricity vector's components on f_hat, g_hat, and L = atan2(r.g_hat,
-// r.f_hat), returned in (-pi, pi].
-inline Mee cartesian_to_mee(const Vec3& r, const Vec3& v, double mu) {
-  const Vec3 hv = r.cross(v);
-  const double hn = hv.norm();
-  const Vec3 w = hv / hn;
-  const double den = 1.0 + w.z();
-  if (!(den > 0.0)) throw std::domain_error("cartesian_to_mee: inclination 180 deg");
-  const double k = w.x() / den, h = -w.y() / den;
-  const double s2 = 1.0 + h * h + k * k;
-  const Vec3 fh = Vec3(1.0 - k * k + h * h, 2.0 * h * k, -2.0 * k) / s2;
-  const Vec3 gh = Vec3(2.0 * h * k, 1.0 + k * k - h * h, 2.0 * h) / s2;
-  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
-  Mee m;
-  m << hn * hn / mu, ev.dot(fh), ev.dot(gh), h, k, std::atan2(r.dot(gh), r.dot(fh));
-  return m;
-}
-
-// Angles in [0, 2 pi) except i in [0, pi]. Undefined node for i = 0 and
-// periapsis for e = 0 (atan2 of zeros).
-inline Classical cartesian_to_classical(const Vec3& r, const Vec3& v, double mu) {
-  const auto wrap = [](double a) { const double w = std::fmod(a, 2.0 * kPi); return w < 0.0 ? w + 2.0 * kPi : w; };
-  const Vec3 hv = r.cross(v);
-  const Vec3 w = hv.normalized();
-  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
-  const Vec3 nv(-hv.y(), hv.x(), 0.0);  // z x h: ascending node direction
-  Classical c;
-  c.a = 1.0 / (2.0 / r.norm() - v.squaredNorm() / mu);
-  c.e = ev.norm();
-  c.i = std::acos(std::clamp(w.z(), -1.0, 1.0));
-  c.raan = wrap(std::atan2(nv.y(), nv.x()));
-  c.argp = wrap(std::atan2(nv.cross(ev).dot(w), nv.dot(ev)));
-  c.nu = wrap(std::atan2(ev.cross(r).dot(w), ev.dot(r)));
-  return c;
-}
-
-inline Classical mee_to_classical(const Mee& x) {
-  const auto wrap = [](double a) { const double w = std::fmod(a, 2.0 * kPi); return w < 0.0 ? w + 2.0 * kPi : w; };
-  Classical c;
-  c.e = std::hypot(x[1], x[2]);
-  c.a = x[0] / (1.0 - c.e * c.e);
-  c.i = 2.0 * std::atan(std::hypot(x[3], x[4]));
-  c.raan = wrap(std::atan2(x[4], x[3]));
-  const double lp = std::atan2(x[2], x[1]);  // longitude of periapsis
-  c.argp = wrap(lp - c.raan);
-  c.nu = wrap(x[5] - lp);
-  return c;
-}
-
-inline void classical_to_cartesian(const Classical& c, double mu, Vec3& r, Vec3& v) {
-  mee_to_cartesian(classical_to_mee(c), mu, r, v);
-}
-
-// RSW basis Q = [r_hat s_hat w_hat] (eq. 2.10, 2.20): from r, v, and in
-// closed form from the MEE (the formulas MeeSundman uses).
-inline Eigen::Matrix3d rsw_basis(const Vec3& r, const Vec3& v) {
-  Eigen::Matrix3d Q;
-  const Vec3 hv = r.cross(v);
-  Q.col(0) = r.normalized();
-  Q.col(2) = hv.normalized();
-  Q.col(1) = hv.cross(r).normalized();
-  return Q;
-}
-inline Eigen::Matrix3d rsw_basis_mee(const Mee& x) {
-  const double h = x[3], k = x[4], cL = std::cos(x[5]), sL = std::sin(x[5]);
-  const double s2 = 1.0 + h * h + k * k;
-  const Vec3 fh = Vec3(1.0 - k * k + h * h, 2.0 * h * k, -2.0 * k) / s2;
-  const Vec3 gh = Vec3(2.0 * h * k, 1.0 + k * k - h * h, 2.0 * h) / s2;
-  Eigen::Matrix3d Q;
-  Q.col(0) = cL * fh + sL * gh;
-  Q.col(1) = cL * gh - sL * fh;
-  Q.col(2) = Vec3(2.0 * k, -2.0 * h, 1.0 - h * h - k * k) / s2;
-  return Q;
-}
-
-// Model states: [t, r, v, m] <-> [t, p, f, g, h, k, L, m].
-inline State8 mee_state_to_cartesian(const State8& x, double mu) {
-  Vec3 r, v;
-  mee_to_cartesian(Mee(x.segment<6>(1)), mu, r, v);
-  State8 y;
-  y << x[0], r, v, x[7];
-  return y;
-}
-inline State8 cartesian_state_to_mee(const State8& x, double mu) {
-  State8 y;
-  y << x[0], cartesian_to_mee(x.segment<3>(1), x.segment<3>(4), mu), x[7];
-  return y;
-}
-
-// Plot helpers: periapsis and apoapsis radii, inclination.
-struct ApsisRadii {
-  double periapsis = 0.0, apoapsis = 0.0;  // apoapsis = inf for e >= 1
-};
-inline ApsisRadii apsis_radii_mee(const Mee& x) {
-  const double e = std::hypot(x[1], x[2]);
-  return {x[0] / (1.0 + e), e < 1.0 ? x[0] / (1.0 - e) : std::numeric_limits<double>::infinity()};
-}
-inline ApsisRadii apsis_radii(const Vec3& r, const Vec3& v, double mu) {
-  const Vec3 hv = r.cross(v);
-  const double e = (v.cross(hv) / mu - r / r.norm()).norm(), p = hv.squaredNorm() / mu;
-  return {p / (1.0 + e), e < 1.0 ? p / (1.0 - e) : std::numeric_limits<double>::infinity()};
-}
-inline double inclination_mee(const Mee& x) { return 2.0 * std::atan(std::hypot(x[3], x[4])); }
-inline double inclination(const Vec3& r, const Vec3& v) {
-  const Vec3 hv = r.cross(v);
-  return std::acos(std::clamp(hv.z() / hv.norm(), -1.0, 1.0));
-}
-
-// ---------------------------------------------------------------------------
-// GEO terminal constraints with value, Jacobian and Hessians with respect to
-// the 8-element model state.
-using Constraint5 = Eigen::Matrix<double, 5, 1>;
-using ConstraintJac = Eigen::Matrix<double, 5, 8>;
-using ConstraintHess = std::array<Eigen::Matrix<double, 8, 8>, 5>;
-
-// Eq. 4.26a (MEE): psi = [p - p_target, f, g, h, k]; linear.
-inline void geo_constraints_mee(const State8& x, double p_target, Constraint5& psi,
-                                ConstraintJac& J, ConstraintHess& H) {
-  psi << x[1] - p_target, x[2], x[3], x[4], x[5];
-  J.setZero();
-  for (int i = 0; i < 5; ++i) J(i, 1 + i) = 1.0;
-  for (auto& Hi : H) Hi.setZero();
-}
-
-// Eq. 4.16b / 4.26a (Cartesian): psi = [|r| - r_t, |v| - v_t, r.v, z, vz].
-inline void geo_constraints_cartesian(const State8& x, double r_target, double v_target,
-                                      Constraint5& psi, ConstraintJac& J, ConstraintHess& H) {
-  const Vec3 r = x.segment<3>(1), v = x.segment<3>(4);
-  const double rn = r.norm(), vn = v.norm();
-  psi << rn - r_target, vn - v_target, r.dot(v), r.z(), v.z();
-  J.setZero();
-  for (auto& Hi : H) Hi.setZero();
-  const Vec3 rh = r / rn, vh = v / vn;
-  J.block<1, 3>(0, 1) = rh.transpose();
-  J.block<1, 3>(1, 4) = vh.transpose();
-  J.block<1, 3>(2, 1) = v.transpose();
-  J.block<1, 3>(2, 4) = r.transpose();
-  J(3, 3) = 1.0;
-  J(4, 6) = 1.0;
-  H[0].block<3, 3>(1, 1) = (Eigen::Matrix3d::Identity() - rh * rh.transpose()) / rn;
-  H[1].block<3, 3>(4, 4) = (Eigen::Matrix3d::Identity() - vh * vh.transpose()) / vn;
-  H[2].block<3, 3>(1, 4).setIdentity();
-  H[2].block<3, 3>(4, 1).setIdentity();
-}
 
 }  // namespace spiral::problems::geo

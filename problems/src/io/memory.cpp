@@ -1,6 +1,6 @@
-#include "spiral/problems/memory.hpp"
+#include "spiral/io/memory.hpp"
 
-#include "spiral/problems/config.hpp"
+#include "spiral/io/config.hpp"
 
 #include <spiral/ddp/solver.hpp>
 

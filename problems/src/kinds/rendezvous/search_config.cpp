@@ -1,5 +1,5 @@
 // TOML schema of a basin-hopping search over departure and arrival dates.
-#include "spiral/problems/search_config.hpp"
+#include "spiral/kinds/rendezvous/search_config.hpp"
 
 #include <algorithm>
 #include <cctype>

@@ -10,10 +10,11 @@
 #pragma once
 
 #include <spiral/ddp/problem.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/heliocentric.hpp>
-#include <spiral/problems/rendezvous.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/dynamics/heliocentric.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
+#include <spiral/phase/integrated_phase.hpp>
+#include <spiral/astro/units.hpp>
 
 namespace spiral::problems {
 
@@ -42,7 +43,9 @@ struct VariableTimeSpec {
 // both boundaries follow their bodies' ephemerides.
 VariableTimeSpec make_min_time_spec(const RendezvousConfig& cfg);
 
-class VariableTimeRendezvousProblem final : public ddp::Problem {
+// Its stages are TimeScaledStage<HeliocentricThrust> (inputs [u, t0, tf]) with RSW
+// spherical controls on an IntegratedPhase of unit spacing (stage k is s in [k, k+1]).
+class VariableTimeRendezvousProblem final : public IntegratedPhase {
  public:
   static constexpr int nx = 7, nu = 3, nw = 2, nc = 6;
   explicit VariableTimeRendezvousProblem(const VariableTimeSpec& spec);
@@ -56,17 +59,9 @@ class VariableTimeRendezvousProblem final : public ddp::Problem {
   int num_phases() const override { return 1; }
   ddp::PhaseDims dims(int) const override { return {nx, nu, nw, nc, spec_.stages}; }
   void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
-  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                  Eigen::Ref<ddp::VectorXd> x_next) const override;
-  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                              ddp::TransitionOut& out) const override;
   void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
-  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
   void parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
-  // Coasting stages steer along the primer vector (steering.hpp).
-  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
-                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override;
 
   // The equivalent fixed-date problem at dates w (for JSON output and `spiral verify`).
   [[nodiscard]] RendezvousSpec fixed_spec(const ddp::VectorXd& w) const;

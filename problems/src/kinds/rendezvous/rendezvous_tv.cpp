@@ -1,7 +1,7 @@
 // Variable-date heliocentric rendezvous (thesis sec. 3.9.1, eq. 3.47-3.50).
-#include <spiral/problems/rendezvous_tv.hpp>
-#include <spiral/problems/steering.hpp>
-#include <spiral/problems/rk8.hpp>
+#include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
+#include <spiral/dynamics/steering.hpp>
+#include <spiral/dynamics/rk8.hpp>
 
 #include <cmath>
 #include <limits>
@@ -17,7 +17,6 @@ namespace {
 // differences reach 3 steps, and eraPlan94 still computes, with a warning status,
 // just outside its millennium). Windows keep this margin from the ephemeris' ends.
 constexpr double kJerkMarginDays = 1.0;
-constexpr double kInf = std::numeric_limits<double>::infinity();
 
 bool finite_epoch(const Epoch& e) { return std::isfinite(e.jd1) && std::isfinite(e.jd2); }
 
@@ -70,6 +69,10 @@ VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeS
   units_ = Units::heliocentric(spec.mu_sun_km3s2, spec.mass_kg);
   model_.inner = HeliocentricThrust::from_si(units_, spec.mu_sun_km3s2, spec.thrust_n, spec.isp_s);
   model_.stages = spec.stages;
+  // Stage k of the accordion mesh (eq. 3.48) is s in [k, k+1], inputs p = [u, t0, tf];
+  // the STM/STT's (t0, tf) columns carry the chained mesh terms of eq. 3.49 (see
+  // heliocentric.hpp).
+  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage), 1.0);
 }
 
 double VariableTimeRendezvousProblem::time_nd(const Epoch& e) const {
@@ -93,36 +96,6 @@ void VariableTimeRendezvousProblem::initial_state(int, const ddp::VectorXd& w, d
     out.hess[static_cast<std::size_t>(i)](0, 0) = b.a[i];
     out.hess[static_cast<std::size_t>(i + 3)](0, 0) = b.j[i];
   }
-}
-
-// Stage k of the accordion mesh (eq. 3.48): s in [k, k+1], p = [u, t0, tf].
-void VariableTimeRendezvousProblem::transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
-                                               const ddp::VectorXd& w, Eigen::Ref<ddp::VectorXd> x_next) const {
-  using Types = ModelTypes<TimeScaledStage<HeliocentricThrust>>;
-  const Types::State x0 = x;
-  Types::Inputs p;
-  p << u, w;
-  Types::State x1;
-  rk8_propagate(model_, x0, p, static_cast<double>(k), static_cast<double>(k + 1), spec_.steps_per_stage, x1);
-  x_next = x1;
-}
-
-// STM/STT over z = [x, u, w] = the model's [x, p] (eq. 3.21); the (t0, tf)
-// columns carry the chained mesh terms of eq. 3.49 (see heliocentric.hpp).
-void VariableTimeRendezvousProblem::transition_derivatives(int, int k, const ddp::VectorXd& x,
-                                                           const ddp::VectorXd& u, const ddp::VectorXd& w,
-                                                           ddp::TransitionOut& out) const {
-  using M = TimeScaledStage<HeliocentricThrust>;
-  using Types = ModelTypes<M>;
-  const Types::State x0 = x;
-  Types::Inputs p;
-  p << u, w;
-  StageDerivatives<M> d;
-  rk8_propagate_stt(model_, x0, p, static_cast<double>(k), static_cast<double>(k + 1), spec_.steps_per_stage, d);
-  constexpr int nz = nx + nu + nw;
-  out.x_next = d.x1;
-  out.stm = d.stm;
-  for (int i = 0; i < nx; ++i) out.stt.middleCols(i * nz, nz) = d.stt[static_cast<std::size_t>(i)];
 }
 
 void VariableTimeRendezvousProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out,
@@ -160,13 +133,6 @@ void VariableTimeRendezvousProblem::phase_constraints(int, const ddp::VectorXd& 
     out.hess[static_cast<std::size_t>(i)](itf, itf) = -b.a[i];
     out.hess[static_cast<std::size_t>(i + 3)](itf, itf) = -b.j[i];
   }
-}
-
-void VariableTimeRendezvousProblem::control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo,
-                                                   Eigen::Ref<ddp::VectorXd> hi) const {
-  // Throttle in [0, 1] (sec. 2.1); the RSW angles are free (sec. 2.1.2).
-  lo << 0.0, -kInf, -kInf;
-  hi << 1.0, kInf, kInf;
 }
 
 void VariableTimeRendezvousProblem::parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo,
@@ -215,12 +181,6 @@ RendezvousSpec VariableTimeRendezvousProblem::fixed_spec(const ddp::VectorXd& w)
   s.departure_body = spec_.departure_body;
   s.arrival_body = spec_.arrival_body;
   return s;
-}
-
-bool VariableTimeRendezvousProblem::orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
-                                                         const Eigen::Ref<const ddp::VectorXd>& vx_next,
-                                                         Eigen::Ref<ddp::VectorXd> u) const {
-  return orient_coasting_steering(model_, x, w, static_cast<double>(k), 1.0, vx_next, u);
 }
 
 }  // namespace spiral::problems

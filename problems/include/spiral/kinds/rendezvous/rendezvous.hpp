@@ -6,9 +6,10 @@
 #pragma once
 
 #include <spiral/ddp/problem.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/heliocentric.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/kinds/rendezvous/config.hpp>
+#include <spiral/dynamics/heliocentric.hpp>
+#include <spiral/phase/integrated_phase.hpp>
+#include <spiral/astro/units.hpp>
 
 #include <Eigen/Core>
 
@@ -34,7 +35,8 @@ struct RendezvousSpec {
 // Resolves the config's boundaries (explicit states, else ERFA ephemerides).
 RendezvousSpec make_rendezvous_spec(const RendezvousConfig& cfg);
 
-class RendezvousProblem final : public ddp::Problem {
+// Its stages are HeliocentricThrust with RSW spherical controls on an IntegratedPhase.
+class RendezvousProblem final : public IntegratedPhase {
  public:
   static constexpr int nx = 7, nu = 3, nc = 6;
 
@@ -51,16 +53,8 @@ class RendezvousProblem final : public ddp::Problem {
   int num_phases() const override { return 1; }
   ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, spec_.stages}; }
   void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
-  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                  Eigen::Ref<ddp::VectorXd> x_next) const override;
-  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                              ddp::TransitionOut& out) const override;
   void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
-  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
-  // Coasting stages steer along the primer vector (steering.hpp).
-  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
-                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override;
 
  private:
   RendezvousSpec spec_;

@@ -33,7 +33,7 @@
 #include <type_traits>
 #include <utility>
 
-#include <spiral/problems/dual2.hpp>
+#include <spiral/dynamics/dual2.hpp>
 
 namespace spiral::problems {
 

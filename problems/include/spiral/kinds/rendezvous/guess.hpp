@@ -25,7 +25,7 @@
 #pragma once
 
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/rendezvous.hpp>
+#include <spiral/kinds/rendezvous/rendezvous.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>

@@ -24,8 +24,8 @@
 #include <vector>
 
 #include "spiral/ddp/problem.hpp"
-#include "spiral/problems/dual2.hpp"
-#include "spiral/problems/geocentric.hpp"
+#include "spiral/dynamics/dual2.hpp"
+#include "spiral/dynamics/geocentric.hpp"
 
 namespace spiral::problems {
 

@@ -1,9 +1,10 @@
-#include <spiral/problems/solution_io.hpp>
+// Rendezvous solution files and their verification (kinds/rendezvous/solution.hpp).
+#include <spiral/kinds/rendezvous/solution.hpp>
 
 #include <limits>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/rendezvous_guess.hpp>
-#include <spiral/problems/rk8.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/kinds/rendezvous/guess.hpp>
+#include <spiral/dynamics/rk8.hpp>
 
 #include <cmath>
 #include <cstdio>
@@ -32,22 +33,6 @@ Vec6 state6(const json& j, const char* key, const std::string& src) {
   return s;
 }
 }  // namespace
-
-json summary_to_json(const ddp::Summary& sum) {
-  return {{"termination", ddp::to_string(sum.termination)},
-          {"message", sum.message},
-          {"iterations", sum.iterations},
-          {"accepted_iterations", sum.accepted_iterations},
-          {"objective", sum.objective},
-          {"constraint_norm", sum.constraint_norm},
-          {"total_seconds", sum.total_seconds},
-          {"stm_seconds", sum.stm_seconds},
-          {"backward_seconds", sum.backward_seconds},
-          {"forward_seconds", sum.forward_seconds},
-          {"penalty", sum.penalty},
-          {"penalty_updates", sum.penalty_updates},
-          {"sweep_threads", sum.sweep_threads}};
-}
 
 json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,
                       const std::string& config_text) {
@@ -103,38 +88,6 @@ json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t,
   j["summary"] = summary_to_json(sum);
   j["config"] = config_text;
   return j;
-}
-
-void write_json_file(const std::string& path, const json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream os(tmp);
-    if (!os) throw std::runtime_error("cannot write " + tmp);
-    os << j.dump(2) << "\n";
-    os.flush();
-    if (!os) throw std::runtime_error("cannot write " + tmp);
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error("cannot rename " + tmp + " to " + path);
-  }
-}
-
-json parse_json_text(std::string_view text, const std::string& source) {
-  try {
-    return json::parse(text);
-  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double (1e400)
-    throw SolutionError(source + ": malformed JSON: " + e.what());
-  }
-}
-
-json read_json_file(const std::string& path) {
-  std::ifstream is(path, std::ios::binary);
-  if (!is) throw SolutionError(path + ": cannot open");
-  std::ostringstream text;
-  text << is.rdbuf();
-  if (is.bad()) throw SolutionError(path + ": cannot read");
-  return parse_json_text(text.str(), path);
 }
 
 bool is_rendezvous_solution(const json& j) {

@@ -1,5 +1,5 @@
 // TOML configuration files: a strict reader (every key typed, checked and accounted
-// for) and the schema of a heliocentric rendezvous problem (thesis sec. 3.9).
+// for), config documents with `extends`, and the readers the problem schemas share.
 //
 // Every error is a ConfigError whose message names the full dotted key and the value
 // as written in the file, e.g.
@@ -26,7 +26,7 @@
 #include <toml++/toml.h>
 
 #include "spiral/ddp/options.hpp"
-#include "spiral/problems/ephemeris.hpp"
+#include "spiral/astro/ephemeris.hpp"
 
 namespace spiral::problems {
 
@@ -199,51 +199,14 @@ toml::table parse_toml(std::string_view text, const std::string& source_name);
 // ConfigError on "solver.<option>". `defaults` supplies the fields that are absent.
 ddp::Options read_solver_options(const ConfigReader& solver, const ddp::Options& defaults = {});
 
-// ---------------------------------------------------------------------------------------
-// Rendezvous problem (kind = "rendezvous"): from a departure state to a target state
-// after a fixed time of flight, maximizing final mass (thesis eq. 3.47).
+// Upper bound of every schema's steps_per_stage (RK8 steps per stage;
+// the thesis' cases use 1-2, and 1000 already makes a 40-stage solve take minutes).
+inline constexpr int kMaxStepsPerStage = 1000;
 
 struct SpacecraftConfig {
   double mass_kg = 0.0;   // initial mass
   double thrust_n = 0.0;  // maximum thrust
   double isp_s = 0.0;     // specific impulse (g0 = 9.80665 m/s^2)
-};
-
-struct TransferConfig {
-  std::string departure_epoch;   // as written (a TOML local date or date-time is also accepted)
-  std::string time_scale = "TDB";  // of departure_epoch: TDB, TT, TAI or UTC
-  Epoch departure;               // departure_epoch converted to TDB
-  double tof_days = 0.0;
-  int stages = 0;
-  int steps_per_stage = 2;       // fixed integration steps per stage
-  // `spiral solve`: a converged solution that an adaptive RK8(7) does not reproduce
-  // within 10 km and 1 mm/s is solved again from itself with twice the steps per
-  // stage, up to this many (default max(8, steps_per_stage); = steps_per_stage: never).
-  int max_steps_per_stage = 8;
-  double mu_sun_km3s2 = 1.32712440018e11;
-  // "mass" (maximize the final mass at the fixed tof_days, eq. 3.47) or "time" (minimize
-  // the time of flight over [kMinTimeTofMinDays, tof_max_days], starting from tof_days;
-  // both boundaries must then be bodies, whose states move with the arrival date).
-  std::string objective = "mass";
-  double tof_max_days = 0.0;     // objective = "time" only (required there)
-  [[nodiscard]] Epoch arrival() const { return departure.plus_days(tof_days); }
-};
-// Upper bound of transfer.steps_per_stage and max_steps_per_stage (RK8 steps per stage;
-// the thesis' cases use 1-2, and 1000 already makes a 40-stage solve take minutes).
-inline constexpr int kMaxStepsPerStage = 1000;
-// Shortest time of flight a minimum-time solve may reach, days.
-inline constexpr double kMinTimeTofMinDays = 1.0;
-
-// A boundary of the transfer: a body of the ephemeris and/or an explicit state
-// (heliocentric ecliptic J2000, km and km/s). The explicit state, when given, is what
-// the dynamics use; the body is then a label. With a body only, the epoch is checked to
-// lie within the body's ephemeris range.
-struct BoundaryConfig {
-  std::string body;                   // lower case; "" when not given
-  std::optional<Vec3> position_km;    // given together with velocity_kms, or neither
-  std::optional<Vec3> velocity_kms;
-  Epoch epoch;                        // departure, or departure + tof_days (TDB)
-  [[nodiscard]] bool has_state() const { return position_km.has_value(); }
 };
 
 struct InitialGuessConfig {
@@ -254,7 +217,7 @@ struct InitialGuessConfig {
   // against the directory of the config's source name; the file must exist.
   std::string file;
   // Rendezvous only: complete revolutions the first iterate winds beyond the angle from
-  // the departure to the target position (rendezvous_guess.hpp); it chooses the
+  // the departure to the target position (kinds/rendezvous/guess.hpp); it chooses the
   // controls itself, so throttle, yaw_deg, pitch_deg and file are then refused.
   std::optional<int> revolutions;
 };
@@ -278,33 +241,19 @@ struct PortfolioConfig {
   bool builtin = true; // entries are builtin_portfolio's
   std::vector<PortfolioEntry> entries;  // after [solver]; filled in by the reader
 };
-// The built-in alternatives to `solver`, in the order tried (config.cpp says why).
+// The built-in alternatives to `solver`, in the order tried (io/config.cpp says why).
 std::vector<PortfolioEntry> builtin_portfolio(const ddp::Options& solver);
 // Largest `concurrent` accepted.
 inline constexpr int kMaxPortfolioConcurrency = 64;
-
-struct RendezvousConfig {
-  std::string source;  // path (or source name) the config came from
-  std::string text;    // the file contents, kept for provenance
-  std::string kind = "rendezvous";
-  std::string name;    // [problem] name, "" when absent
-  SpacecraftConfig spacecraft;
-  TransferConfig transfer;
-  BoundaryConfig departure;
-  BoundaryConfig arrival;
-  InitialGuessConfig initial_guess;
-  ddp::Options solver;  // [solver], validated
-  PortfolioConfig portfolio;  // [portfolio]
-};
+// [portfolio]: `enabled`, `concurrent` and named entries (tables of [solver] keys over
+// `solver`), in the order they are written.
+void read_portfolio(const ConfigReader& p, const ddp::Options& solver, PortfolioConfig& out);
 
 // Readers shared by the problem schemas: [spacecraft]; [initial_guess] (relative
 // `file` resolved against the directory of the file that set it); an epoch key (a string or a TOML
 // local date/date-time) in time scale `scale`, returned as TDB, its text in `text`.
 void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc);
 void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig);
-// [initial_guess] revolutions (a non-negative integer) of the rendezvous schema; call
-// before read_initial_guess, which refuses the keys no schema asked for.
-void read_guess_revolutions(const ConfigReader& g, InitialGuessConfig& ig);
 // A path to an existing regular file ("" when the key is absent); relative to the
 // directory of the file that set the key (ConfigReader::source_of).
 std::string read_file_path(const ConfigReader& t, std::string_view key);
@@ -312,11 +261,5 @@ Epoch read_epoch(const ConfigReader& t, std::string_view key, const std::string&
 // The same; nullopt when the key is absent.
 std::optional<Epoch> optional_epoch(const ConfigReader& t, std::string_view key, const std::string& scale,
                                     std::string* text = nullptr);
-
-// Parse and validate; throw ConfigError. `source_name` is used in messages and to
-// resolve relative paths inside the config.
-RendezvousConfig parse_rendezvous_config(const ConfigDocument& doc);
-RendezvousConfig parse_rendezvous_config(std::string_view text, std::string source_name);
-RendezvousConfig load_rendezvous_config(const std::string& path);
 
 }  // namespace spiral::problems

@@ -1,6 +1,6 @@
 // Multi-revolution first iterate of a fixed-time rendezvous (see the header).
-#include <spiral/problems/rendezvous_guess.hpp>
-#include <spiral/problems/rk8.hpp>
+#include <spiral/kinds/rendezvous/guess.hpp>
+#include <spiral/dynamics/rk8.hpp>
 
 #include <algorithm>
 #include <array>

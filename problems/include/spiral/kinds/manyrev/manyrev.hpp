@@ -13,17 +13,20 @@
 #include <spiral/ddp/options.hpp>
 #include <spiral/ddp/problem.hpp>
 #include <spiral/ddp/solver.hpp>
-#include <spiral/problems/config.hpp>
-#include <spiral/problems/ephemeris.hpp>
-#include <spiral/problems/geocentric.hpp>
-#include <spiral/problems/stage_terms.hpp>
-#include <spiral/problems/units.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/astro/ephemeris.hpp>
+#include <spiral/dynamics/geocentric.hpp>
+#include <spiral/kinds/manyrev/geo_target.hpp>
+#include <spiral/phase/integrated_phase.hpp>
+#include <spiral/phase/stage_terms.hpp>
+#include <spiral/astro/units.hpp>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include <array>
 #include <iosfwd>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -32,6 +35,8 @@ namespace spiral::problems {
 enum class StateRep { cartesian, mee };
 const char* to_string(StateRep s);
 const char* to_string(geo::Anomaly a);
+// "true", "eccentric" or "mean" (std::invalid_argument otherwise).
+geo::Anomaly anomaly_from(const std::string& s);
 
 struct ManyRevSpec {
   std::string name;
@@ -73,7 +78,11 @@ struct ManyRevSpec {
 // The thesis' scaling: DU, TU, FU = T_max, MU (eq. 4.17, 4.27).
 Units manyrev_units(const ManyRevSpec& s);
 
-class ManyRevProblem final : public ddp::Problem {
+// Its stages are the Sundman model of the chosen representation (MeeSundman or
+// CartesianSundman) with RSW spherical controls on an IntegratedPhase of spacing dtau;
+// the representation (its model, conversions and GEO constraints) is chosen once, when
+// the problem is built (manyrev.cpp, kRepresentations).
+class ManyRevProblem final : public IntegratedPhase {
  public:
   static constexpr int nx = 8, nu = 3, nc = 5;
   using State = Eigen::Matrix<double, nx, 1>;
@@ -102,16 +111,8 @@ class ManyRevProblem final : public ddp::Problem {
   int num_phases() const override { return 1; }
   ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, n_}; }
   void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
-  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                  Eigen::Ref<ddp::VectorXd> x_next) const override;
-  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
-                              ddp::TransitionOut& out) const override;
   void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
-  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
-  // Coasting stages steer along the primer vector (steering.hpp).
-  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
-                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override;
 
   // Energy-to-fuel continuation: with epsilon > 0 every stage adds
   //   L_k = -epsilon (T_max / c) T_k (1 - T_k) eta(x_k) dtau,
@@ -129,14 +130,21 @@ class ManyRevProblem final : public ddp::Problem {
   void stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
                   ddp::ScalarExpansion& out, bool derivs) const override;
 
+ // A state representation: its model, its conversions to and from Cartesian and its
+  // GEO constraints (manyrev.cpp).
+  struct Representation;
+
  private:
   template <class Model> void add_stage_terms(const Model& eta_model);
+  // Called by the Representation while the problem is built: the stages integrate
+  // `model`, and the energy term takes eta(x) from it.
+  template <class Model> void install_model(const Model& model);
   void constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const;
   ManyRevSpec spec_;
   Units units_;
   geo::Perturbations pert_;
   geo::CartesianSundman cart_;
-  geo::MeeSundman mee_;
+  std::shared_ptr<const Representation> rep_;
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
   double dtau_ = 0.0;

@@ -1,6 +1,6 @@
 // Config documents: one TOML file, or a file and the chain of files it extends, merged
 // (config.hpp, ConfigDocument).
-#include "spiral/problems/config.hpp"
+#include "spiral/io/config.hpp"
 
 #include <filesystem>
 #include <sstream>

@@ -1,0 +1,172 @@
+// One integrated phase, written once for every model and control set: the stage
+// transition x_{k+1} = F(x_k, u_k, w) of eq. 3.2 as N fixed steps of RK8 over the
+// stage's interval of the independent variable, its exact first- and second-order
+// derivatives (STM and STT over z = [x, u, w], eq. 3.20-3.22, as the derivatives of
+// the discrete RK map that the forward pass uses: rk8.hpp), the control bounds and the
+// steering of coasting stages.
+//
+// A problem kind derives from IntegratedPhase, hands it a StageMap for its model
+// (make_stage_map<Controls>(model, steps)) and the mesh spacing, and writes only its
+// boundary conditions, objective and constraints. Models follow the concept of rk8.hpp;
+// the model's inputs are the controls followed by the static parameters it reads
+// (np = nu + nw, as TimeScaledStage appends [t0, tf]). Which state representation a
+// kind integrates (Cartesian, MEE, CRTBP, ...) is the model it instantiates the map
+// with, chosen once when the problem is built, not a branch in the hot loop.
+#pragma once
+
+#include <spiral/ddp/problem.hpp>
+#include <spiral/dynamics/rk8.hpp>
+#include <spiral/dynamics/steering.hpp>
+
+#include <Eigen/Core>
+
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <utility>
+
+namespace spiral::problems {
+
+// ---------------------------------------------------------------------------
+// Control sets: the control vector's size, its box bounds and how a coasting stage
+// steers (orient_idle), for a model whose inputs start with these controls.
+
+// RSW spherical thrust u = [T, alpha, beta] (eq. 2.10-2.11): throttle in [0, 1] (sec.
+// 2.1, 6), angles unbounded (sec. 2.1.2); a coasting stage points along the primer
+// vector (steering.hpp).
+struct RswSphericalControls {
+  static constexpr int nu = 3;
+  static void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) {
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    lo << 0.0, -inf, -inf;
+    hi << 1.0, inf, inf;
+  }
+  template <class Model>
+  static bool orient_idle(const Model& model, const ddp::VectorXd& x, const ddp::VectorXd& w, double tau,
+                          double dtau, const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) {
+    return orient_coasting_steering(model, x, w, tau, dtau, vx_next, u);
+  }
+};
+
+// ---------------------------------------------------------------------------
+// The discrete stage map of one model, behind a virtual interface so that a problem
+// holds whichever model its config chose (one virtual call per stage, next to an RK8
+// integration with jets).
+class StageMap {
+ public:
+  virtual ~StageMap() = default;
+  [[nodiscard]] virtual int nx() const = 0;
+  [[nodiscard]] virtual int nu() const = 0;
+  [[nodiscard]] virtual int nw() const = 0;
+  [[nodiscard]] virtual int steps() const = 0;
+  // x_next = F(x, u, w) over [tau0, tau1].
+  virtual void propagate(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0,
+                         double tau1, Eigen::Ref<ddp::VectorXd> x_next) const = 0;
+  // x_next, STM and STT over z = [x, u, w] (ddp::TransitionOut's layout).
+  virtual void derivatives(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0,
+                           double tau1, ddp::TransitionOut& out) const = 0;
+  virtual void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const = 0;
+  virtual bool orient_idle(const ddp::VectorXd& x, const ddp::VectorXd& w, double tau0, double dtau,
+                           const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const = 0;
+};
+
+template <class Model, class Controls>
+class RkStageMap final : public StageMap {
+ public:
+  static constexpr int kNx = Model::nx, kNu = Controls::nu, kNw = Model::np - Controls::nu;
+  static_assert(kNw >= 0, "the model's inputs start with the control set's controls");
+  using Types = ModelTypes<Model>;
+
+  RkStageMap(Model model, int steps) : model_(std::move(model)), steps_(steps) {
+    if (steps < 1) throw std::invalid_argument("RkStageMap: at least one RK8 step per stage");
+  }
+  [[nodiscard]] const Model& model() const { return model_; }
+
+  [[nodiscard]] int nx() const override { return kNx; }
+  [[nodiscard]] int nu() const override { return kNu; }
+  [[nodiscard]] int nw() const override { return kNw; }
+  [[nodiscard]] int steps() const override { return steps_; }
+
+  void propagate(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0, double tau1,
+                 Eigen::Ref<ddp::VectorXd> x_next) const override {
+    const typename Types::State x0 = x;
+    typename Types::State x1;
+    rk8_propagate(model_, x0, inputs(u, w), tau0, tau1, steps_, x1);
+    x_next = x1;
+  }
+
+  void derivatives(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0,
+                   double tau1, ddp::TransitionOut& out) const override {
+    const typename Types::State x0 = x;
+    StageDerivatives<Model> d;
+    rk8_propagate_stt(model_, x0, inputs(u, w), tau0, tau1, steps_, d);
+    constexpr int nz = kNx + Model::np;
+    out.x_next = d.x1;
+    out.stm = d.stm;
+    for (int i = 0; i < kNx; ++i) out.stt.middleCols(i * nz, nz) = d.stt[static_cast<std::size_t>(i)];
+  }
+
+  void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override { Controls::bounds(lo, hi); }
+
+  bool orient_idle(const ddp::VectorXd& x, const ddp::VectorXd& w, double tau0, double dtau,
+                   const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override {
+    return Controls::orient_idle(model_, x, w, tau0, dtau, vx_next, u);
+  }
+
+ private:
+  static typename Types::Inputs inputs(const ddp::VectorXd& u, const ddp::VectorXd& w) {
+    typename Types::Inputs p;
+    p.template head<kNu>() = u.head<kNu>();
+    if constexpr (kNw > 0) p.template tail<kNw>() = w.head<kNw>();
+    return p;
+  }
+
+  Model model_;
+  int steps_;
+};
+
+template <class Controls, class Model>
+std::shared_ptr<const StageMap> make_stage_map(Model model, int steps) {
+  return std::make_shared<const RkStageMap<Model, Controls>>(std::move(model), steps);
+}
+
+// ---------------------------------------------------------------------------
+// A one-phase ddp::Problem whose stages are a StageMap on the uniform mesh tau_k =
+// k dtau. The kind supplies the rest of the ddp::Problem interface.
+class IntegratedPhase : public ddp::Problem {
+ public:
+  [[nodiscard]] const StageMap& stage_map() const { return *map_; }
+  [[nodiscard]] double stage_spacing() const { return dtau_; }
+  [[nodiscard]] double stage_start(int k) const { return k * dtau_; }
+
+  void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                  Eigen::Ref<ddp::VectorXd> x_next) const final {
+    map_->propagate(x, u, w, k * dtau_, (k + 1) * dtau_, x_next);
+  }
+  void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                              ddp::TransitionOut& out) const final {
+    map_->derivatives(x, u, w, k * dtau_, (k + 1) * dtau_, out);
+  }
+  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const final {
+    map_->bounds(lo, hi);
+  }
+  bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
+                            const Eigen::Ref<const ddp::VectorXd>& vx_next,
+                            Eigen::Ref<ddp::VectorXd> u) const final {
+    return map_->orient_idle(x, w, k * dtau_, dtau_, vx_next, u);
+  }
+
+ protected:
+  IntegratedPhase() = default;
+  // The stages: `map` on tau_k = k dtau.
+  void set_stages(std::shared_ptr<const StageMap> map, double dtau) {
+    map_ = std::move(map);
+    dtau_ = dtau;
+  }
+
+ private:
+  std::shared_ptr<const StageMap> map_;  // immutable: copies of a problem share it
+  double dtau_ = 0.0;
+};
+
+}  // namespace spiral::problems

@@ -1,0 +1,185 @@
+// The many-revolution schema (kind = "manyrev", kinds/manyrev/manyrev.hpp).
+#include <spiral/kinds/manyrev/manyrev.hpp>
+
+#include <fmt/core.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace spiral::problems {
+
+// ---------------------------------------------------------------------------
+// Config
+
+namespace {
+void read_problem_table(const ConfigReader& p, ManyRevSpec& s) {
+  p.one_of("kind", {"manyrev"});
+  s.name = p.optional_string("name").value_or("");
+  p.reject_unknown();
+}
+
+void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
+  const std::string st = t.one_of("state", {"mee", "cartesian"});
+  s.state = st == "mee" ? StateRep::mee : StateRep::cartesian;
+  s.anomaly = anomaly_from(t.one_of("anomaly", {"true", "eccentric", "mean"}));
+  s.revolutions = t.number("revolutions", Bounds::positive());
+  s.stages_per_revolution = t.integer("stages_per_revolution", Bounds::at_least(1));
+  s.steps_per_stage = t.integer_or("steps_per_stage", 1, Bounds::closed(1, kMaxStepsPerStage));
+  const double n = s.revolutions * s.stages_per_revolution;
+  if (std::abs(n - std::round(n)) > 1e-9 * n)
+    t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));
+  if (n > 5e7) t.fail("revolutions", fmt::format("{} stages is more than the 50,000,000 supported", n));
+  const std::string scale = t.one_of_or("time_scale", "TDB", {"TDB", "TT", "TAI", "UTC"});
+  s.epoch = read_epoch(t, "epoch", scale);
+  t.reject_unknown();
+}
+
+void read_earth_table(const ConfigReader& e, ManyRevSpec& s) {
+  s.mu_earth_km3s2 = e.number_or("mu_km3s2", s.mu_earth_km3s2, Bounds::positive());
+  s.r_earth_km = e.number_or("radius_km", s.r_earth_km, Bounds::positive());
+  s.J2 = e.number_or("j2", s.J2);
+  s.J3 = e.number_or("j3", s.J3);
+  s.J4 = e.number_or("j4", s.J4);
+  e.reject_unknown();
+}
+
+void read_perturbations_table(const ConfigReader& p, ManyRevSpec& s) {
+  s.j2 = p.boolean_or("j2", false);
+  s.j3 = p.boolean_or("j3", false);
+  s.j4 = p.boolean_or("j4", false);
+  s.moon = p.boolean_or("moon", false);
+  p.reject_unknown();
+}
+
+void read_moon_table(const ConfigReader& m, ManyRevSpec& s) {
+  s.mu_moon_km3s2 = m.number_or("mu_km3s2", s.mu_moon_km3s2, Bounds::positive());
+  m.reject_unknown();
+}
+
+// Either MEE (p_km, f, g, h, k, L_deg), classical elements (a_km, e, i_deg,
+// raan_deg, argp_deg, true_anomaly_deg) or a Cartesian state.
+void read_initial_orbit(const ConfigReader& o, ManyRevSpec& s) {
+  const double mu = s.mu_earth_km3s2;
+  const bool has_mee = o.contains("p_km"), has_kep = o.contains("a_km"), has_rv = o.contains("position_km");
+  if (int(has_mee) + int(has_kep) + int(has_rv) != 1)
+    o.fail_missing("p_km", "give exactly one of p_km (MEE), a_km (classical) or position_km (Cartesian)");
+  constexpr double d2r = M_PI / 180.0;
+  if (has_mee) {
+    s.initial_mee = {o.number("p_km", Bounds::positive()), o.number("f"), o.number("g"), o.number("h"), o.number("k"),
+                     o.number_or("L_deg", 0.0) * d2r};
+    if (s.initial_mee[1] * s.initial_mee[1] + s.initial_mee[2] * s.initial_mee[2] >= 1.0)
+      o.fail("f", "f^2 + g^2 must be below 1 (an elliptic orbit)");
+    Eigen::Vector3d r, v;
+    geo::mee_to_cartesian(geo::Mee(s.initial_mee.data()), mu, r, v);
+    s.initial_rv = {r[0], r[1], r[2], v[0], v[1], v[2]};
+  } else if (has_kep) {
+    const double a = o.number("a_km", Bounds::positive());
+    const double e = o.number("e", Bounds{0.0, 1.0, false, true});
+    const double i = o.number("i_deg", Bounds::closed(0.0, 179.0));
+    const double raan = o.number_or("raan_deg", 0.0), argp = o.number_or("argp_deg", 0.0);
+    const double nu = o.number_or("true_anomaly_deg", 0.0);
+    if (a * (1 - e) <= s.r_earth_km) o.fail("a_km", "perigee is below the Earth's surface");
+    const geo::Mee m = geo::classical_to_mee(a, e, i * d2r, raan * d2r, argp * d2r, nu * d2r);
+    for (int c = 0; c < 6; ++c) s.initial_mee[static_cast<std::size_t>(c)] = m[c];
+    Eigen::Vector3d r, v;
+    geo::mee_to_cartesian(m, mu, r, v);
+    s.initial_rv = {r[0], r[1], r[2], v[0], v[1], v[2]};
+  } else {
+    const auto r = o.numbers("position_km", 3), v = o.numbers("velocity_kms", 3);
+    const Eigen::Vector3d rr(r[0], r[1], r[2]), vv(v[0], v[1], v[2]);
+    if (rr.norm() <= s.r_earth_km) o.fail("position_km", "is inside the Earth");
+    if (vv.squaredNorm() >= 2 * mu / rr.norm()) o.fail("velocity_kms", "gives an unbound (hyperbolic) orbit");
+    if (rr.cross(vv).norm() == 0) o.fail("velocity_kms", "is parallel to position_km (rectilinear orbit)");
+    s.initial_rv = {r[0], r[1], r[2], v[0], v[1], v[2]};
+    const geo::Mee m = geo::cartesian_to_mee(rr, vv, mu);
+    for (int c = 0; c < 6; ++c) s.initial_mee[static_cast<std::size_t>(c)] = m[c];
+  }
+  o.reject_unknown();
+}
+
+void read_target_table(const ConfigReader& t, ManyRevSpec& s) {
+  s.target_radius_km = t.number("radius_km", Bounds::positive());
+  s.target_velocity_kms = t.number_or("velocity_kms", 0.0, Bounds::non_negative());
+  t.reject_unknown();
+}
+
+void read_units_table(const ConfigReader& u, ManyRevSpec& s) {
+  s.du_km = u.number_or("distance_km", s.du_km, Bounds::positive());
+  s.time_factor = u.number_or("time_factor", s.time_factor, Bounds::positive());
+  u.reject_unknown();
+}
+
+// [path_constraints] (eq. 6.2-6.3): each bound with its weight; the weight defaults to
+// 1e6 for the periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3).
+void read_path_constraints(const ConfigReader& p, ManyRevSpec& s) {
+  if (auto r = p.optional_number("periapsis_min_km", Bounds::positive())) {
+    s.periapsis_min_km = *r;
+    s.periapsis_weight = p.number_or("periapsis_weight", 1e6, Bounds::positive());
+  } else if (p.contains("periapsis_weight")) {
+    p.fail_missing("periapsis_min_km", "required with " + p.key_path("periapsis_weight"));
+  }
+  if (auto r = p.optional_number("apoapsis_max_km", Bounds::positive())) {
+    s.apoapsis_max_km = *r;
+    s.apoapsis_weight = p.number_or("apoapsis_weight", 1e3, Bounds::positive());
+  } else if (p.contains("apoapsis_weight")) {
+    p.fail_missing("apoapsis_max_km", "required with " + p.key_path("apoapsis_weight"));
+  }
+  if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
+    p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));
+  p.reject_unknown();
+}
+}  // namespace
+
+ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name) {
+  return parse_manyrev_config(parse_config_document(text, std::move(source_name)));
+}
+
+ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
+  ManyRevConfig c;
+  c.source = doc.source;
+  c.text = doc.provenance_text;
+  const ConfigReader root(doc);
+  auto& s = c.spec;
+  read_problem_table(root.table("problem"), s);
+  SpacecraftConfig sc;
+  read_spacecraft(root.table("spacecraft"), sc);
+  s.mass_kg = sc.mass_kg;
+  s.thrust_n = sc.thrust_n;
+  s.isp_s = sc.isp_s;
+  read_transfer_table(root.table("transfer"), s);
+  if (auto e = root.optional_table("earth")) read_earth_table(*e, s);
+  if (auto p = root.optional_table("perturbations")) read_perturbations_table(*p, s);
+  if (auto m = root.optional_table("moon")) read_moon_table(*m, s);
+  read_initial_orbit(root.table("initial_orbit"), s);
+  read_target_table(root.table("target"), s);
+  if (auto u = root.optional_table("units")) read_units_table(*u, s);
+  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s);
+  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
+  if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
+  if (auto h = root.optional_table("continuation")) {
+    // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy): a
+    // decreasing list of epsilon in [0, 1] ending at 0, one solve each.
+    const auto eps = h->numbers("energy_to_fuel");
+    if (eps.empty()) h->fail("energy_to_fuel", "must list at least one epsilon");
+    for (std::size_t i = 0; i < eps.size(); ++i) {
+      if (!(eps[i] >= 0.0 && eps[i] <= 1.0))
+        h->fail("energy_to_fuel", fmt::format("epsilon {} is outside [0, 1]", eps[i]));
+      if (i > 0 && !(eps[i] < eps[i - 1]))
+        h->fail("energy_to_fuel", fmt::format("must decrease strictly ({} follows {})", eps[i], eps[i - 1]));
+    }
+    if (eps.back() != 0.0)
+      h->fail("energy_to_fuel", fmt::format("must end at 0 (the fuel-optimal problem), not {}", eps.back()));
+    c.energy_to_fuel = eps;
+    h->reject_unknown();
+  }
+  root.reject_unknown();
+  if (c.solver.penalty.size() != 1 && c.solver.penalty.size() != 5)
+    throw ConfigError("solver.penalty", fmt::format("{} entries", c.solver.penalty.size()),
+                      "expected one number or 5 (one per GEO constraint)", c.source);
+  return c;
+}
+
+ManyRevConfig load_manyrev_config(const std::string& path) { return parse_manyrev_config(load_config_document(path)); }
+
+}  // namespace spiral::problems

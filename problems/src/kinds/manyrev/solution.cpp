@@ -1,0 +1,285 @@
+// Many-revolution solution files and their independent verification
+// (kinds/manyrev/manyrev.hpp).
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/dynamics/rk8.hpp>
+#include <spiral/io/json.hpp>
+
+#include <fmt/core.h>
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace spiral::problems {
+
+using nlohmann::json;
+using solution_io::field;
+
+// ---------------------------------------------------------------------------
+// Solution files
+
+namespace {
+json arr3(const Eigen::Vector3d& v) { return json::array({v[0], v[1], v[2]}); }
+}  // namespace
+
+bool is_manyrev_solution(const json& j) {
+  return j.is_object() && j.contains("format") && j["format"] == "spiral-manyrev-solution";
+}
+
+json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,
+                              const std::string& config_text) {
+  const auto& s = p.spec();
+  const auto& u = p.units();
+  const int N = p.stages();
+  json j;
+  j["format"] = "spiral-manyrev-solution";
+  j["version"] = 1;
+  j["problem"] = {{"kind", "manyrev"},
+                  {"name", s.name},
+                  {"state", to_string(s.state)},
+                  {"anomaly", to_string(s.anomaly)},
+                  {"revolutions", s.revolutions},
+                  {"stages_per_revolution", s.stages_per_revolution},
+                  {"steps_per_stage", s.steps_per_stage},
+                  {"stages", N},
+                  {"mass_kg", s.mass_kg},
+                  {"thrust_n", s.thrust_n},
+                  {"isp_s", s.isp_s},
+                  {"mu_earth_km3s2", s.mu_earth_km3s2},
+                  {"r_earth_km", s.r_earth_km},
+                  {"j2", s.j2},
+                  {"j3", s.j3},
+                  {"j4", s.j4},
+                  {"moon", s.moon},
+                  {"J2", s.J2},
+                  {"J3", s.J3},
+                  {"J4", s.J4},
+                  {"mu_moon_km3s2", s.mu_moon_km3s2},
+                  {"epoch_jd_tdb", s.epoch.jd()},
+                  {"epoch_jd1", s.epoch.jd1},
+                  {"epoch_jd2", s.epoch.jd2},
+                  {"epoch", format_epoch_tdb(s.epoch)},
+                  {"moon_elements_epoch_jd_tdb", s.moon_elements_epoch.jd()},
+                  {"initial_mee", s.initial_mee},
+                  {"initial_rv", s.initial_rv},
+                  {"target_radius_km", s.target_radius_km},
+                  {"target_velocity_kms", s.target_velocity_kms},
+                  {"du_km", s.du_km},
+                  {"time_factor", s.time_factor}};
+  j["frame"] = "geocentric, Earth equator (ICRF axes)";
+  j["units"] = {{"du_km", u.du_km}, {"tu_s", u.tu_s}, {"mu_kg", u.mu_kg}, {"fu_n", s.thrust_n}, {"g0_m_s2", kG0_m_s2}};
+  j["control_model"] =
+      "throttle T in [0,1], RSW angles alpha, beta (thesis eq. 2.11), constant over each stage of equal anomaly";
+  json tr;
+  json tau = json::array(), td = json::array(), mk = json::array(), st = json::array(), rk = json::array(),
+       vk = json::array();
+  for (int k = 0; k <= N; ++k) {
+    const ManyRevProblem::State x = t.x.col(k);
+    Eigen::Vector3d r, v;
+    p.cartesian(x, r, v);
+    tau.push_back(k * p.dtau());
+    td.push_back(u.time_days(x[0]));
+    mk.push_back(u.mass_kg(x[7]));
+    st.push_back(std::vector<double>(x.data(), x.data() + 8));
+    rk.push_back(arr3(r * u.du_km));
+    vk.push_back(arr3(v * u.vu_km_s()));
+  }
+  tr["tau"] = std::move(tau);
+  tr["t_days"] = std::move(td);
+  tr["mass_kg"] = std::move(mk);
+  tr["state"] = std::move(st);
+  tr["r_km"] = std::move(rk);
+  tr["v_kms"] = std::move(vk);
+  std::vector<double> th(N), al(N), be(N);
+  for (int k = 0; k < N; ++k) {
+    th[k] = t.u(0, k);
+    al[k] = t.u(1, k);
+    be[k] = t.u(2, k);
+  }
+  tr["throttle"] = th;
+  tr["alpha_rad"] = al;
+  tr["beta_rad"] = be;
+  j["trajectory"] = std::move(tr);
+  const ManyRevProblem::State xf = t.x.col(N);
+  const auto psi = p.terminal_constraints(xf);
+  j["final_mass_kg"] = u.mass_kg(xf[7]);
+  j["propellant_kg"] = s.mass_kg - u.mass_kg(xf[7]);
+  j["tof_days"] = u.time_days(xf[0]);
+  j["psi"] = std::vector<double>(psi.data(), psi.data() + 5);
+  j["constraint_norm"] = psi.norm();
+  j["multipliers"] = std::vector<double>(t.lambda.data(), t.lambda.data() + t.lambda.size());
+  j["summary"] = summary_to_json(sum);
+  j["config"] = config_text;
+  return j;
+}
+
+ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
+  if (!is_manyrev_solution(j)) throw SolutionError(src + ": not a spiral-manyrev-solution file");
+  const json pr = field<json>(j, "problem", src);
+  ManyRevSpec s;
+  s.name = field<std::string>(pr, "name", src);
+  const auto st = field<std::string>(pr, "state", src);
+  if (st != "mee" && st != "cartesian") throw SolutionError(src + ": problem.state must be mee or cartesian");
+  s.state = st == "mee" ? StateRep::mee : StateRep::cartesian;
+  try {
+    s.anomaly = anomaly_from(field<std::string>(pr, "anomaly", src));
+  } catch (const std::invalid_argument& e) {
+    throw SolutionError(src + ": problem.anomaly: " + e.what());
+  }
+  s.revolutions = field<double>(pr, "revolutions", src);
+  s.stages_per_revolution = field<int>(pr, "stages_per_revolution", src);
+  s.steps_per_stage = field<int>(pr, "steps_per_stage", src);
+  s.mass_kg = field<double>(pr, "mass_kg", src);
+  s.thrust_n = field<double>(pr, "thrust_n", src);
+  s.isp_s = field<double>(pr, "isp_s", src);
+  s.mu_earth_km3s2 = field<double>(pr, "mu_earth_km3s2", src);
+  s.r_earth_km = field<double>(pr, "r_earth_km", src);
+  s.j2 = field<bool>(pr, "j2", src);
+  s.j3 = field<bool>(pr, "j3", src);
+  s.j4 = field<bool>(pr, "j4", src);
+  s.moon = field<bool>(pr, "moon", src);
+  s.J2 = field<double>(pr, "J2", src);
+  s.J3 = field<double>(pr, "J3", src);
+  s.J4 = field<double>(pr, "J4", src);
+  s.mu_moon_km3s2 = field<double>(pr, "mu_moon_km3s2", src);
+  s.epoch = Epoch{field<double>(pr, "epoch_jd1", src), field<double>(pr, "epoch_jd2", src)};
+  const double mj = field<double>(pr, "moon_elements_epoch_jd_tdb", src);
+  s.moon_elements_epoch = Epoch{std::floor(mj), mj - std::floor(mj)};
+  s.initial_mee = field<std::array<double, 6>>(pr, "initial_mee", src);
+  s.initial_rv = field<std::array<double, 6>>(pr, "initial_rv", src);
+  s.target_radius_km = field<double>(pr, "target_radius_km", src);
+  s.target_velocity_kms = field<double>(pr, "target_velocity_kms", src);
+  s.du_km = field<double>(pr, "du_km", src);
+  s.time_factor = field<double>(pr, "time_factor", src);
+  try {
+    s.validate();
+  } catch (const std::invalid_argument& e) {
+    throw SolutionError(src + ": " + e.what());
+  }
+  return s;
+}
+
+ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& src, const ManyRevProblem& p) {
+  if (!is_manyrev_solution(j)) throw SolutionError(src + ": not a spiral-manyrev-solution file");
+  const json tr = field<json>(j, "trajectory", src);
+  const auto th = field<std::vector<double>>(tr, "throttle", src);
+  const auto al = field<std::vector<double>>(tr, "alpha_rad", src);
+  const auto be = field<std::vector<double>>(tr, "beta_rad", src);
+  const std::size_t n0 = th.size();
+  if (n0 == 0 || al.size() != n0 || be.size() != n0) throw SolutionError(src + ": control arrays are empty or differ in length");
+  ddp::PhaseTrajectory g;
+  const int N = p.stages();
+  g.u.resize(3, N);
+  for (int k = 0; k < N; ++k) {
+    // Stage k of N covers the fraction [k/N, (k+1)/N) of the anomaly span; take
+    // the old stage containing its midpoint.
+    const std::size_t i = std::min(n0 - 1, static_cast<std::size_t>((k + 0.5) * static_cast<double>(n0) / N));
+    g.u(0, k) = th[i];
+    g.u(1, k) = al[i];
+    g.u(2, k) = be[i];
+  }
+  if (!g.u.allFinite()) throw SolutionError(src + ": non-finite controls");
+  g.w.resize(0);
+  g.lambda.setZero(ManyRevProblem::nc);
+  if (j.contains("multipliers")) {
+    const auto l = field<std::vector<double>>(j, "multipliers", src);
+    if (l.size() == ManyRevProblem::nc)
+      for (int i = 0; i < ManyRevProblem::nc; ++i) g.lambda[i] = l[static_cast<std::size_t>(i)];
+  }
+  return g;
+}
+
+const char* to_string(VerifyDomain d) { return d == VerifyDomain::anomaly ? "anomaly" : "time"; }
+
+ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& src, double rtol, VerifyDomain domain) {
+  const ManyRevSpec spec = manyrev_spec_from_json(j, src);
+  const ManyRevProblem p(spec);
+  const auto& u = p.units();
+  const json tr = field<json>(j, "trajectory", src);
+  const auto td = field<std::vector<double>>(tr, "t_days", src);
+  const auto th = field<std::vector<double>>(tr, "throttle", src);
+  const auto al = field<std::vector<double>>(tr, "alpha_rad", src);
+  const auto be = field<std::vector<double>>(tr, "beta_rad", src);
+  const auto rk = field<std::vector<std::array<double, 3>>>(tr, "r_km", src);
+  const auto vk = field<std::vector<std::array<double, 3>>>(tr, "v_kms", src);
+  const auto mk = field<std::vector<double>>(tr, "mass_kg", src);
+  const std::size_t N = static_cast<std::size_t>(p.stages());
+  if (td.size() != N + 1 || th.size() != N || al.size() != N || be.size() != N || rk.size() != N + 1 ||
+      vk.size() != N + 1 || mk.size() != N + 1)
+    throw SolutionError(src + ": trajectory arrays do not match " + std::to_string(N) + " stages");
+
+  // Start from the spec's initial orbit in Cartesian form, independent of the
+  // representation the solve used.
+  Eigen::Vector3d r, v;
+  for (int i = 0; i < 3; ++i) {
+    r[i] = u.length_nd(spec.initial_rv[static_cast<std::size_t>(i)]);
+    v[i] = u.speed_nd(spec.initial_rv[static_cast<std::size_t>(3 + i)]);
+  }
+  double m = u.mass_nd(spec.mass_kg), t = 0.0;
+  ManyRevVerifyReport rep;
+  rep.domain = domain;
+  rep.rtol = rtol;
+  const double atol = rtol * 1e-3;
+  if (domain == VerifyDomain::time) {
+    const geo::CartesianSundman& cm = p.cartesian_model();
+    geo::CartesianTime model;
+    model.mu = cm.mu;
+    model.thrust = cm.thrust;
+    model.exhaust_velocity = cm.exhaust_velocity;
+    model.perturbations = cm.perturbations;
+    Eigen::Matrix<double, 7, 1> x, x1;
+    x << r, v, m;
+    for (std::size_t k = 0; k < N; ++k) {
+      const Eigen::Vector3d c(th[k], al[k], be[k]);
+      const double t0 = u.days_nd(td[k]), t1 = u.days_nd(td[k + 1]);
+      if (!(t1 > t0)) throw SolutionError(src + ": stage times must increase (stage " + std::to_string(k) + ")");
+      AdaptiveStats stats;
+      try {
+        rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
+      } catch (const std::runtime_error& e) {
+        throw ReintegrationFailure(src + ": the re-integration in time failed in stage " + std::to_string(k) + ": " + e.what());
+      }
+      rep.steps += stats.accepted;
+      x = x1;
+    }
+    r = x.head<3>();
+    v = x.segment<3>(3);
+    m = x[6];
+    t = u.days_nd(td[N]);
+  } else {
+    // eq. 4.13: dx/dtau = eta [1, v, a, mdot] with the solution's anomaly.
+    const geo::CartesianSundman& model = p.cartesian_model();
+    Eigen::Matrix<double, 8, 1> x, x1;
+    x << 0.0, r, v, m;
+    for (std::size_t k = 0; k < N; ++k) {
+      const Eigen::Vector3d c(th[k], al[k], be[k]);
+      AdaptiveStats stats;
+      try {
+        rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
+                      atol, x1, &stats);
+      } catch (const std::runtime_error& e) {
+        throw ReintegrationFailure(src + ": the re-integration in anomaly failed in stage " + std::to_string(k) + ": " +
+                            e.what());
+      }
+      rep.steps += stats.accepted;
+      x = x1;
+    }
+    t = x[0];
+    r = x.segment<3>(1);
+    v = x.segment<3>(4);
+    m = x[7];
+  }
+  const ManyRevProblem::State xs = p.from_cartesian(t, r, v, m);
+  rep.psi = p.terminal_constraints(xs);
+  rep.psi_norm = rep.psi.norm();
+  rep.claimed_psi_norm = field<double>(j, "constraint_norm", src);
+  const Eigen::Vector3d rf(rk[N][0], rk[N][1], rk[N][2]), vf(vk[N][0], vk[N][1], vk[N][2]);
+  rep.position_diff_km = (r * u.du_km - rf).norm();
+  rep.velocity_diff_kms = (v * u.vu_km_s() - vf).norm();
+  rep.final_mass_kg = u.mass_kg(m);
+  rep.claimed_final_mass_kg = mk[N];
+  rep.tof_days = u.time_days(t);
+  return rep;
+}
+
+}  // namespace spiral::problems
