@@ -7,7 +7,8 @@
 //   the DDP solve, its re-solve when the time of flight leaves the window, and the
 //   feasibility criteria (converged, within the window, verified by re-propagation).
 // - Every feasible hop result (the initial solve included, not only improvements) is
-//   archived from the coordinating thread, with its parent (the incumbent it was
+//   archived by a spiral::search::ArchiveSink (mbh/search/include/spiral/search/sink.hpp)
+//   on the coordinating thread, with its parent (the incumbent it was
 //   perturbed from) when that one is archived too.
 // - A start whose time of flight is outside [tof_min, tof_max] (after the perturbation
 //   or a restart) is repaired by moving tf, before the solve.
@@ -44,6 +45,7 @@
 #include <spiral/kinds/rendezvous/search_config.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
 #include <spiral/search/hop.hpp>
+#include <spiral/search/sink.hpp>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
@@ -354,8 +356,6 @@ int run_search(const SearchArgs& args) {
 
   Progress pr;
   pr.start = pr.last_improvement = Clock::now();
-  const std::string perturbation_kind = cfg.search.distribution;
-  std::size_t unqueued = 0;  // verified results the full queue could not take (only when giving up)
   auto snapshot = [&] {
     std::lock_guard lk(pr.m);
     if (pr.archive_state == ar::QueueState::writing && queue.state() != ar::QueueState::writing)
@@ -370,6 +370,8 @@ int run_search(const SearchArgs& args) {
     snapshot();
   };
 
+  se::ArchiveSink sink(queue, {run_id, cfg.search.distribution, [] { return stop_signalled(); }, snapshot});
+
   mo.stop_requested = [&] { return stop_signalled() || queue.gave_up(); };
   mo.on_event = [&](const mbh::Event& e) {
     if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
@@ -382,40 +384,9 @@ int run_search(const SearchArgs& args) {
     }
     if (!e.result.error.empty())
       fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
+    const auto ticket = sink.accept(e, std::chrono::duration<double>(Clock::now() - pr.start).count());
+    if (!ticket) return;
     const auto* out = se::payload_of(e.result);
-    if (!e.result.feasible || !out || !out->feasible) return;
-    ar::SolutionRecord rec;
-    rec.run_id = run_id;
-    rec.hop = e.hop;
-    rec.wall_time_s = std::chrono::duration<double>(Clock::now() - pr.start).count();
-    rec.objective = e.result.objective;
-    rec.final_mass_kg = out->final_mass_kg;
-    rec.t0_jd = out->t0_jd;
-    rec.tf_jd = out->tf_jd;
-    rec.tof_days = out->tof_days;
-    rec.constraint_norm = e.result.constraint_norm;
-    rec.ddp_iterations = e.result.iterations;
-    rec.solve_time_s = e.result.seconds;
-    rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : e.restart ? "restart" : perturbation_kind;
-    rec.synodic_hop = e.time_hopped;
-    rec.solution_json = out->solution_json;
-    // The incumbent this start was perturbed from (for hop 0 of a resumed run: the
-    // solution resumed from); its id is known by the time this record is written.
-    std::shared_ptr<const ar::Ticket> parent;
-    if (const auto* from = se::payload_of(e.start)) parent = from->ticket;
-    auto ticket = queue.push(rec, parent);
-    while (!ticket) {
-      // The queue is full: the search waits for the archive rather than drop a result.
-      queue.drain([&] { return queue.size() >= queue.capacity() && !stop_signalled(); });
-      snapshot();
-      if (queue.size() >= queue.capacity()) break;  // gave up, or a stop signal
-      ticket = queue.push(rec, parent);
-    }
-    if (!ticket) {
-      ++unqueued;
-      return;
-    }
-    out->ticket = ticket;
     flush();
     bool improved = false;
     {
@@ -499,7 +470,7 @@ int run_search(const SearchArgs& args) {
       break;
     default: stop_text = "done"; break;
   }
-  const std::size_t unwritten = queue.size() + unqueued;
+  const std::size_t unwritten = queue.size() + sink.unqueued();
   if (sig) {
     final_status = ar::RunStatus::interrupted;
     stop_text = fmt::format("interrupted ({})", sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "SIGHUP");
