@@ -3,7 +3,7 @@
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/io/memory.hpp>
-#include <spiral/kinds/rendezvous/solution.hpp>
+#include <spiral/io/json.hpp>
 
 #include <fmt/core.h>
 

@@ -688,11 +688,15 @@ void read_portfolio(const ConfigReader& p, const ddp::Options& solver, Portfolio
   p.reject_unknown();
 }
 
-void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig) {
+void read_guess_controls(const ConfigReader& g, InitialGuessConfig& ig) {
   ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
   ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
   ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
   ig.file = read_file_path(g, "file");
+}
+
+void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig) {
+  read_guess_controls(g, ig);
   g.reject_unknown();
 }
 

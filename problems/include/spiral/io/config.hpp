@@ -254,6 +254,8 @@ void read_portfolio(const ConfigReader& p, const ddp::Options& solver, Portfolio
 // local date/date-time) in time scale `scale`, returned as TDB, its text in `text`.
 void read_spacecraft(const ConfigReader& s, SpacecraftConfig& sc);
 void read_initial_guess(const ConfigReader& g, InitialGuessConfig& ig);
+// The same keys without refusing others: for a schema whose [initial_guess] has more.
+void read_guess_controls(const ConfigReader& g, InitialGuessConfig& ig);
 // A path to an existing regular file ("" when the key is absent); relative to the
 // directory of the file that set the key (ConfigReader::source_of).
 std::string read_file_path(const ConfigReader& t, std::string_view key);

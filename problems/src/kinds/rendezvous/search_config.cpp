@@ -105,10 +105,7 @@ SearchConfig parse_search_config(const ConfigDocument& doc) {
   {
     const ConfigReader g = root.table("initial_guess");
     auto& ig = c.initial_guess;
-    ig.throttle = g.number_or("throttle", ig.throttle, Bounds::closed(0.0, 1.0));
-    ig.yaw_deg = g.number_or("yaw_deg", ig.yaw_deg);
-    ig.pitch_deg = g.number_or("pitch_deg", ig.pitch_deg);
-    ig.file = read_file_path(g, "file");
+    read_guess_controls(g, ig);
     if (auto e = read_epoch(g, "departure_epoch")) {
       ig.departure_epoch_text = e->first;
       ig.departure = e->second;

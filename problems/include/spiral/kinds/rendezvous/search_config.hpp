@@ -26,15 +26,13 @@ struct SearchWindowConfig {
   double tof_min_days = 0.0, tof_max_days = 0.0;
 };
 
-struct SearchGuessConfig {
-  // Dates of the first solve; with `file` they default to the file's dates.
+// The shared [initial_guess] keys (throttle, yaw_deg, pitch_deg, file: a solution JSON
+// with controls, multipliers and dates), and the dates of the first solve; with `file`
+// they default to the file's dates. (revolutions is the rendezvous schema's alone.)
+struct SearchGuessConfig : InitialGuessConfig {
   std::optional<std::string> departure_epoch_text;
   std::optional<Epoch> departure;
   std::optional<double> tof_days;
-  double throttle = 0.0;
-  double yaw_deg = 0.0;
-  double pitch_deg = 0.0;
-  std::string file;  // solution JSON (controls, multipliers, dates); "" when none
 };
 
 struct SearchOptionsConfig {
