@@ -187,10 +187,10 @@ TEST_CASE("A many-revolution problem's stage cost is the sum of its terms", "[st
   ManyRevProblem plain(s);
   CHECK_FALSE(plain.has_stage_cost(0));
   CHECK(plain.stage_terms().terms().size() == 1);  // the homotopy, at epsilon 0
-  s.periapsis_min_km = 6578.0;
-  s.periapsis_weight = 1e6;
-  s.apoapsis_max_km = 40000.0;
-  s.apoapsis_weight = 1e3;
+  s.path.periapsis_min_km = 6578.0;
+  s.path.periapsis_weight = 1e6;
+  s.path.apoapsis_max_km = 40000.0;
+  s.path.apoapsis_weight = 1e3;
   ManyRevProblem p(s);
   CHECK(p.has_stage_cost(0));
   p.set_energy_homotopy(0.5);
@@ -216,11 +216,11 @@ TEST_CASE("[path_constraints]: bounds, weights and what is refused", "[stage_ter
   const std::string text = read_config_file(base);
   const auto parse = [&](const std::string& table) { return parse_manyrev_config(text + "\n" + table, base); };
   const ManyRevConfig c = parse("[path_constraints]\nperiapsis_min_km = 6498.0\napoapsis_max_km = 60000\n");
-  CHECK(c.spec.periapsis_min_km == 6498.0);
-  CHECK(c.spec.periapsis_weight == 1e6);  // sec. 6.1: c_0 = 1e6
-  CHECK(c.spec.apoapsis_max_km == 60000.0);
-  CHECK(c.spec.apoapsis_weight == 1e3);   // c_1 = 1e3
-  CHECK(parse("[path_constraints]\napoapsis_max_km = 60000\napoapsis_weight = 10\n").spec.apoapsis_weight == 10.0);
+  CHECK(c.spec.path.periapsis_min_km == 6498.0);
+  CHECK(c.spec.path.periapsis_weight == 1e6);  // sec. 6.1: c_0 = 1e6
+  CHECK(c.spec.path.apoapsis_max_km == 60000.0);
+  CHECK(c.spec.path.apoapsis_weight == 1e3);   // c_1 = 1e3
+  CHECK(parse("[path_constraints]\napoapsis_max_km = 60000\napoapsis_weight = 10\n").spec.path.apoapsis_weight == 10.0);
   const auto message = [&](const std::string& table) -> std::string {
     try {
       parse(table);

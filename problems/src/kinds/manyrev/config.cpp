@@ -1,5 +1,6 @@
 // The many-revolution schema (kind = "manyrev", kinds/manyrev/manyrev.hpp).
 #include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/manyrev/path_terms.hpp>
 
 #include <fmt/core.h>
 
@@ -110,25 +111,6 @@ void read_units_table(const ConfigReader& u, ManyRevSpec& s) {
   u.reject_unknown();
 }
 
-// [path_constraints] (eq. 6.2-6.3): each bound with its weight; the weight defaults to
-// 1e6 for the periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3).
-void read_path_constraints(const ConfigReader& p, ManyRevSpec& s) {
-  if (auto r = p.optional_number("periapsis_min_km", Bounds::positive())) {
-    s.periapsis_min_km = *r;
-    s.periapsis_weight = p.number_or("periapsis_weight", 1e6, Bounds::positive());
-  } else if (p.contains("periapsis_weight")) {
-    p.fail_missing("periapsis_min_km", "required with " + p.key_path("periapsis_weight"));
-  }
-  if (auto r = p.optional_number("apoapsis_max_km", Bounds::positive())) {
-    s.apoapsis_max_km = *r;
-    s.apoapsis_weight = p.number_or("apoapsis_weight", 1e3, Bounds::positive());
-  } else if (p.contains("apoapsis_weight")) {
-    p.fail_missing("apoapsis_max_km", "required with " + p.key_path("apoapsis_weight"));
-  }
-  if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
-    p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));
-  p.reject_unknown();
-}
 }  // namespace
 
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name) {
@@ -154,7 +136,7 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   read_initial_orbit(root.table("initial_orbit"), s);
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
-  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s);
+  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s.path);
   if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
   if (auto h = root.optional_table("continuation")) {

@@ -1,5 +1,6 @@
 // The many-revolution problem and its continuation (kinds/manyrev/manyrev.hpp).
 #include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/manyrev/path_terms.hpp>
 
 #include <fmt/core.h>
 
@@ -47,13 +48,7 @@ void ManyRevSpec::validate() const {
   if (!(mu_earth_km3s2 > 0) || !(r_earth_km > 0) || !(du_km > 0) || !(time_factor > 0)) bad("constants must be positive");
   if (!(target_radius_km > 0)) bad("target radius must be positive");
   if (!(initial_mee[0] > 0)) bad("initial semi-latus rectum must be positive");
-  if (!(periapsis_weight >= 0) || !(apoapsis_weight >= 0) || !std::isfinite(periapsis_weight) ||
-      !std::isfinite(apoapsis_weight))
-    bad("path-constraint weights must be finite and non-negative");
-  if (periapsis_weight > 0 && !(periapsis_min_km > 0 && std::isfinite(periapsis_min_km)))
-    bad("periapsis_min_km must be positive");
-  if (apoapsis_weight > 0 && !(apoapsis_max_km > 0 && std::isfinite(apoapsis_max_km)))
-    bad("apoapsis_max_km must be positive");
+  path.validate();
 }
 
 Units manyrev_units(const ManyRevSpec& s) {
@@ -271,12 +266,7 @@ template <class Model>
 void ManyRevProblem::add_stage_terms(const Model& eta_model) {
   auto& energy = stage_cost_.add<EnergyToFuelTerm<Model>>(eta_model, thrust_ / c_);
   energy_ = &energy;
-  if (spec_.periapsis_weight > 0.0)
-    stage_cost_.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu_, units_.length_nd(spec_.periapsis_min_km),
-                                            spec_.periapsis_weight);
-  if (spec_.apoapsis_weight > 0.0)
-    stage_cost_.add<ApsisPenaltyTerm<Model>>(Apsis::apoapsis_max, mu_, units_.length_nd(spec_.apoapsis_max_km),
-                                            spec_.apoapsis_weight);
+  add_path_terms<Model>(spec_.path, mu_, units_, stage_cost_);
 }
 
 void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,

@@ -17,6 +17,7 @@
 #include <spiral/astro/ephemeris.hpp>
 #include <spiral/dynamics/geocentric.hpp>
 #include <spiral/kinds/manyrev/geo_target.hpp>
+#include <spiral/kinds/manyrev/path_terms.hpp>
 #include <spiral/phase/integrated_phase.hpp>
 #include <spiral/phase/stage_terms.hpp>
 #include <spiral/astro/units.hpp>
@@ -65,11 +66,8 @@ struct ManyRevSpec {
   // Scaling (eq. 4.17, 4.27): DU, TU = time_factor sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
   double du_km = 42164.0;
   double time_factor = 10.0;
-  // Path inequality constraints on the osculating orbit of every stage (eq. 6.2-6.3,
-  // [path_constraints]): r_per >= periapsis_min_km and r_apo <= apoapsis_max_km, each by
-  // the penalty c g^2 with g in DU; a weight of 0 (the default) leaves it out.
-  double periapsis_min_km = 0.0, periapsis_weight = 0.0;
-  double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
+  // [path_constraints] (eq. 6.2-6.3): bounds on the osculating orbit of every stage.
+  PathConstraints path;
 
   [[nodiscard]] int stages() const;  // N_rev * stages_per_revolution (an integer, checked)
   void validate() const;             // std::invalid_argument naming the field

@@ -1,0 +1,38 @@
+// The many-revolution kind's configurable stage terms: the path inequality constraints
+// of [path_constraints] (thesis eq. 6.2-6.4) on the osculating orbit of every stage,
+// each a penalty c g^2 with g in DU (phase/stage_terms.hpp). Their settings, their keys
+// and checks (path_terms.cpp), and how they join a problem's stage cost, in one place:
+// a new configurable term is its class in phase/stage_terms.hpp, its fields and its
+// line in add_path_terms here, and its keys in path_terms.cpp.
+#pragma once
+
+#include <spiral/astro/units.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/phase/stage_terms.hpp>
+
+namespace spiral::problems {
+
+struct PathConstraints {
+  // r_per >= periapsis_min_km and r_apo <= apoapsis_max_km; a weight of 0 (the default)
+  // leaves the bound out.
+  double periapsis_min_km = 0.0, periapsis_weight = 0.0;
+  double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
+  void validate() const;  // std::invalid_argument naming the field
+};
+
+// [path_constraints]: each bound with its weight; the weight defaults to 1e6 for the
+// periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3).
+void read_path_constraints(const ConfigReader& table, PathConstraints& pc);
+
+// The active terms, for a problem of gravitational parameter `mu` in `units`.
+template <class Model>
+void add_path_terms(const PathConstraints& pc, double mu, const Units& units, ManyRevStageCost& cost) {
+  if (pc.periapsis_weight > 0.0)
+    cost.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu, units.length_nd(pc.periapsis_min_km),
+                                      pc.periapsis_weight);
+  if (pc.apoapsis_weight > 0.0)
+    cost.add<ApsisPenaltyTerm<Model>>(Apsis::apoapsis_max, mu, units.length_nd(pc.apoapsis_max_km),
+                                      pc.apoapsis_weight);
+}
+
+}  // namespace spiral::problems

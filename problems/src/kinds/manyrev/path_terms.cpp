@@ -1,0 +1,39 @@
+// The many-revolution kind's configurable stage terms (path_terms.hpp).
+#include <spiral/kinds/manyrev/path_terms.hpp>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace spiral::problems {
+
+void PathConstraints::validate() const {
+  const auto bad = [](const std::string& what) { throw std::invalid_argument("ManyRevSpec: " + what); };
+  if (!(periapsis_weight >= 0) || !(apoapsis_weight >= 0) || !std::isfinite(periapsis_weight) ||
+      !std::isfinite(apoapsis_weight))
+    bad("path-constraint weights must be finite and non-negative");
+  if (periapsis_weight > 0 && !(periapsis_min_km > 0 && std::isfinite(periapsis_min_km)))
+    bad("periapsis_min_km must be positive");
+  if (apoapsis_weight > 0 && !(apoapsis_max_km > 0 && std::isfinite(apoapsis_max_km)))
+    bad("apoapsis_max_km must be positive");
+}
+
+void read_path_constraints(const ConfigReader& p, PathConstraints& s) {
+  if (auto r = p.optional_number("periapsis_min_km", Bounds::positive())) {
+    s.periapsis_min_km = *r;
+    s.periapsis_weight = p.number_or("periapsis_weight", 1e6, Bounds::positive());
+  } else if (p.contains("periapsis_weight")) {
+    p.fail_missing("periapsis_min_km", "required with " + p.key_path("periapsis_weight"));
+  }
+  if (auto r = p.optional_number("apoapsis_max_km", Bounds::positive())) {
+    s.apoapsis_max_km = *r;
+    s.apoapsis_weight = p.number_or("apoapsis_weight", 1e3, Bounds::positive());
+  } else if (p.contains("apoapsis_weight")) {
+    p.fail_missing("apoapsis_max_km", "required with " + p.key_path("apoapsis_weight"));
+  }
+  if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
+    p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));
+  p.reject_unknown();
+}
+
+}  // namespace spiral::problems
