@@ -58,7 +58,6 @@ class StageMap {
   [[nodiscard]] virtual int nx() const = 0;
   [[nodiscard]] virtual int nu() const = 0;
   [[nodiscard]] virtual int nw() const = 0;
-  [[nodiscard]] virtual int steps() const = 0;
   // x_next = F(x, u, w) over [tau0, tau1].
   virtual void propagate(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0,
                          double tau1, Eigen::Ref<ddp::VectorXd> x_next) const = 0;
@@ -80,12 +79,10 @@ class RkStageMap final : public StageMap {
   RkStageMap(Model model, int steps) : model_(std::move(model)), steps_(steps) {
     if (steps < 1) throw std::invalid_argument("RkStageMap: at least one RK8 step per stage");
   }
-  [[nodiscard]] const Model& model() const { return model_; }
 
   [[nodiscard]] int nx() const override { return kNx; }
   [[nodiscard]] int nu() const override { return kNu; }
   [[nodiscard]] int nw() const override { return kNw; }
-  [[nodiscard]] int steps() const override { return steps_; }
 
   void propagate(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0, double tau1,
                  Eigen::Ref<ddp::VectorXd> x_next) const override {

@@ -150,7 +150,8 @@ const std::vector<RepresentationEntry>& representations() {
 // The models share the Cartesian one's constants, anomaly and perturbations.
 template <class Model>
 void ManyRevProblem::install_model(const Model& model) {
-  set_stages(make_stage_map<RswSphericalControls>(model, spec_.steps_per_stage), dtau_);
+  set_stages(make_stage_map<RswSphericalControls>(model, spec_.steps_per_stage),
+             2.0 * M_PI / spec_.stages_per_revolution);
   add_stage_terms(without_forces(model));
 }
 
@@ -172,7 +173,6 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   spec_.validate();
   units_ = manyrev_units(spec_);
   n_ = spec_.stages();
-  dtau_ = 2.0 * M_PI / spec_.stages_per_revolution;
   mu_ = units_.mu_nd(spec_.mu_earth_km3s2);
   thrust_ = units_.thrust_nd(spec_.thrust_n);  // = 1 FU
   c_ = units_.exhaust_velocity_nd(spec_.isp_s);
@@ -275,7 +275,7 @@ void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::V
   std::array<double, nu> us;
   for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
   for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
-  stage_cost_.evaluate({k, k * dtau_, dtau_}, xs, us, out, derivs);
+  stage_cost_.evaluate({k, stage_start(k), stage_spacing()}, xs, us, out, derivs);
 }
 
 ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,

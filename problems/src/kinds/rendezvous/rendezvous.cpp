@@ -41,8 +41,8 @@ RendezvousProblem::RendezvousProblem(const RendezvousSpec& spec)
       spec.steps_per_stage < 1)
     throw std::invalid_argument("RendezvousProblem: mass, thrust, Isp, time of flight and stages must be positive");
   model_ = HeliocentricThrust::from_si(units_, spec.mu_sun_km3s2, spec.thrust_n, spec.isp_s);
-  h_ = units_.days_nd(spec.tof_days) / spec.stages;
-  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage), h_);
+  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage),
+             units_.days_nd(spec.tof_days) / spec.stages);
   for (int i = 0; i < 3; ++i) {
     x0_[i] = units_.length_nd(spec.departure_state_km[i]);
     x0_[i + 3] = units_.speed_nd(spec.departure_state_km[i + 3]);

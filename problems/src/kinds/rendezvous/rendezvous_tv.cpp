@@ -67,12 +67,13 @@ VariableTimeRendezvousProblem::VariableTimeRendezvousProblem(const VariableTimeS
   check_range(spec.arrival_body, spec.tf_min, spec.tf_max, "arrival");
 
   units_ = Units::heliocentric(spec.mu_sun_km3s2, spec.mass_kg);
-  model_.inner = HeliocentricThrust::from_si(units_, spec.mu_sun_km3s2, spec.thrust_n, spec.isp_s);
-  model_.stages = spec.stages;
+  TimeScaledStage<HeliocentricThrust> model;
+  model.inner = HeliocentricThrust::from_si(units_, spec.mu_sun_km3s2, spec.thrust_n, spec.isp_s);
+  model.stages = spec.stages;
   // Stage k of the accordion mesh (eq. 3.48) is s in [k, k+1], inputs p = [u, t0, tf];
   // the STM/STT's (t0, tf) columns carry the chained mesh terms of eq. 3.49 (see
   // heliocentric.hpp).
-  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage), 1.0);
+  set_stages(make_stage_map<RswSphericalControls>(model, spec.steps_per_stage), 1.0);
 }
 
 double VariableTimeRendezvousProblem::time_nd(const Epoch& e) const {

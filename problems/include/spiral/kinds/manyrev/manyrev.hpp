@@ -90,7 +90,7 @@ class ManyRevProblem final : public IntegratedPhase {
   [[nodiscard]] const ManyRevSpec& spec() const { return spec_; }
   [[nodiscard]] const Units& units() const { return units_; }
   [[nodiscard]] int stages() const { return n_; }
-  [[nodiscard]] double dtau() const { return dtau_; }
+  [[nodiscard]] double dtau() const { return stage_spacing(); }
   [[nodiscard]] const State& initial() const { return x0_; }
   [[nodiscard]] const geo::Perturbations& perturbations() const { return pert_; }
   [[nodiscard]] double mu() const { return mu_; }
@@ -145,7 +145,6 @@ class ManyRevProblem final : public IntegratedPhase {
   std::shared_ptr<const Representation> rep_;
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
-  double dtau_ = 0.0;
   double p_target_ = 0.0, r_target_ = 0.0, v_target_ = 0.0;
   ManyRevStageCost stage_cost_;
   EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_

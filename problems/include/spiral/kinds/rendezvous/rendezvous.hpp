@@ -45,8 +45,7 @@ class RendezvousProblem final : public IntegratedPhase {
   [[nodiscard]] const RendezvousSpec& spec() const { return spec_; }
   [[nodiscard]] const Units& units() const { return units_; }
   [[nodiscard]] const HeliocentricThrust& model() const { return model_; }
-  [[nodiscard]] double stage_duration_nd() const { return h_; }
-  [[nodiscard]] double stage_start_nd(int k) const { return k * h_; }  // t = 0 at departure
+  [[nodiscard]] double stage_duration_nd() const { return stage_spacing(); }  // TU; t = 0 at departure
   [[nodiscard]] const Vec6& departure_nd() const { return x0_; }
   [[nodiscard]] const Vec6& arrival_nd() const { return xf_; }
 
@@ -60,7 +59,6 @@ class RendezvousProblem final : public IntegratedPhase {
   RendezvousSpec spec_;
   Units units_;
   HeliocentricThrust model_;
-  double h_ = 0.0;  // stage duration, TU
   Vec6 x0_, xf_;    // nondimensional boundary states
 };
 

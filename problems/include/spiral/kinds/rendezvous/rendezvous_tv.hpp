@@ -69,7 +69,6 @@ class VariableTimeRendezvousProblem final : public IntegratedPhase {
  private:
   VariableTimeSpec spec_;
   Units units_;
-  TimeScaledStage<HeliocentricThrust> model_;
 };
 
 }  // namespace spiral::problems
