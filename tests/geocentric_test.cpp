@@ -257,7 +257,10 @@ RowErrors<M::nx, M::nx + M::np> stage_derivative_errors(const M& model, const Z<
   const Z<M> s = scales<M>(z);
   central_differences<nx, nz>([&](const Z<M>& q) { return flow_of(model, q, t0, t1, steps); }, z,
                               (e1 * s).eval(), (e2 * s).eval(), x1, Pfd, Tfd);
-  // The state is the forward pass' arithmetic (bitwise in practice).
+  // The state is the forward pass' arithmetic, up to contractions: GCC forms FMAs across
+  // statements after inlining (its default -ffp-contract=fast), differently in the
+  // double and the jet instantiations.
+  INFO("value differences / ulp: " << ((d.x1 - x1).array().abs() / (2.2e-16 * x1.array().abs())).transpose());
   CHECK(((d.x1 - x1).array().abs() <= 4.0 * 2.2e-16 * x1.array().abs()).all());
   // Output rows are scaled like the inputs (a stage map's value is a state).
   Eigen::Matrix<double, nx, 1> sx = s.template head<nx>();

@@ -388,6 +388,34 @@ const BodyState& cached_plan94_node(const BodyInfo& b, double node, double days)
 
 }  // namespace
 
+namespace {
+void require_epv00_range(const Epoch& t, const char* who) {
+  const double days = t.days_since_j2000();
+  if (!(std::fabs(days) <= kEpv00HalfRangeDays))
+    throw EphemerisError(std::string(who) + ": epoch " + describe(t) + " is outside the ephemeris range (" +
+                         format_epoch_tdb(Epoch{kJ2000 - kEpv00HalfRangeDays, 0.0}) + " to " +
+                         format_epoch_tdb(Epoch{kJ2000 + kEpv00HalfRangeDays, 0.0}) + " TDB)");
+}
+GeocentricState from_au(const double pv[2][3], double sign) {
+  const double vscale = kAuKm / kDaySec;
+  return {Vec3(pv[0][0], pv[0][1], pv[0][2]) * (sign * kAuKm), Vec3(pv[1][0], pv[1][1], pv[1][2]) * (sign * vscale)};
+}
+}  // namespace
+
+GeocentricState sun_geocentric_equatorial(const Epoch& t) {
+  require_epv00_range(t, "sun_geocentric_equatorial");
+  double pvh[2][3], pvb[2][3];
+  (void)eraEpv00(t.jd1, t.jd2, pvh, pvb);
+  return from_au(pvh, -1.0);
+}
+
+GeocentricState moon_geocentric_equatorial(const Epoch& t) {
+  require_epv00_range(t, "moon_geocentric_equatorial");
+  double pv[2][3];
+  eraMoon98(t.jd1, t.jd2, pv);
+  return from_au(pv, 1.0);
+}
+
 BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk) {
   const BodyInfo b = require_body(body, "body_state");
   const double half = half_range_days(b);

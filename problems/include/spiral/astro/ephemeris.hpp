@@ -64,6 +64,18 @@ struct BodyState {
 // the interpolant's own (exact) derivative, for earth and emb a 5-point difference of a.
 BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk = false);
 
+// Geocentric states of the Sun and the Moon in ICRS-aligned equatorial axes (the frame
+// of the geocentric problems), km and km/s, with the range check of body_state ("earth"):
+// the Sun as minus eraEpv00's heliocentric Earth, the Moon from eraMoon98 (TT argument;
+// TDB is passed, |TDB - TT| < 2 ms moves it by < 2 m). Their osculating orbits at an
+// epoch give the Keplerian Sun and Moon of thesis sec. 5.3.2.
+struct GeocentricState {
+  Vec3 r_km;
+  Vec3 v_kms;
+};
+GeocentricState sun_geocentric_equatorial(const Epoch& t);
+GeocentricState moon_geocentric_equatorial(const Epoch& t);
+
 // Synodic period of two bodies from their mean motions at `t`, in days
 // (Earth-Mars about 779.9 days).
 double synodic_period_days(const std::string& body_a, const std::string& body_b, const Epoch& t);

@@ -4,9 +4,11 @@
 //  - MeeSundman:       x = [t, p, f, g, h, k, L, m] (eq. 4.18-4.24, 2.14-2.22)
 // and a time-domain Cartesian model (CartesianTime) for independent
 // verification with rk87_adaptive. Perturbations: zonal harmonics J2 (eq.
-// 4.14c), J3, J4 and the Moon as a third body on a two-body orbit (eq. 4.14d,
-// Table 4.2). Thrust: constant-power model T_a = T_max with throttle T in
-// [0, 1] and RSW angles (eq. 2.11, 4.14b, 4.22; rsw_thrust.hpp). The element
+// 4.14c), J3, J4, the Moon and the Sun as third bodies on two-body orbits (eq.
+// 4.14d, Table 4.2, sec. 5.3.2; kepler_orbit.hpp). Thrust: constant-power model
+// T_a = gamma_L T_max with throttle T in [0, 1] and RSW angles (eq. 2.11, 4.14b,
+// 4.22, 5.14; rsw_thrust.hpp), gamma_L the smoothed eclipse model (eclipse.hpp, 1
+// when it is off). The element
 // conversions are in astro/elements.hpp, the GEO terminal constraints of eq.
 // 4.16b / 4.26a in kinds/manyrev/geo_target.hpp.
 //
@@ -50,6 +52,8 @@
 #include <spiral/astro/elements.hpp>
 #include <spiral/astro/units.hpp>
 #include <spiral/dynamics/dual2.hpp>
+#include <spiral/dynamics/eclipse.hpp>
+#include <spiral/dynamics/kepler_orbit.hpp>
 #include <spiral/dynamics/rsw_thrust.hpp>
 #include <spiral/dynamics/scalar.hpp>
 // rk8.hpp (the integrators and jet::SymJet2) is deliberately not included:
@@ -86,142 +90,6 @@ inline Units thesis_units_4_27(double thrust_newtons, double du_km = 42164.0,
 // Sundman transformation dt = eta dtau (eq. 4.2a-c, 4.18a-c).
 enum class Anomaly { true_anomaly, eccentric, mean };
 
-// ---------------------------------------------------------------------------
-// The Moon on a geocentric two-body (Kepler) orbit, Table 4.2, eq. 4.15.
-struct MoonKinematics {
-  Eigen::Vector3d r, v, a;     // position, velocity, acceleration -mu r/|r|^3
-  Eigen::Vector3d g, gd, gdd;  // indirect term g = r/|r|^3 (eq. 4.14d) and its time derivatives
-};
-
-struct MoonOrbit {
-  // Elements (nondimensional lengths, radians) at t_elements.
-  double a = 1.0, e = 0.0, i = 0.0, raan = 0.0, argp = 0.0, M0 = 0.0;
-  // Gravitational parameter of the relative two-body orbit: mu_earth +
-  // mu_moon (the Earth-Moon relative motion), nondimensional.
-  double mu = 1.0;
-  // Epoch of the elements on the caller's nondimensional time axis.
-  double t_elements = 0.0;
-  // Derived by init(): mean motion and perifocal unit vectors P, Q.
-  double n = 1.0;
-  Eigen::Vector3d P = Eigen::Vector3d::UnitX(), Q = Eigen::Vector3d::UnitY();
-
-  void init() {
-    if (!(a > 0.0) || !(e >= 0.0 && e < 1.0) || !(mu > 0.0))
-      throw std::invalid_argument("MoonOrbit: needs a > 0, 0 <= e < 1, mu > 0");
-    n = std::sqrt(mu / (a * a * a));
-    const double cO = std::cos(raan), sO = std::sin(raan), cw = std::cos(argp),
-                 sw = std::sin(argp), ci = std::cos(i), si = std::sin(i);
-    P = {cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si};
-    Q = {-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si};
-  }
-
-  static MoonOrbit from_elements(double a, double e, double i, double raan, double argp,
-                                 double M0, double mu, double t_elements) {
-    MoonOrbit o;
-    o.a = a;
-    o.e = e;
-    o.i = i;
-    o.raan = raan;
-    o.argp = argp;
-    o.M0 = M0;
-    o.mu = mu;
-    o.t_elements = t_elements;
-    o.init();
-    return o;
-  }
-
-  // Table 4.2: Earth-centred ICRF (equatorial) elements at 2000-01-01
-  // 00:00:00 TDB. du_km/tu_s are the caller's units; t_elements_nd is that
-  // epoch on the caller's nondimensional time axis.
-  static MoonOrbit table_4_2(double du_km, double tu_s, double mu_earth_km3s2,
-                             double mu_moon_km3s2, double t_elements_nd) {
-    const double gm_unit = du_km * du_km * du_km / (tu_s * tu_s);
-    return from_elements(381218.68756119 / du_km, 0.06476694, 20.94024252 * kDeg,
-                         12.23324045 * kDeg, 60.78357549 * kDeg, 140.74025588 * kDeg,
-                         (mu_earth_km3s2 + mu_moon_km3s2) / gm_unit, t_elements_nd);
-  }
-
-  // Eccentric anomaly at time t with its sine and cosine: Kepler's equation
-  // E - e sin E = M by Newton's method from the second-order series E = M +
-  // e sin M (1 + e cos M). Newton converges
-  // quadratically, the error after a correction dE being about e dE^2 /
-  // (2 (1 - e)), so the loop stops once that is below 1e-17 (machine
-  // precision for |E| <= pi), or when the corrections stop decreasing; two
-  // iterations for the Moon. sin E and cos E of the last iterate are rotated
-  // by the last correction (|dE| < 2e-8, so the third-order Taylor terms are
-  // exact in double) instead of being recomputed.
-  double eccentric_anomaly(double t, double& sE, double& cE) const {
-    // M reduced to [-pi, pi] (std::remainder costs as much as a sine): the
-    // reduction's rounding, ~|M| 1e-16, is that of M itself.
-    double M = M0 + n * (t - t_elements);
-    const double turns = M * (0.5 / kPi);
-    // std::round, not a cast to an integer: that is undefined for a NaN or |turns| >= 2^63.
-    M -= (2.0 * kPi) * std::round(turns);
-    const double sM = std::sin(M), cM = std::cos(M);
-    double E = M + e * sM * (1.0 + e * cM), last = std::numeric_limits<double>::infinity();
-    for (int it = 0; it < 50; ++it) {
-      sE = std::sin(E);
-      cE = std::cos(E);
-      const double dE = (E - e * sE - M) / (1.0 - e * cE);
-      E -= dE;
-      const double ad = std::fabs(dE);
-      if (e * ad * ad <= 2e-17 * (1.0 - e) || ad >= last) {
-        if (ad < 2e-8) {
-          const double c = 1.0 - 0.5 * dE * dE, s = dE * (1.0 - dE * dE / 6.0);
-          const double s1 = sE * c - cE * s, c1 = cE * c + sE * s;  // angle E - dE
-          sE = s1;
-          cE = c1;
-        } else {
-          sE = std::sin(E);
-          cE = std::cos(E);
-        }
-        return E;
-      }
-      last = ad;
-    }
-    sE = std::sin(E);
-    cE = std::cos(E);
-    return E;
-  }
-  [[nodiscard]] double eccentric_anomaly(double t) const {
-    double s, c;
-    return eccentric_anomaly(t, s, c);
-  }
-
-  void state(double t, Eigen::Vector3d& r, Eigen::Vector3d& v) const {
-    double sE, cE;
-    eccentric_anomaly(t, sE, cE);
-    const double b = a * std::sqrt(1.0 - e * e), ed = n / (1.0 - e * cE);  // dE/dt
-    r = (a * (cE - e)) * P + (b * sE) * Q;
-    v = (-a * sE * ed) * P + (b * cE * ed) * Q;
-  }
-
-  // Position, velocity, acceleration and the indirect term g = r/|r|^3 with
-  // two time derivatives (closed form for two-body motion, r.a = -mu/|r|):
-  //   g'  = v/|r|^3 - 3 r (r.v)/|r|^5
-  //   g'' = a/|r|^3 - 6 v (r.v)/|r|^5 - 3 r (v.v + r.a)/|r|^5 + 15 r (r.v)^2/|r|^7
-  [[nodiscard]] MoonKinematics kinematics(double t) const {
-    MoonKinematics k;
-    state(t, k.r, k.v);
-    const double r2 = k.r.squaredNorm(), ir = 1.0 / std::sqrt(r2), ir2 = ir * ir;
-    const double ir3 = ir2 * ir, ir5 = ir3 * ir2, ir7 = ir5 * ir2;
-    const double rv = k.r.dot(k.v), vv = k.v.squaredNorm(), ra = -mu * ir;
-    k.a = (-mu * ir3) * k.r;
-    k.g = ir3 * k.r;
-    k.gd = ir3 * k.v - (3.0 * rv * ir5) * k.r;
-    k.gdd = ir3 * k.a - (6.0 * rv * ir5) * k.v +
-            (-3.0 * (vv + ra) * ir5 + 15.0 * rv * rv * ir7) * k.r;
-    return k;
-  }
-
-  // Moon position as a jet of the time jet t (value, gradient and Hessian
-  // exact: r_m(t) = r + v d + a d^2/2 with d = t - value(t)).
-  template <class T>
-  void position(const T& t, std::array<T, 3>& rm) const {
-    const MoonKinematics k = kinematics(detail::val(t));
-    for (int c = 0; c < 3; ++c) rm[c] = detail::time_function(t, k.r[c], k.v[c], k.a[c]);
-  }
-};
 
 // ---------------------------------------------------------------------------
 // Perturbing accelerations in the Earth-equatorial frame (z = Earth's pole).
@@ -243,18 +111,25 @@ struct MoonOrbit {
 //   J4: A = 15/8 mu J4 R^4 (1 - 14u + 21u^2)/r^7, B = 5/2 mu J4 R^4 z (3 - 7u)/r^7
 // (checked against finite differences of U in tests/geocentric_test.cpp).
 //
-// Third body (eq. 4.14d): a = -mu_moon [(r - r_m)/|r - r_m|^3 + r_m/|r_m|^3].
+// Third body (eq. 4.14d): a = -mu_b [(r - r_b)/|r - r_b|^3 + r_b/|r_b|^3], for the Moon
+// and the Sun (sec. 5.3.2), each on its own Kepler orbit about the Earth. For the Sun
+// the two terms nearly cancel (|r|/|r_b| ~ 3e-4 at GEO): the rounding of the difference
+// is ~1e-16 |r_b|/|r| ~ 4e-13 of the solar tidal acceleration itself, negligible beside
+// the model's own error (a Kepler Sun), so the direct form is used.
 struct Perturbations {
-  bool j2 = false, j3 = false, j4 = false, moon = false;
+  bool j2 = false, j3 = false, j4 = false, moon = false, sun = false;
   // J2 from Table 4.1; J3, J4: EGM96 unnormalized zonal coefficients,
   // approximate (J_n = -C_n0).
   double J2 = 1.0826265e-3, J3 = -2.5327e-6, J4 = -1.6196e-6;
   double r_earth = 0.0;  // Earth's equatorial radius R (nondimensional)
   double mu_moon = 0.0;  // the Moon's gravitational parameter (nondimensional)
-  MoonOrbit moon_orbit;
+  KeplerOrbit moon_orbit;
+  double mu_sun = 0.0;   // the Sun's (nondimensional)
+  KeplerOrbit sun_orbit;
 
   [[nodiscard]] bool zonal() const { return j2 || j3 || j4; }
-  [[nodiscard]] bool any() const { return zonal() || moon; }
+  [[nodiscard]] bool third_body() const { return moon || sun; }
+  [[nodiscard]] bool any() const { return zonal() || third_body(); }
 
   // Table 4.1 values in the units (du_km, tu_s); flags all off.
   static Perturbations table_4_1(double du_km, double tu_s, double t_moon_elements_nd) {
@@ -337,32 +212,52 @@ inline void zonal_spherical(const Perturbations& P, double mu, const T& r, const
   }
 }
 
-// Lunar acceleration (eq. 4.14d) at spacecraft position r and time jet t.
+// Third-body acceleration (eq. 4.14d) of a body of gravitational parameter mu_b on
+// `orbit`, at spacecraft position r and time jet t.
 template <class T>
-inline void moon_acceleration(const Perturbations& P, const T& t, const T& rx, const T& ry,
-                              const T& rz, std::array<T, 3>& am) {
-  const MoonKinematics k = P.moon_orbit.kinematics(val(t));
+inline void third_body_acceleration(const KeplerOrbit& orbit, double mu_b, const T& t, const T& rx,
+                                    const T& ry, const T& rz, std::array<T, 3>& am) {
+  const KeplerKinematics k = orbit.kinematics(val(t));
   const T dx = rx - time_function(t, k.r[0], k.v[0], k.a[0]);
   const T dy = ry - time_function(t, k.r[1], k.v[1], k.a[1]);
   const T dz = rz - time_function(t, k.r[2], k.v[2], k.a[2]);
   const T id3 = rpow(sq(dx) + sq(dy) + sq(dz), -1.5);
-  const double mm = -P.mu_moon;
+  const double mm = -mu_b;
   am[0] = mm * (dx * id3 + time_function(t, k.g[0], k.gd[0], k.gdd[0]));
   am[1] = mm * (dy * id3 + time_function(t, k.g[1], k.gd[1], k.gdd[1]));
   am[2] = mm * (dz * id3 + time_function(t, k.g[2], k.gd[2], k.gdd[2]));
 }
 
+// The Moon's and the Sun's accelerations, as switched on in P (at least one is).
+template <class T>
+inline void third_body_accelerations(const Perturbations& P, const T& t, const T& rx, const T& ry,
+                                     const T& rz, std::array<T, 3>& am) {
+  if (P.moon) {
+    third_body_acceleration(P.moon_orbit, P.mu_moon, t, rx, ry, rz, am);
+    if (P.sun) {
+      std::array<T, 3> as;
+      third_body_acceleration(P.sun_orbit, P.mu_sun, t, rx, ry, rz, as);
+      for (int c = 0; c < 3; ++c) am[c] += as[c];
+    }
+  } else {
+    third_body_acceleration(P.sun_orbit, P.mu_sun, t, rx, ry, rz, am);
+  }
+}
+
 // Cartesian acceleration (eq. 4.14a-d) of [r, v, m] with inputs [T, alpha, beta]:
-//   a = -mu r/r^3 + (T_max T/m) [u_r r_hat + u_s s_hat + u_w w_hat] + a_zonal + a_moon
+//   a = -mu r/r^3 + (T_a T/m) [u_r r_hat + u_s s_hat + u_w w_hat] + a_zonal + a_moon + a_sun
+// with T_a = gamma_L T_max (eq. 5.14; gamma_L = 1 without the shadow model), gamma_L
+// returned in `gamma` for the mass flow.
 // with RSW as eq. 2.10 (r_hat = r/r, w_hat = h/|h|, s_hat = w_hat x r_hat =
 // (h x r)/(|h| r)). Returns r2 and ih = 1/|h| for the Sundman factor; h is
 // undefined for rectilinear motion, which these transfers never approach.
 template <class T>
-inline void cartesian_acceleration(double mu, double thrust, const Perturbations& P, const T& t,
-                                   const T& rx, const T& ry, const T& rz, const T& vx,
-                                   const T& vy, const T& vz, const T& m, const T& thr,
-                                   const T& alpha, const T& beta, std::array<T, 3>& acc, T& r2,
-                                   T& ih, bool need_ih) {
+inline void cartesian_acceleration(double mu, double thrust, const Perturbations& P,
+                                   const SmoothedShadow& shadow, const T& t, const T& rx,
+                                   const T& ry, const T& rz, const T& vx, const T& vy,
+                                   const T& vz, const T& m, const T& thr, const T& alpha,
+                                   const T& beta, std::array<T, 3>& acc, T& r2, T& ih, T& gamma,
+                                   bool need_ih) {
   r2 = sq(rx) + sq(ry) + sq(rz);
   const T ir = rpow(r2, -0.5);
   T cr = (-mu) * rpow(r2, -1.5);
@@ -373,8 +268,14 @@ inline void cartesian_acceleration(double mu, double thrust, const Perturbations
     angular_momentum(rx, ry, rz, vx, vy, vz, h);
     ih = rpow(sq(h[0]) + sq(h[1]) + sq(h[2]), -0.5);
     if (thrust != 0.0) {
-      // T_a T / m, T_a = T_max (eq. 4.14b), in RSW (rsw_thrust.hpp).
-      const RswCartesianCoefficients<T> c = rsw_thrust_cartesian(T((thrust * thr) / m), alpha, beta, ir, ih);
+      // T_a T / m, T_a = gamma_L T_max (eq. 4.14b, 5.14), in RSW (rsw_thrust.hpp).
+      RswCartesianCoefficients<T> c;
+      if (shadow.enabled) {
+        gamma = shadow.sunlight(t, rx, ry, rz);
+        c = rsw_thrust_cartesian(T(((thrust * thr) / m) * gamma), alpha, beta, ir, ih);
+      } else {
+        c = rsw_thrust_cartesian(T((thrust * thr) / m), alpha, beta, ir, ih);
+      }
       cr += c.r;
       std::array<T, 3> s;
       along_track(h, rx, ry, rz, s);
@@ -391,9 +292,9 @@ inline void cartesian_acceleration(double mu, double thrust, const Perturbations
     acc[1] = cr * ry;
     acc[2] = cr * rz + cz;
   }
-  if (P.moon) {
+  if (P.third_body()) {
     std::array<T, 3> am;
-    moon_acceleration(P, t, rx, ry, rz, am);
+    third_body_accelerations(P, t, rx, ry, rz, am);
     for (int c = 0; c < 3; ++c) acc[c] += am[c];
   }
 }
@@ -414,10 +315,11 @@ struct CartesianSundman {
   static constexpr bool generic_scalar = true;
 
   double mu = 1.0;
-  double thrust = 0.0;            // T_max (constant-power model, T_a = T_max)
+  double thrust = 0.0;            // T_max (constant power: T_a = gamma_L T_max, eq. 5.14)
   double exhaust_velocity = 1.0;  // c = I_sp g0
   Anomaly anomaly = Anomaly::true_anomaly;
   Perturbations perturbations;
+  SmoothedShadow shadow;          // gamma_L (eclipse.hpp); off: gamma_L = 1
 
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/,
@@ -425,10 +327,11 @@ struct CartesianSundman {
     using detail::rpow;
     using detail::sq;
     std::array<T, 3> acc;
-    T r2, ih;
+    T r2, ih, gamma(1.0);
     const bool true_an = anomaly == Anomaly::true_anomaly;
-    detail::cartesian_acceleration(mu, thrust, perturbations, x[0], x[1], x[2], x[3], x[4],
-                                   x[5], x[6], x[7], p[0], p[1], p[2], acc, r2, ih, true_an);
+    detail::cartesian_acceleration(mu, thrust, perturbations, shadow, x[0], x[1], x[2], x[3],
+                                   x[4], x[5], x[6], x[7], p[0], p[1], p[2], acc, r2, ih, gamma,
+                                   true_an);
     T eta;
     if (true_an) {
       eta = r2 * ih;  // r^2/h (eq. 4.2c)
@@ -447,7 +350,10 @@ struct CartesianSundman {
     dx[4] = eta * acc[0];
     dx[5] = eta * acc[1];
     dx[6] = eta * acc[2];
-    dx[7] = eta * ((-thrust / exhaust_velocity) * p[0]);
+    if (shadow.enabled && thrust != 0.0)
+      dx[7] = eta * (((-thrust / exhaust_velocity) * gamma) * p[0]);  // -T_a T / c
+    else
+      dx[7] = eta * ((-thrust / exhaust_velocity) * p[0]);
   }
 };
 
@@ -463,22 +369,23 @@ struct CartesianTime {
   double thrust = 0.0;
   double exhaust_velocity = 1.0;
   Perturbations perturbations;
+  SmoothedShadow shadow;
 
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double tau,
            std::array<T, nx>& dx) const {
     std::array<T, 3> acc;
-    T r2, ih;
+    T r2, ih, gamma(1.0);
     const T t(tau);
-    detail::cartesian_acceleration(mu, thrust, perturbations, t, x[0], x[1], x[2], x[3], x[4],
-                                   x[5], x[6], p[0], p[1], p[2], acc, r2, ih, false);
+    detail::cartesian_acceleration(mu, thrust, perturbations, shadow, t, x[0], x[1], x[2], x[3],
+                                   x[4], x[5], x[6], p[0], p[1], p[2], acc, r2, ih, gamma, false);
     dx[0] = x[3];
     dx[1] = x[4];
     dx[2] = x[5];
     dx[3] = acc[0];
     dx[4] = acc[1];
     dx[5] = acc[2];
-    dx[6] = (-thrust / exhaust_velocity) * p[0];
+    dx[6] = ((-thrust / exhaust_velocity) * gamma) * p[0];
   }
 };
 
@@ -520,6 +427,7 @@ struct MeeSundman {
   double exhaust_velocity = 1.0;
   Anomaly anomaly = Anomaly::true_anomaly;
   Perturbations perturbations;
+  SmoothedShadow shadow;  // gamma_L (eclipse.hpp); off: gamma_L = 1
 
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& u, double /*tau*/,
@@ -569,10 +477,19 @@ struct MeeSundman {
       }
     }
 
-    // RSW accelerations: thrust (eq. 2.11, A.1) ...
-    T Dr, Ds, Dw;
+    // RSW accelerations: thrust (eq. 2.11, A.1) with T_a = gamma_L T_max (eq. 5.14) ...
+    T Dr, Ds, Dw, gamma(1.0);
     if (thrust != 0.0) {
-      const RswComponents<T> d = rsw_thrust(T((thrust * u[0]) / m), u[1], u[2]);
+      RswComponents<T> d;
+      if (shadow.enabled) {
+        // The inertial position r = (p/q) R'/s^2 (eq. 2.22a) for the shadow, as below.
+        const T ris2 = r * rpow(s2, -1.0), twohk = 2.0 * (h * k);
+        const T Rx = (1.0 + hh - kk) * cL + twohk * sL, Ry = twohk * cL + (1.0 - hh + kk) * sL, Rz = 2.0 * W;
+        gamma = shadow.sunlight(x[0], ris2 * Rx, ris2 * Ry, ris2 * Rz);
+        d = rsw_thrust(T(((thrust * u[0]) / m) * gamma), u[1], u[2]);
+      } else {
+        d = rsw_thrust(T((thrust * u[0]) / m), u[1], u[2]);
+      }
       Dr = d.r;
       Ds = d.s;
       Dw = d.w;
@@ -594,7 +511,7 @@ struct MeeSundman {
         Ds += (B * is2) * twohcks;
         Dw += B * w_z;
       }
-      if (P.moon) {
+      if (P.third_body()) {
         // r = (p/q) r_hat, r_hat = R'/s^2 (eq. 2.22a); S' = s^2 s_hat; W' = s^2 w_hat.
         const T twohk = 2.0 * (h * k);
         const T fx = 1.0 + hh - kk, gy = 1.0 - hh + kk;  // s^2 f_hat_x, s^2 g_hat_y
@@ -602,7 +519,7 @@ struct MeeSundman {
         const T Sx = twohk * cL - fx * sL, Sy = gy * cL - twohk * sL;
         const T ris2 = r * is2;
         std::array<T, 3> am;
-        detail::moon_acceleration(P, x[0], ris2 * Rx, ris2 * Ry, ris2 * Rz, am);
+        detail::third_body_accelerations(P, x[0], ris2 * Rx, ris2 * Ry, ris2 * Rz, am);
         Dr += is2 * (am[0] * Rx + am[1] * Ry + am[2] * Rz);
         Ds += is2 * (am[0] * Sx + am[1] * Sy + am[2] * twohcks);
         Dw += is2 * (am[0] * (2.0 * k) - am[1] * (2.0 * h)) + am[2] * w_z;
@@ -621,7 +538,10 @@ struct MeeSundman {
     dx[4] = hDw * cL;                                          // s^2 cos L/(2q) Delta_w
     dx[5] = hDw * sL;                                          // s^2 sin L/(2q) Delta_w
     dx[6] = WDw + etab;                                        // row L + b_L
-    dx[7] = eta * ((-thrust / exhaust_velocity) * u[0]);       // eq. 4.22
+    if (shadow.enabled && thrust != 0.0)
+      dx[7] = eta * (((-thrust / exhaust_velocity) * gamma) * u[0]);  // eq. 4.22, T_a = gamma_L T_max
+    else
+      dx[7] = eta * ((-thrust / exhaust_velocity) * u[0]);  // eq. 4.22
   }
 };
 
