@@ -74,6 +74,39 @@ std::vector<Case> every_stage_map() {
   }
   cases.push_back(manyrev_case("manyrev: CartesianSundman, two-body (Case B's config)", "case_b_500_true_ijk100.toml",
                                StateRep::cartesian, geo::Anomaly::true_anomaly));
+  // The smoothed eclipse model with the Sun, the Moon and J2-J4 (LEO-GEO, sec. 5.3): the
+  // stage starts on the LEO at the longitude where gamma_L crosses 0.5, so that the
+  // transition (eq. 5.12) lies inside the stage.
+  for (const auto rep : {StateRep::mee, StateRep::cartesian}) {
+    Case c = manyrev_case(std::string("manyrev: ") + (rep == StateRep::mee ? "MeeSundman" : "CartesianSundman") +
+                              ", J2-J4 + Moon + Sun + smoothed eclipses, true anomaly",
+                          "leo_geo_mee60_248_eclipse.toml", rep, geo::Anomaly::true_anomaly);
+    const auto& mp = dynamic_cast<const ManyRevProblem&>(*c.problem);
+    const auto& shadow = mp.cartesian_model().shadow;
+    ManyRevSpec spec = mp.spec();
+    double L = 0.0, last = 1.0;
+    for (double l = 0.0; l < 2 * M_PI; l += 1e-3) {
+      spec.state = StateRep::mee;
+      spec.initial_mee[5] = l;
+      const ManyRevProblem q(spec);
+      Eigen::Vector3d r, v;
+      q.cartesian(q.initial(), r, v);
+      const double g = shadow.sunlight_at(0.0, r);
+      if (last >= 0.5 && g < 0.5) {
+        L = l - 0.02;  // 1.1 deg before the crossing: the stage (6 deg) spans it
+        break;
+      }
+      last = g;
+    }
+    spec = mp.spec();
+    spec.initial_mee[5] = L;
+    spec.state = StateRep::mee;
+    Eigen::Vector3d r, v;
+    const ManyRevProblem at(spec);
+    at.cartesian(at.initial(), r, v);
+    c.x = mp.from_cartesian(0.0, r, v, at.initial()[7]);
+    cases.push_back(c);
+  }
   return cases;
 }
 
@@ -86,7 +119,7 @@ double scaled(const MatrixXd& a, const MatrixXd& b) {
 
 TEST_CASE("every stage map: STM and STT are the derivatives of the discrete transition", "[phase][stm]") {
   const auto cases = every_stage_map();
-  REQUIRE(cases.size() == 9);
+  REQUIRE(cases.size() == 11);
   std::mt19937 rng(20181);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (const Case& c : cases) {
@@ -127,7 +160,11 @@ TEST_CASE("every stage map: STM and STT are the derivatives of the discrete tran
       const VectorXd x1 = xn;
       const MatrixXd P = stm, T = stt;
       INFO(c.name << ", trial " << trial);
-      // The forward pass' value: the same arithmetic (4 ulp for contractions).
+      // The forward pass' value: the same arithmetic up to contractions. GCC contracts
+      // a*b + c into FMAs across statements after inlining (its default
+      // -ffp-contract=fast), differently in the double and the jet instantiations:
+      // at most 4 ulp.
+      INFO("value differences / ulp: " << ((x1 - flow(z)).array().abs() / (2.2e-16 * x1.array().abs().max(1.0))).transpose());
       CHECK(((x1 - flow(z)).array().abs() <= 4.0 * 2.2e-16 * x1.array().abs().max(1.0)).all());
       // STM against central differences of propagate and STT against central
       // differences of the STM, each Richardson-extrapolated from steps h and h/2

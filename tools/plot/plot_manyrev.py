@@ -15,6 +15,14 @@ Reads a "spiral-manyrev-solution" JSON file and writes three PNG files:
   PREFIX_thrust.png      thrust magnitude against time, whole transfer and the
                          last few revolutions (thesis Fig. 4.3)
 
+and, for a solution with the eclipse model (trajectory.sunlight, thesis ch. 5):
+
+  PREFIX_eclipses.png    (a) the sunlight fraction gamma_L and the thrust
+                         gamma_L T_max u against time, forced coasts marked;
+                         (b) the equatorial projection with the eclipse arcs
+                         shaded from black (total eclipse) to light grey
+                         (sunlight), thesis Fig. 5.4
+
 PREFIX defaults to the solution's path without ".json". Exit status 0 on
 success, 2 for a missing, malformed or foreign file or a bad argument.
 """
@@ -90,6 +98,16 @@ def load_solution(path):
         if s[name].shape[0] != n + 1:
             raise InputError("%s: trajectory.%s has %d entries, expected stages + 1 = %d"
                              % (path, {"r": "r_km", "v": "v_kms"}.get(name, name), s[name].shape[0], n + 1))
+    s["sunlight"] = arr("sunlight") if "sunlight" in tr else None
+    if s["sunlight"] is not None and s["sunlight"].size != n + 1:
+        raise InputError("%s: trajectory.sunlight has %d entries, expected stages + 1 = %d"
+                         % (path, s["sunlight"].size, n + 1))
+    s["coast"] = arr("forced_coast") if "forced_coast" in tr else None
+    if s["coast"] is not None and s["coast"].size != n:
+        raise InputError("%s: trajectory.forced_coast has %d entries, expected %d" % (path, s["coast"].size, n))
+    s["tau"] = arr("tau") if "tau" in tr else None
+    if s["tau"] is not None and s["tau"].size != n + 1:
+        s["tau"] = None
     s["mass"] = arr("mass_kg") if "mass_kg" in tr else None
     if s["mass"] is not None and s["mass"].size != n + 1:
         s["mass"] = None
@@ -144,6 +162,8 @@ def stage_revolutions(s):
     a revolution, so k / stages_per_revolution when the problem's fields agree
     with the trajectory; otherwise the angle swept by the radius vector."""
     prob, n = s["problem"], s["throttle"].size
+    if s.get("tau") is not None and prob.get("mesh") == "refined":
+        return (s["tau"] - s["tau"][0]) / (2.0 * math.pi)  # the anomaly of each stage boundary
     spr, revs = prob.get("stages_per_revolution"), prob.get("revolutions")
     if (isinstance(spr, (int, float)) and isinstance(revs, (int, float)) and spr > 0
             and abs(revs * spr - n) < 1.0):
@@ -305,9 +325,19 @@ def draw_thrust(ax, t, thr):
     ax.fill_between(tt, yy, step="post", color=THRUST_COLOR, alpha=0.25, lw=0)
 
 
+def stage_thrust(s):
+    """Thrust per stage (N): T_max u, times the stage's mean sunlight fraction
+    with the eclipse model (T_a = gamma_L T_max, thesis eq. 5.14)."""
+    thr = np.clip(s["throttle"], 0.0, None) * s["thrust_n"]
+    if s.get("sunlight") is not None:
+        g = s["sunlight"]
+        thr = thr * 0.5 * (g[:-1] + g[1:])
+    return thr
+
+
 def plot_thrust(s, plt, zoom_revs):
     t = s["t_days"]
-    thr = np.clip(s["throttle"], 0.0, None) * s["thrust_n"]
+    thr = stage_thrust(s)
     revs = stage_revolutions(s)
     total = revs[-1]
     k0 = int(np.searchsorted(revs, max(0.0, total - zoom_revs), side="right")) - 1
@@ -326,6 +356,54 @@ def plot_thrust(s, plt, zoom_revs):
     axs[1].text(0.01, 0.95, "(b) last %.3g revolutions" % min(zoom_revs, total), transform=axs[1].transAxes,
                 va="top", fontsize=9, bbox=box)
     axs[1].set_xlabel("time (days)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_eclipses(s, plt):
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Circle
+
+    t, g = s["t_days"], s["sunlight"]
+    fig = plt.figure(figsize=(9.0, 11.0))
+    ax = fig.add_subplot(2, 1, 1)
+    ax.plot(t, g, color="black", lw=0.6, label=r"sunlight fraction $\gamma_L$ (eq. 5.12)")
+    thr = stage_thrust(s) / s["thrust_n"]
+    tt, yy = stage_steps(t, thr)
+    ax.fill_between(tt, yy, step="post", color=THRUST_COLOR, alpha=0.35, lw=0,
+                    label=r"thrust $\gamma_L T_{max} u$ / $T_{max}$")
+    if s.get("coast") is not None and np.any(s["coast"] > 0):
+        c = (s["coast"] > 0).astype(float)
+        tc, yc = stage_steps(t, c)
+        ax.fill_between(tc, -0.08 * yc, 0.0, step="post", color="tab:blue", lw=0, label="forced coast (sec. 5.5)")
+    ax.set_xlim(t[0], t[-1])
+    ax.set_ylim(-0.1, 1.08)
+    ax.set_xlabel("time (days)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3)
+    ax.set_title(title_of(s), fontsize=10)
+    ax2 = fig.add_subplot(2, 1, 2)
+    r, v = s["r"], s["v"]
+    n = s["throttle"].size
+    sub = int(max(1, min(MAX_SUBSTEPS, POINT_BUDGET // n)))
+    pts = hermite_points(t * 86400.0, r, v, sub)
+    gp = np.interp(np.arange(pts.shape[0]) / sub, np.arange(n + 1), g)
+    seg = np.stack([pts[:-1, :2], pts[1:, :2]], axis=1)
+    shade = np.clip(0.5 * (gp[:-1] + gp[1:]), 0.0, 1.0)
+    # Sunlit arcs light grey, eclipse arcs from grey to black.
+    colors = np.stack([0.85 * shade] * 3 + [np.ones_like(shade)], axis=1)
+    ax2.add_collection(LineCollection(seg, colors=colors, linewidths=0.4))
+    re = s["problem"].get("r_earth_km")
+    re = float(re) if isinstance(re, (int, float)) and re > 0 else EARTH_RADIUS_KM
+    ax2.add_patch(Circle((0.0, 0.0), re, facecolor="tab:green", edgecolor="darkgreen", lw=0.5, zorder=4))
+    ext = float(np.max(np.abs(pts[:, :2]))) * 1.05
+    ax2.set_xlim(-ext, ext)
+    ax2.set_ylim(-ext, ext)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("x (km)")
+    ax2.set_ylabel("y (km)")
+    ax2.ticklabel_format(style="sci", scilimits=(-3, 4))
+    ax2.set_title("equatorial projection, eclipse arcs black (total) to light grey (sunlight)", fontsize=9)
     fig.tight_layout()
     return fig
 
@@ -361,7 +439,8 @@ def main(argv=None):
     outs = []
     for kind, make in (("projection", lambda: plot_projection(s, plt, args.thrust_threshold)),
                        ("elements", lambda: plot_elements(s, plt)),
-                       ("thrust", lambda: plot_thrust(s, plt, args.zoom_revs))):
+                       ("thrust", lambda: plot_thrust(s, plt, args.zoom_revs))) + (
+                           (("eclipses", lambda: plot_eclipses(s, plt)),) if s["sunlight"] is not None else ()):
         fig = make()
         out = "%s_%s.png" % (prefix, kind)
         try:

@@ -237,11 +237,21 @@ def main():
     c = Checker(env)
 
     mr = os.path.join(d, "manyrev.json")
+    ec = os.path.join(d, "eclipsed.json")
     rz = os.path.join(d, "rendezvous.json")
     db = os.path.join(d, "search.db")
     bad = os.path.join(d, "malformed.json")
     with open(mr, "w") as f:
         json.dump(manyrev_solution(stages=args.stages), f)
+    # With the eclipse model (ch. 5): a sunlight fraction per stage boundary and forced
+    # coasts on a refined mesh.
+    es = manyrev_solution(revolutions=10.0, spr=24)
+    nst = len(es["trajectory"]["throttle"])
+    es["trajectory"]["sunlight"] = [0.0 if math.cos(tau) < -0.6 else 1.0 for tau in es["trajectory"]["tau"]]
+    es["trajectory"]["forced_coast"] = [1 if math.cos(tau) < -0.6 else 0 for tau in es["trajectory"]["tau"][:nst]]
+    es["problem"]["mesh"] = "refined"
+    with open(ec, "w") as f:
+        json.dump(es, f)
     rz_sol = rendezvous_solution()
     with open(rz, "w") as f:
         json.dump(rz_sol, f, indent=1)
@@ -253,6 +263,8 @@ def main():
 
     c.expect_pngs("plot_manyrev.py", [mr], [os.path.join(d, "manyrev_%s.png" % k)
                                             for k in ("projection", "elements", "thrust")])
+    c.expect_pngs("plot_manyrev.py", [ec], [os.path.join(d, "eclipsed_%s.png" % k)
+                                            for k in ("projection", "elements", "thrust", "eclipses")])
     pre = os.path.join(d, "mr_threshold")
     c.expect_pngs("plot_manyrev.py", [mr, "-o", pre, "--thrust-threshold", "0.2", "--zoom-revs", "2"],
                   [pre + "_%s.png" % k for k in ("projection", "elements", "thrust")])

@@ -1,6 +1,7 @@
 #include "manyrev_cmd.hpp"
 
 #include <spiral/ddp/solver.hpp>
+#include <spiral/kinds/manyrev/eclipse_mesh.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/io/memory.hpp>
 #include <spiral/io/json.hpp>
@@ -58,10 +59,14 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
                s.name.empty() ? "many-revolution transfer" : s.name, s.revolutions, sp::to_string(s.state),
                sp::to_string(s.anomaly), problem.stages(), s.stages_per_revolution, s.steps_per_stage);
     std::string pert;
-    for (auto [on, nm] : {std::pair{s.j2, "J2"}, {s.j3, "J3"}, {s.j4, "J4"}, {s.moon, "Moon"}})
+    for (auto [on, nm] : {std::pair{s.j2, "J2"}, {s.j3, "J3"}, {s.j4, "J4"}, {s.moon, "Moon"}, {s.sun, "Sun"}})
       if (on) pert += std::string(pert.empty() ? "" : "+") + nm;
     fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s, perturbations: {}\n", s.mass_kg, s.thrust_n, s.isp_s,
                pert.empty() ? "none (two-body)" : pert);
+    if (s.eclipse.enabled)
+      fmt::print("  smoothed conical eclipses (c_s {}, c_t {}), T_a = gamma_L T_max; {} penumbra mesh update{}\n",
+                 s.eclipse.sharpness, s.eclipse.transition, s.eclipse.mesh_updates,
+                 s.eclipse.mesh_updates == 1 ? "" : "s");
     const double bytes = static_cast<double>(dd::Solver::storage_bytes(problem));
     fmt::print("  per-stage storage {:.2f} KiB ({:.1f} MiB in all)\n", bytes / 1024.0 / problem.stages(),
                bytes / 1048576.0);
@@ -69,9 +74,43 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   std::fflush(stdout);  // the header before the table, also when redirected
   dd::TablePrinter printer(std::cout);
   // Energy-to-fuel continuation if the config asks for it ([continuation]).
-  const dd::Summary sum =
+  dd::Summary sum =
       sp::solve_manyrev(problem, cfg.energy_to_fuel, cfg.solver, traj, args.quiet ? nullptr : &printer, args.quiet ? nullptr : &std::cout);
-  const auto j = sp::manyrev_solution_to_json(problem, traj[0], sum, cfg.text);
+  // Penumbra mesh updates (sec. 5.5): stages inserted at the terminator crossings, the
+  // eclipse stages forced to coast, re-solved from the previous solution.
+  const sp::ManyRevProblem* final_problem = &problem;
+  const dd::PhaseTrajectory* final_traj = &traj[0];
+  std::vector<sp::EclipseMeshUpdate> updates;
+  if (s.eclipse.enabled && s.eclipse.mesh_updates > 0) {
+    const auto row = [&](int i, const sp::ManyRevProblem& p, const dd::PhaseTrajectory& t, const dd::Summary& su,
+                         int crossings, int coasts) {
+      const double mf = p.units().mass_kg(t.x(7, p.stages())), tof = p.units().time_days(t.x(0, p.stages()));
+      fmt::print("  {:>6} {:>9} {:>7} {:>7} {:>12.4f} {:>10.4f} {:>10.2e} {:>6} {:>9.1f}  {}\n", i, crossings,
+                 p.stages(), coasts, mf, tof, su.constraint_norm, su.iterations, su.total_seconds,
+                 dd::to_string(su.termination));
+    };
+    fmt::print("penumbra mesh updates (sec. 5.5, Table 5.3):\n  {:>6} {:>9} {:>7} {:>7} {:>12} {:>10} {:>10} {:>6} {:>9}\n",
+               "update", "points", "stages", "coasts", "m_f (kg)", "t_f (d)", "||psi||", "iter", "seconds");
+    row(0, problem, traj[0], sum, 0, 0);
+    std::fflush(stdout);
+    int iterations = sum.iterations;
+    double seconds = sum.total_seconds;
+    for (int i = 1; i <= s.eclipse.mesh_updates; ++i) {
+      updates.push_back(sp::update_eclipse_mesh(problem.spec(), *final_problem, *final_traj, cfg.solver,
+                                                args.quiet ? nullptr : &printer));
+      const auto& u = updates.back();
+      final_problem = u.problem.get();
+      final_traj = &u.trajectory[0];
+      row(i, *u.problem, u.trajectory[0], u.summary, u.crossings, u.coast_stages);
+      std::fflush(stdout);
+      iterations += u.summary.iterations;
+      seconds += u.summary.total_seconds;
+      sum = u.summary;
+    }
+    sum.iterations = iterations;
+    sum.total_seconds = seconds;
+  }
+  const auto j = sp::manyrev_solution_to_json(*final_problem, *final_traj, sum, cfg.text);
   sp::write_json_file(args.output_path, j);
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), time of flight {:.4f} days, ||psi|| {:.3e}, {} iterations, "
              "{:.1f} s -> {}\n",

@@ -20,10 +20,12 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 #include <utility>
+#include <vector>
 
 namespace spiral::problems {
 
@@ -33,13 +35,18 @@ namespace spiral::problems {
 
 // RSW spherical thrust u = [T, alpha, beta] (eq. 2.10-2.11): throttle in [0, 1] (sec.
 // 2.1, 6), angles unbounded (sec. 2.1.2); a coasting stage points along the primer
-// vector (steering.hpp).
+// vector (steering.hpp). A forced coast (sec. 5.5: T_max = 0 in an eclipse) bounds the
+// throttle to 0.
 struct RswSphericalControls {
   static constexpr int nu = 3;
   static void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) {
     constexpr double inf = std::numeric_limits<double>::infinity();
     lo << 0.0, -inf, -inf;
     hi << 1.0, inf, inf;
+  }
+  static void coast_bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) {
+    bounds(lo, hi);
+    hi[0] = 0.0;
   }
   template <class Model>
   static bool orient_idle(const Model& model, const ddp::VectorXd& x, const ddp::VectorXd& w, double tau,
@@ -65,6 +72,8 @@ class StageMap {
   virtual void derivatives(const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w, double tau0,
                            double tau1, ddp::TransitionOut& out) const = 0;
   virtual void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const = 0;
+  // The bounds of a stage forced to coast (no thrust, whatever the other controls).
+  virtual void coast_bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const = 0;
   virtual bool orient_idle(const ddp::VectorXd& x, const ddp::VectorXd& w, double tau0, double dtau,
                            const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const = 0;
 };
@@ -104,6 +113,9 @@ class RkStageMap final : public StageMap {
   }
 
   void bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override { Controls::bounds(lo, hi); }
+  void coast_bounds(Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override {
+    Controls::coast_bounds(lo, hi);
+  }
 
   bool orient_idle(const ddp::VectorXd& x, const ddp::VectorXd& w, double tau0, double dtau,
                    const Eigen::Ref<const ddp::VectorXd>& vx_next, Eigen::Ref<ddp::VectorXd> u) const override {
@@ -128,29 +140,40 @@ std::shared_ptr<const StageMap> make_stage_map(Model model, int steps) {
 }
 
 // ---------------------------------------------------------------------------
-// A one-phase ddp::Problem whose stages are a StageMap on the uniform mesh tau_k =
-// k dtau. The kind supplies the rest of the ddp::Problem interface.
+// A one-phase ddp::Problem whose stages are a StageMap on a mesh of the independent
+// variable: uniform, tau_k = k dtau, or (after a mesh refinement, sec. 5.5) any
+// increasing tau_0 < ... < tau_N, with stages that may be forced to coast. The kind
+// supplies the rest of the ddp::Problem interface.
 class IntegratedPhase : public ddp::Problem {
  public:
   [[nodiscard]] const StageMap& stage_map() const { return *map_; }
+  // The uniform mesh's spacing (the nominal one when a mesh was given).
   [[nodiscard]] double stage_spacing() const { return dtau_; }
-  [[nodiscard]] double stage_start(int k) const { return k * dtau_; }
+  [[nodiscard]] double stage_start(int k) const { return mesh_.empty() ? k * dtau_ : mesh_[static_cast<std::size_t>(k)]; }
+  [[nodiscard]] double stage_length(int k) const {
+    return mesh_.empty() ? dtau_ : mesh_[static_cast<std::size_t>(k) + 1] - mesh_[static_cast<std::size_t>(k)];
+  }
+  [[nodiscard]] bool forced_coast(int k) const { return !coast_.empty() && coast_[static_cast<std::size_t>(k)] != 0; }
+  [[nodiscard]] bool uniform_mesh() const { return mesh_.empty(); }
 
   void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
                   Eigen::Ref<ddp::VectorXd> x_next) const final {
-    map_->propagate(x, u, w, k * dtau_, (k + 1) * dtau_, x_next);
+    if (mesh_.empty()) map_->propagate(x, u, w, k * dtau_, (k + 1) * dtau_, x_next);
+    else map_->propagate(x, u, w, stage_start(k), stage_start(k + 1), x_next);
   }
   void transition_derivatives(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
                               ddp::TransitionOut& out) const final {
-    map_->derivatives(x, u, w, k * dtau_, (k + 1) * dtau_, out);
+    if (mesh_.empty()) map_->derivatives(x, u, w, k * dtau_, (k + 1) * dtau_, out);
+    else map_->derivatives(x, u, w, stage_start(k), stage_start(k + 1), out);
   }
-  void control_bounds(int, int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const final {
-    map_->bounds(lo, hi);
+  void control_bounds(int, int k, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const final {
+    if (forced_coast(k)) map_->coast_bounds(lo, hi);
+    else map_->bounds(lo, hi);
   }
   bool orient_idle_controls(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& w,
                             const Eigen::Ref<const ddp::VectorXd>& vx_next,
                             Eigen::Ref<ddp::VectorXd> u) const final {
-    return map_->orient_idle(x, w, k * dtau_, dtau_, vx_next, u);
+    return map_->orient_idle(x, w, stage_start(k), stage_length(k), vx_next, u);
   }
 
  protected:
@@ -160,10 +183,25 @@ class IntegratedPhase : public ddp::Problem {
     map_ = std::move(map);
     dtau_ = dtau;
   }
+  // A non-uniform mesh (N + 1 strictly increasing points, finite) and per-stage forced
+  // coasts (N flags, or empty for none); an empty mesh restores the uniform one.
+  void set_mesh(std::vector<double> mesh, std::vector<char> coast) {
+    for (std::size_t i = 0; i < mesh.size(); ++i)
+      if (!std::isfinite(mesh[i]) || (i > 0 && !(mesh[i] > mesh[i - 1])))
+        throw std::invalid_argument("IntegratedPhase: the mesh must be finite and strictly increasing");
+    if (mesh.size() == 1) throw std::invalid_argument("IntegratedPhase: a mesh needs at least one stage");
+    const std::size_t n = mesh.empty() ? 0 : mesh.size() - 1;
+    if (!coast.empty() && coast.size() != n)
+      throw std::invalid_argument("IntegratedPhase: one forced-coast flag per stage of the mesh");
+    mesh_ = std::move(mesh);
+    coast_ = std::move(coast);
+  }
 
  private:
   std::shared_ptr<const StageMap> map_;  // immutable: copies of a problem share it
   double dtau_ = 0.0;
+  std::vector<double> mesh_;  // empty: uniform
+  std::vector<char> coast_;   // empty: no forced coasts
 };
 
 }  // namespace spiral::problems

@@ -50,12 +50,33 @@ void read_perturbations_table(const ConfigReader& p, ManyRevSpec& s) {
   s.j3 = p.boolean_or("j3", false);
   s.j4 = p.boolean_or("j4", false);
   s.moon = p.boolean_or("moon", false);
+  s.sun = p.boolean_or("sun", false);
   p.reject_unknown();
 }
 
 void read_moon_table(const ConfigReader& m, ManyRevSpec& s) {
   s.mu_moon_km3s2 = m.number_or("mu_km3s2", s.mu_moon_km3s2, Bounds::positive());
+  // "table_4_2": the thesis' elements at 2000-01-01 (ch. 4); "erfa": ERFA's Moon at the
+  // transfer's epoch, osculating (sec. 5.3.2).
+  s.moon_ephemeris = m.one_of_or("ephemeris", "table_4_2", {"table_4_2", "erfa"}) == "erfa" ? MoonEphemeris::erfa
+                                                                                             : MoonEphemeris::table_4_2;
   m.reject_unknown();
+}
+
+void read_sun_table(const ConfigReader& t, ManyRevSpec& s) {
+  s.mu_sun_km3s2 = t.number_or("mu_km3s2", s.mu_sun_km3s2, Bounds::positive());
+  s.r_sun_km = t.number_or("radius_km", s.r_sun_km, Bounds::positive());
+  t.reject_unknown();
+}
+
+// [eclipse] (sec. 5.1-5.2): the smoothed conical shadow of the Earth; its presence turns it on.
+void read_eclipse_table(const ConfigReader& t, ManyRevSpec& s) {
+  t.one_of_or("model", "smoothed_conical", {"smoothed_conical"});
+  s.eclipse.enabled = t.boolean_or("enabled", true);
+  s.eclipse.sharpness = t.number("sharpness", Bounds::positive());
+  s.eclipse.transition = t.number_or("transition", 1.0, Bounds::positive());
+  s.eclipse.mesh_updates = t.integer_or("mesh_updates", 0, Bounds::closed(0, 20));
+  t.reject_unknown();
 }
 
 // Either MEE (p_km, f, g, h, k, L_deg), classical elements (a_km, e, i_deg,
@@ -133,6 +154,8 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   if (auto e = root.optional_table("earth")) read_earth_table(*e, s);
   if (auto p = root.optional_table("perturbations")) read_perturbations_table(*p, s);
   if (auto m = root.optional_table("moon")) read_moon_table(*m, s);
+  if (auto t = root.optional_table("sun")) read_sun_table(*t, s);
+  if (auto t = root.optional_table("eclipse")) read_eclipse_table(*t, s);
   read_initial_orbit(root.table("initial_orbit"), s);
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);

@@ -14,6 +14,7 @@
 namespace spiral::problems {
 
 const char* to_string(StateRep s) { return s == StateRep::mee ? "mee" : "cartesian"; }
+const char* to_string(MoonEphemeris e) { return e == MoonEphemeris::erfa ? "erfa" : "table_4_2"; }
 const char* to_string(geo::Anomaly a) {
   switch (a) {
     case geo::Anomaly::true_anomaly: return "true";
@@ -31,6 +32,7 @@ geo::Anomaly anomaly_from(const std::string& s) {
 }
 
 int ManyRevSpec::stages() const {
+  if (!mesh.empty()) return static_cast<int>(mesh.size()) - 1;
   const double n = revolutions * stages_per_revolution;
   return static_cast<int>(std::lround(n));
 }
@@ -48,7 +50,22 @@ void ManyRevSpec::validate() const {
   if (!(mu_earth_km3s2 > 0) || !(r_earth_km > 0) || !(du_km > 0) || !(time_factor > 0)) bad("constants must be positive");
   if (!(target_radius_km > 0)) bad("target radius must be positive");
   if (!(initial_mee[0] > 0)) bad("initial semi-latus rectum must be positive");
+  if (!(mu_sun_km3s2 > 0) || !(r_sun_km > 0)) bad("the Sun's mu and radius must be positive");
+  if (eclipse.enabled && !(eclipse.sharpness > 0 && std::isfinite(eclipse.sharpness)))
+    bad("eclipse sharpness must be positive and finite");
+  if (eclipse.enabled && !(eclipse.transition > 0 && std::isfinite(eclipse.transition)))
+    bad("eclipse transition must be positive and finite");
   path.validate();
+  if (!mesh.empty()) {
+    const double end = 2.0 * M_PI * revolutions;
+    if (mesh.size() < 2 || mesh.front() != 0.0 || !(std::abs(mesh.back() - end) <= 1e-12 * end))
+      bad("a refined mesh must run from 0 to 2 pi revolutions");
+    for (std::size_t i = 1; i < mesh.size(); ++i)
+      if (!(mesh[i] > mesh[i - 1])) bad("a refined mesh must increase strictly");
+    if (!forced_coast.empty() && forced_coast.size() + 1 != mesh.size()) bad("one forced-coast flag per stage");
+  } else if (!forced_coast.empty()) {
+    bad("forced coasts need a refined mesh");
+  }
 }
 
 Units manyrev_units(const ManyRevSpec& s) {
@@ -84,8 +101,15 @@ namespace {
 template <class Model>
 Model without_forces(Model m) {
   m.perturbations = geo::Perturbations{};
+  m.shadow = geo::SmoothedShadow{};
   m.thrust = 0.0;
   return m;
+}
+
+// The osculating Kepler orbit (nondimensional, t = 0 at the transfer's epoch) of a body
+// whose geocentric state ERFA gives at the epoch, about the Earth with mu_earth + mu_body.
+geo::KeplerOrbit osculating_orbit(const GeocentricState& s, const Units& u, double mu_sum_km3s2) {
+  return geo::KeplerOrbit::from_state(s.r_km / u.du_km, s.v_kms / u.vu_km_s(), u.mu_nd(mu_sum_km3s2), 0.0);
 }
 
 // x = [t, p, f, g, h, k, L, m] (eq. 4.19b), GEO as eq. 4.26a.
@@ -162,6 +186,7 @@ void MeeRepresentation::build(ManyRevProblem& p, const geo::CartesianSundman& c)
   m.exhaust_velocity = c.exhaust_velocity;
   m.anomaly = c.anomaly;
   m.perturbations = c.perturbations;
+  m.shadow = c.shadow;
   install(p, m);
 }
 
@@ -185,18 +210,46 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   pert_.J4 = spec_.J4;
   pert_.r_earth = units_.length_nd(spec_.r_earth_km);
   pert_.mu_moon = units_.mu_nd(spec_.mu_moon_km3s2);
-  const double t_el = units_.days_nd(spec_.moon_elements_epoch.days_since(spec_.epoch));
-  pert_.moon_orbit =
-      geo::MoonOrbit::table_4_2(units_.du_km, units_.tu_s, spec_.mu_earth_km3s2, spec_.mu_moon_km3s2, t_el);
+  if (spec_.moon_ephemeris == MoonEphemeris::erfa) {
+    pert_.moon_orbit =
+        osculating_orbit(moon_geocentric_equatorial(spec_.epoch), units_, spec_.mu_earth_km3s2 + spec_.mu_moon_km3s2);
+  } else {
+    const double t_el = units_.days_nd(spec_.moon_elements_epoch.days_since(spec_.epoch));
+    pert_.moon_orbit =
+        geo::KeplerOrbit::table_4_2(units_.du_km, units_.tu_s, spec_.mu_earth_km3s2, spec_.mu_moon_km3s2, t_el);
+  }
+  pert_.sun = spec_.sun;
+  geo::SmoothedShadow shadow;
+  if (spec_.sun || spec_.eclipse.enabled) {
+    // Sec. 5.3.2: the Sun from the Earth's heliocentric Keplerian motion, started from
+    // its osculating elements at the epoch (mu_sun + mu_earth: the relative orbit).
+    pert_.mu_sun = units_.mu_nd(spec_.mu_sun_km3s2);
+    pert_.sun_orbit =
+        osculating_orbit(sun_geocentric_equatorial(spec_.epoch), units_, spec_.mu_sun_km3s2 + spec_.mu_earth_km3s2);
+  }
+  if (spec_.eclipse.enabled) {
+    shadow.enabled = true;
+    shadow.sun_radius = units_.length_nd(spec_.r_sun_km);
+    shadow.body_radius = units_.length_nd(spec_.r_earth_km);
+    shadow.sharpness = spec_.eclipse.sharpness;
+    shadow.transition = spec_.eclipse.transition;
+    shadow.sun_orbit = pert_.sun_orbit;
+  }
   cart_.mu = mu_;
   cart_.thrust = thrust_;
   cart_.exhaust_velocity = c_;
   cart_.anomaly = spec_.anomaly;
   cart_.perturbations = pert_;
+  cart_.shadow = shadow;
   for (const auto& e : representations())
     if (e.state == spec_.state) rep_ = e.rep;
   if (!rep_) throw std::invalid_argument("ManyRevProblem: no such state representation");
   rep_->build(*this, cart_);
+  if (!spec_.mesh.empty()) {
+    std::vector<double> mesh = spec_.mesh;
+    mesh.back() = 2.0 * M_PI * spec_.revolutions;
+    set_mesh(std::move(mesh), spec_.forced_coast);
+  }
   p_target_ = units_.length_nd(spec_.target_radius_km);
   r_target_ = p_target_;
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
@@ -275,7 +328,7 @@ void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::V
   std::array<double, nu> us;
   for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
   for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
-  stage_cost_.evaluate({k, stage_start(k), stage_spacing()}, xs, us, out, derivs);
+  stage_cost_.evaluate({k, stage_start(k), stage_length(k)}, xs, us, out, derivs);
 }
 
 ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,

@@ -6,6 +6,7 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -60,12 +61,23 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"epoch_jd2", s.epoch.jd2},
                   {"epoch", format_epoch_tdb(s.epoch)},
                   {"moon_elements_epoch_jd_tdb", s.moon_elements_epoch.jd()},
+                  {"moon_ephemeris", to_string(s.moon_ephemeris)},
+                  {"sun", s.sun},
+                  {"mu_sun_km3s2", s.mu_sun_km3s2},
+                  {"r_sun_km", s.r_sun_km},
+                  {"eclipse",
+                   {{"enabled", s.eclipse.enabled},
+                    {"model", "smoothed_conical"},
+                    {"sharpness", s.eclipse.sharpness},
+                    {"transition", s.eclipse.transition},
+                    {"mesh_updates", s.eclipse.mesh_updates}}},
                   {"initial_mee", s.initial_mee},
                   {"initial_rv", s.initial_rv},
                   {"target_radius_km", s.target_radius_km},
                   {"target_velocity_kms", s.target_velocity_kms},
                   {"du_km", s.du_km},
-                  {"time_factor", s.time_factor}};
+                  {"time_factor", s.time_factor},
+                  {"mesh", s.mesh.empty() ? "uniform" : "refined"}};
   j["frame"] = "geocentric, Earth equator (ICRF axes)";
   j["units"] = {{"du_km", u.du_km}, {"tu_s", u.tu_s}, {"mu_kg", u.mu_kg}, {"fu_n", s.thrust_n}, {"g0_m_s2", kG0_m_s2}};
   j["control_model"] =
@@ -77,7 +89,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     const ManyRevProblem::State x = t.x.col(k);
     Eigen::Vector3d r, v;
     p.cartesian(x, r, v);
-    tau.push_back(k * p.dtau());
+    tau.push_back(p.stage_start(k));
     td.push_back(u.time_days(x[0]));
     mk.push_back(u.mass_kg(x[7]));
     st.push_back(std::vector<double>(x.data(), x.data() + 8));
@@ -97,6 +109,23 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     be[k] = t.u(2, k);
   }
   tr["throttle"] = th;
+  const geo::SmoothedShadow& shadow = p.cartesian_model().shadow;
+  if (shadow.enabled) {
+    // gamma_L (eq. 5.12) at every stage boundary, for plots and reports.
+    std::vector<double> gam(N + 1);
+    for (int k = 0; k <= N; ++k) {
+      const ManyRevProblem::State x = t.x.col(k);
+      Eigen::Vector3d r, v;
+      p.cartesian(x, r, v);
+      gam[k] = shadow.sunlight_at(x[0], r);
+    }
+    tr["sunlight"] = gam;
+  }
+  if (!s.forced_coast.empty()) {
+    std::vector<int> fc(N);
+    for (int k = 0; k < N; ++k) fc[k] = p.forced_coast(k) ? 1 : 0;
+    tr["forced_coast"] = fc;
+  }
   tr["alpha_rad"] = al;
   tr["beta_rad"] = be;
   j["trajectory"] = std::move(tr);
@@ -145,18 +174,64 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   s.epoch = Epoch{field<double>(pr, "epoch_jd1", src), field<double>(pr, "epoch_jd2", src)};
   const double mj = field<double>(pr, "moon_elements_epoch_jd_tdb", src);
   s.moon_elements_epoch = Epoch{std::floor(mj), mj - std::floor(mj)};
+  // Added with the eclipse model; files written before have neither (and used neither).
+  if (pr.contains("moon_ephemeris")) {
+    const auto me = field<std::string>(pr, "moon_ephemeris", src);
+    if (me != "erfa" && me != "table_4_2") throw SolutionError(src + ": problem.moon_ephemeris must be erfa or table_4_2");
+    s.moon_ephemeris = me == "erfa" ? MoonEphemeris::erfa : MoonEphemeris::table_4_2;
+  }
+  if (pr.contains("sun")) s.sun = field<bool>(pr, "sun", src);
+  if (pr.contains("mu_sun_km3s2")) s.mu_sun_km3s2 = field<double>(pr, "mu_sun_km3s2", src);
+  if (pr.contains("r_sun_km")) s.r_sun_km = field<double>(pr, "r_sun_km", src);
+  if (pr.contains("eclipse")) {
+    const json e = field<json>(pr, "eclipse", src);
+    s.eclipse.enabled = field<bool>(e, "enabled", src);
+    s.eclipse.sharpness = field<double>(e, "sharpness", src);
+    s.eclipse.transition = field<double>(e, "transition", src);
+    if (e.contains("mesh_updates")) s.eclipse.mesh_updates = field<int>(e, "mesh_updates", src);
+  }
   s.initial_mee = field<std::array<double, 6>>(pr, "initial_mee", src);
   s.initial_rv = field<std::array<double, 6>>(pr, "initial_rv", src);
   s.target_radius_km = field<double>(pr, "target_radius_km", src);
   s.target_velocity_kms = field<double>(pr, "target_velocity_kms", src);
   s.du_km = field<double>(pr, "du_km", src);
   s.time_factor = field<double>(pr, "time_factor", src);
+  if (pr.contains("mesh")) {
+    const auto mesh = field<std::string>(pr, "mesh", src);
+    if (mesh != "uniform" && mesh != "refined") throw SolutionError(src + ": problem.mesh must be uniform or refined");
+    if (mesh == "refined") {
+      const json tr = field<json>(j, "trajectory", src);
+      s.mesh = field<std::vector<double>>(tr, "tau", src);
+      if (tr.contains("forced_coast")) {
+        for (const int f : field<std::vector<int>>(tr, "forced_coast", src)) s.forced_coast.push_back(f != 0 ? 1 : 0);
+      }
+    }
+  }
   try {
     s.validate();
   } catch (const std::invalid_argument& e) {
     throw SolutionError(src + ": " + e.what());
   }
   return s;
+}
+
+Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& frac, const Eigen::MatrixXd& u,
+                                          const ManyRevProblem& p) {
+  const std::size_t n0 = static_cast<std::size_t>(u.cols());
+  if (n0 == 0 || frac.size() != n0 + 1) throw std::invalid_argument("resample_manyrev_controls: frac must have n + 1 entries");
+  const int N = p.stages();
+  Eigen::MatrixXd out(3, N);
+  const double span = p.final_tau();
+  for (int k = 0; k < N; ++k) {
+    // The old stage containing the new stage's midpoint.
+    const double mid = 0.5 * (p.stage_start(k) + p.stage_start(k + 1)) / span;
+    const auto it = std::upper_bound(frac.begin(), frac.end(), mid);
+    const std::size_t i =
+        std::min(n0 - 1, static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, (it - frac.begin()) - 1)));
+    out.col(k) = u.col(static_cast<Eigen::Index>(i));
+    if (p.forced_coast(k)) out(0, k) = 0.0;
+  }
+  return out;
 }
 
 ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& src, const ManyRevProblem& p) {
@@ -168,16 +243,19 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
   const std::size_t n0 = th.size();
   if (n0 == 0 || al.size() != n0 || be.size() != n0) throw SolutionError(src + ": control arrays are empty or differ in length");
   ddp::PhaseTrajectory g;
-  const int N = p.stages();
-  g.u.resize(3, N);
-  for (int k = 0; k < N; ++k) {
-    // Stage k of N covers the fraction [k/N, (k+1)/N) of the anomaly span; take
-    // the old stage containing its midpoint.
-    const std::size_t i = std::min(n0 - 1, static_cast<std::size_t>((k + 0.5) * static_cast<double>(n0) / N));
-    g.u(0, k) = th[i];
-    g.u(1, k) = al[i];
-    g.u(2, k) = be[i];
+  Eigen::MatrixXd u(3, static_cast<Eigen::Index>(n0));
+  for (std::size_t i = 0; i < n0; ++i) u.col(static_cast<Eigen::Index>(i)) << th[i], al[i], be[i];
+  // The solution's stage boundaries as fractions of its anomaly span (equal stages if
+  // the file has no tau).
+  std::vector<double> frac(n0 + 1);
+  if (tr.contains("tau")) {
+    const auto tau = field<std::vector<double>>(tr, "tau", src);
+    if (tau.size() != n0 + 1 || !(tau.back() > tau.front())) throw SolutionError(src + ": trajectory.tau does not match the controls");
+    for (std::size_t i = 0; i <= n0; ++i) frac[i] = (tau[i] - tau.front()) / (tau.back() - tau.front());
+  } else {
+    for (std::size_t i = 0; i <= n0; ++i) frac[i] = static_cast<double>(i) / static_cast<double>(n0);
   }
+  g.u = resample_manyrev_controls(frac, u, p);
   if (!g.u.allFinite()) throw SolutionError(src + ": non-finite controls");
   g.w.resize(0);
   g.lambda.setZero(ManyRevProblem::nc);
@@ -227,6 +305,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
     model.thrust = cm.thrust;
     model.exhaust_velocity = cm.exhaust_velocity;
     model.perturbations = cm.perturbations;
+    model.shadow = cm.shadow;
     Eigen::Matrix<double, 7, 1> x, x1;
     x << r, v, m;
     for (std::size_t k = 0; k < N; ++k) {
@@ -255,7 +334,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
       const Eigen::Vector3d c(th[k], al[k], be[k]);
       AdaptiveStats stats;
       try {
-        rk87_adaptive(model, x, c, static_cast<double>(k) * p.dtau(), static_cast<double>(k + 1) * p.dtau(), rtol,
+        rk87_adaptive(model, x, c, p.stage_start(static_cast<int>(k)), p.stage_start(static_cast<int>(k) + 1), rtol,
                       atol, x1, &stats);
       } catch (const std::runtime_error& e) {
         throw ReintegrationFailure(src + ": the re-integration in anomaly failed in stage " + std::to_string(k) + ": " +

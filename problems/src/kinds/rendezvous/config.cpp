@@ -134,6 +134,10 @@ RendezvousConfig parse_rendezvous_config(const ConfigDocument& doc) {
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s);
   c.portfolio.entries = builtin_portfolio(c.solver);
   if (auto p = root.optional_table("portfolio")) read_portfolio(*p, c.solver, c.portfolio);
+  // The eclipse model needs a body between the spacecraft and the Sun (kind = "manyrev").
+  if (root.contains("eclipse"))
+    root.fail("eclipse", "a heliocentric transfer has no occulting body: the eclipse model is for planet-centred "
+                         "problems (kind = \"manyrev\")");
   root.reject_unknown();
   return c;
 }

@@ -180,6 +180,10 @@ SearchConfig parse_search_config(const ConfigDocument& doc) {
   c.solver.threads = c.search.threads_per_solve;
   if (const std::string msg = c.solver.validate(); !msg.empty())
     throw ConfigError("search.threads_per_solve", std::to_string(c.search.threads_per_solve), msg, c.source);
+  // The eclipse model needs a body between the spacecraft and the Sun (kind = "manyrev").
+  if (root.contains("eclipse"))
+    root.fail("eclipse", "a heliocentric transfer has no occulting body: the eclipse model is for planet-centred "
+                         "problems (kind = \"manyrev\")");
   root.reject_unknown();
   return c;
 }

@@ -34,6 +34,17 @@
 namespace spiral::problems {
 
 enum class StateRep { cartesian, mee };
+enum class MoonEphemeris { table_4_2, erfa };
+const char* to_string(MoonEphemeris e);
+
+// The smoothed eclipse model's settings (eq. 5.12): sharpness c_s (1/rad) and
+// transition coefficient c_t, the Earth occulting the Sun.
+struct EclipseSpec {
+  bool enabled = false;
+  double sharpness = 289.78;  // Table 5.2
+  double transition = 1.0;
+  int mesh_updates = 0;       // penumbra mesh updates after the solve (sec. 5.5, eclipse_mesh.hpp)
+};
 const char* to_string(StateRep s);
 const char* to_string(geo::Anomaly a);
 // "true", "eccentric" or "mean" (std::invalid_argument otherwise).
@@ -50,11 +61,20 @@ struct ManyRevSpec {
   // Earth and perturbations (Table 4.1; J3, J4 EGM96-like, see geocentric.hpp).
   double mu_earth_km3s2 = 398600.44;
   double r_earth_km = 6378.136;
-  bool j2 = false, j3 = false, j4 = false, moon = false;
+  bool j2 = false, j3 = false, j4 = false, moon = false, sun = false;
   double J2 = 1.0826265e-3, J3 = -2.5327e-6, J4 = -1.6196e-6;
   double mu_moon_km3s2 = 4904.928372;
   Epoch epoch;                   // t = 0 (TDB)
+  // The Moon's Kepler orbit: Table 4.2's elements at their epoch (ch. 4), or the
+  // osculating orbit of ERFA's Moon at `epoch` (sec. 5.3.2).
+  MoonEphemeris moon_ephemeris = MoonEphemeris::table_4_2;
   Epoch moon_elements_epoch{2451544.5, 0.0};  // Table 4.2: 2000-01-01 00:00:00 TDB
+  // The Sun (Table 5.2): its gravity when `sun`, and the shadow model's light source;
+  // always the osculating orbit of ERFA's Sun about the Earth at `epoch` (sec. 5.3.2).
+  double mu_sun_km3s2 = 132712440018.0;
+  double r_sun_km = 695500.0;
+  // [eclipse]: the smoothed conical eclipse model (sec. 5.1-5.2), T_a = gamma_L T_max.
+  EclipseSpec eclipse;
   // Initial orbit as MEE [p km, f, g, h, k, L rad] (eq. 4.25b) and the same
   // orbit in Cartesian [r km, v km/s] (eq. 4.25a); both are kept so that each
   // representation starts from the value written in the config.
@@ -68,8 +88,13 @@ struct ManyRevSpec {
   double time_factor = 10.0;
   // [path_constraints] (eq. 6.2-6.3): bounds on the osculating orbit of every stage.
   PathConstraints path;
+  // A refined mesh (sec. 5.5, eclipse_mesh.hpp): tau_0 = 0 < ... < tau_N = 2 pi N_rev and
+  // one forced-coast flag per stage. Empty: N_rev x stages_per_revolution equal stages.
+  std::vector<double> mesh;
+  std::vector<char> forced_coast;
 
-  [[nodiscard]] int stages() const;  // N_rev * stages_per_revolution (an integer, checked)
+  // N_rev * stages_per_revolution (an integer, checked), or the refined mesh's stages.
+  [[nodiscard]] int stages() const;
   void validate() const;             // std::invalid_argument naming the field
 };
 
@@ -90,7 +115,8 @@ class ManyRevProblem final : public IntegratedPhase {
   [[nodiscard]] const ManyRevSpec& spec() const { return spec_; }
   [[nodiscard]] const Units& units() const { return units_; }
   [[nodiscard]] int stages() const { return n_; }
-  [[nodiscard]] double dtau() const { return stage_spacing(); }
+  [[nodiscard]] double dtau() const { return stage_spacing(); }  // the uniform mesh's spacing
+  [[nodiscard]] double final_tau() const { return 2.0 * M_PI * spec_.revolutions; }
   [[nodiscard]] const State& initial() const { return x0_; }
   [[nodiscard]] const geo::Perturbations& perturbations() const { return pert_; }
   [[nodiscard]] double mu() const { return mu_; }
@@ -162,8 +188,9 @@ ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& e
 
 // ---------------------------------------------------------------------------
 // Config (kind = "manyrev"): [problem], [spacecraft], [transfer], [earth],
-// [perturbations], [moon], [initial_orbit], [target], [units], [initial_guess],
-// [solver]. See configs/gto_geo_*.toml.
+// [perturbations], [moon], [sun], [eclipse], [initial_orbit], [target], [units],
+// [path_constraints], [initial_guess], [solver], [continuation]. See configs/gto_geo_*.toml
+// and configs/leo_geo_*.toml.
 struct ManyRevConfig {
   std::string source, text;
   ManyRevSpec spec;
@@ -185,8 +212,14 @@ nlohmann::json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::Phas
                                         const ddp::Summary& sum, const std::string& config_text);
 ManyRevSpec manyrev_spec_from_json(const nlohmann::json& j, const std::string& source);
 bool is_manyrev_solution(const nlohmann::json& j);
-// Controls and multipliers of a solution for `p`; resampled by stage fraction
-// (equal tau spacing) when the stage counts differ.
+// Controls and multipliers of a solution for `p`; each stage of `p` takes the controls of
+// the solution's stage that holds its midpoint, on the fraction of the anomaly span
+// (so a solution on another mesh, stage count or number of revolutions is resampled).
+// A stage `p` forces to coast gets throttle 0.
+// The controls u (3 x n) of a trajectory whose stage boundaries are at the fractions
+// `frac` (n + 1, from 0 to 1) of its anomaly span, on p's stages (as above).
+Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& frac, const Eigen::MatrixXd& u,
+                                          const ManyRevProblem& p);
 ddp::PhaseTrajectory manyrev_guess_from_json(const nlohmann::json& j, const std::string& source,
                                              const ManyRevProblem& p);
 
