@@ -265,6 +265,9 @@ def main():
                                             for k in ("projection", "elements", "thrust")])
     c.expect_pngs("plot_manyrev.py", [ec], [os.path.join(d, "eclipsed_%s.png" % k)
                                             for k in ("projection", "elements", "thrust", "eclipses")])
+    # A trade-off plot of two solutions (a sweep of revolutions).
+    c.expect_pngs("plot_tradeoff.py", [mr, ec, "-o", os.path.join(d, "tradeoff.png")], [os.path.join(d, "tradeoff.png")])
+    c.expect_error("plot_tradeoff.py", [rz, "-o", os.path.join(d, "bad_tradeoff.png")], "on a rendezvous solution")
     pre = os.path.join(d, "mr_threshold")
     c.expect_pngs("plot_manyrev.py", [mr, "-o", pre, "--thrust-threshold", "0.2", "--zoom-revs", "2"],
                   [pre + "_%s.png" % k for k in ("projection", "elements", "thrust")])

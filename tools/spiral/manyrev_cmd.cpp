@@ -2,6 +2,7 @@
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/eclipse_mesh.hpp>
+#include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/io/memory.hpp>
 #include <spiral/io/json.hpp>
@@ -45,12 +46,7 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   if (!gfile.empty()) {
     guess = sp::manyrev_guess_from_json(sp::read_json_file(gfile), gfile, problem);
   } else {
-    guess.u.resize(3, problem.stages());
-    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
-    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
-    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
-    guess.w.resize(0);
-    guess.lambda.setZero(sp::ManyRevProblem::nc);
+    guess = sp::manyrev_first_iterate(problem, cfg.initial_guess, sp::pitch_law_from(cfg.pitch_law));
   }
   dd::Trajectory traj{guess};
   if (!args.quiet) {

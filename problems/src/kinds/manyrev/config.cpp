@@ -120,9 +120,33 @@ void read_initial_orbit(const ConfigReader& o, ManyRevSpec& s) {
   o.reject_unknown();
 }
 
+// GEO (radius_km, eq. 4.16b / 4.26a) or any orbit, the final longitude free: MEE p_km, f,
+// g, h, k (eq. 6.5c) or classical a_km, e, i_deg, raan_deg, argp_deg (converted to MEE).
 void read_target_table(const ConfigReader& t, ManyRevSpec& s) {
-  s.target_radius_km = t.number("radius_km", Bounds::positive());
-  s.target_velocity_kms = t.number_or("velocity_kms", 0.0, Bounds::non_negative());
+  const bool geo = t.contains("radius_km"), mee = t.contains("p_km"), kep = t.contains("a_km");
+  if (int(geo) + int(mee) + int(kep) != 1)
+    t.fail_missing("radius_km", "give exactly one of radius_km (GEO), p_km (MEE elements) or a_km (classical)");
+  if (geo) {
+    s.target_radius_km = t.number("radius_km", Bounds::positive());
+    s.target_velocity_kms = t.number_or("velocity_kms", 0.0, Bounds::non_negative());
+  } else if (mee) {
+    s.target_mee = std::array<double, 5>{t.number("p_km", Bounds::positive()), t.number("f"), t.number("g"),
+                                         t.number("h"), t.number("k")};
+    const auto& m = *s.target_mee;
+    if (m[1] * m[1] + m[2] * m[2] >= 1.0) t.fail("f", "f^2 + g^2 must be below 1 (an elliptic orbit)");
+  } else {
+    constexpr double d2r = M_PI / 180.0;
+    const double a = t.number("a_km", Bounds::positive());
+    const double e = t.number("e", Bounds{0.0, 1.0, false, true});
+    const double i = t.number("i_deg", Bounds::closed(0.0, 179.0));
+    const double raan = t.number_or("raan_deg", 0.0), argp = t.number_or("argp_deg", 0.0);
+    if (a * (1 - e) <= s.r_earth_km) t.fail("a_km", "perigee is below the Earth's surface");
+    const geo::Mee m = geo::classical_to_mee(a, e, i * d2r, raan * d2r, argp * d2r, 0.0);
+    s.target_mee = std::array<double, 5>{m[0], m[1], m[2], m[3], m[4]};
+  }
+  if (s.target_mee && s.state != StateRep::mee)
+    t.fail(mee ? "p_km" : "a_km", "a target orbit in elements needs transfer.state = \"mee\" (the Cartesian form "
+                                  "targets GEO only)");
   t.reject_unknown();
 }
 
@@ -160,7 +184,15 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
   if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s.path);
-  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
+  if (auto g = root.optional_table("initial_guess")) {
+    read_guess_controls(*g, c.initial_guess);
+    c.pitch_law = g->one_of_or("pitch_law", "constant", {"constant", "decrease_inclination", "increase_inclination"});
+    if (c.pitch_law != "constant" && g->contains("pitch_deg"))
+      g->fail("pitch_deg", "the pitch law \"" + c.pitch_law + "\" sets the pitch itself");
+    if (c.pitch_law != "constant" && !c.initial_guess.file.empty())
+      g->fail("pitch_law", "a solution file (file) sets the controls itself");
+    g->reject_unknown();
+  }
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
   if (auto h = root.optional_table("continuation")) {
     // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy): a

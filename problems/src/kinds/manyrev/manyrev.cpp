@@ -49,6 +49,8 @@ void ManyRevSpec::validate() const {
   if (n > 5e7) bad("too many stages");
   if (!(mu_earth_km3s2 > 0) || !(r_earth_km > 0) || !(du_km > 0) || !(time_factor > 0)) bad("constants must be positive");
   if (!(target_radius_km > 0)) bad("target radius must be positive");
+  if (target_mee && (!((*target_mee)[0] > 0) || !((*target_mee)[1] * (*target_mee)[1] + (*target_mee)[2] * (*target_mee)[2] < 1)))
+    bad("the target orbit needs p > 0 and f^2 + g^2 < 1");
   if (!(initial_mee[0] > 0)) bad("initial semi-latus rectum must be positive");
   if (!(mu_sun_km3s2 > 0) || !(r_sun_km > 0)) bad("the Sun's mu and radius must be positive");
   if (eclipse.enabled && !(eclipse.sharpness > 0 && std::isfinite(eclipse.sharpness)))
@@ -84,8 +86,10 @@ struct ManyRevProblem::Representation {
   virtual void from_cartesian(const Eigen::Vector3d& r, const Eigen::Vector3d& v, double mu, State& x) const = 0;
   // The initial state's orbit (nondimensional) from the spec's MEE or Cartesian form.
   virtual void initial_orbit(const ManyRevSpec& s, const Units& u, State& x) const = 0;
-  virtual void constraints(const State& x, double p_target, double r_target, double v_target, geo::Constraint5& psi,
-                           geo::ConstraintJac& J, geo::ConstraintHess& H) const = 0;
+  virtual void constraints(const State& x, const std::array<double, 5>& mee_target, double r_target, double v_target,
+                           geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const = 0;
+  // Whether the representation can target any orbit (spec.target_mee), not only GEO.
+  [[nodiscard]] virtual bool element_targets() const = 0;
 
  protected:
   template <class Model>
@@ -127,10 +131,11 @@ struct MeeRepresentation final : ManyRevProblem::Representation {
     x.segment<6>(1) << u.length_nd(s.initial_mee[0]), s.initial_mee[1], s.initial_mee[2], s.initial_mee[3],
         s.initial_mee[4], s.initial_mee[5];
   }
-  void constraints(const ManyRevProblem::State& x, double p_target, double, double, geo::Constraint5& psi,
-                   geo::ConstraintJac& J, geo::ConstraintHess& H) const override {
-    geo::geo_constraints_mee(x, p_target, psi, J, H);  // eq. 4.26a
+  void constraints(const ManyRevProblem::State& x, const std::array<double, 5>& mee_target, double, double,
+                   geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const override {
+    geo::mee_target_constraints(x, mee_target, psi, J, H);  // eq. 4.26a (GEO), 6.5c
   }
+  [[nodiscard]] bool element_targets() const override { return true; }
 };
 
 // x = [t, r, v, m] (eq. 4.19a), GEO as eq. 4.16b.
@@ -151,10 +156,11 @@ struct CartesianRepresentation final : ManyRevProblem::Representation {
       x[4 + i] = u.speed_nd(s.initial_rv[static_cast<std::size_t>(3 + i)]);
     }
   }
-  void constraints(const ManyRevProblem::State& x, double, double r_target, double v_target, geo::Constraint5& psi,
-                   geo::ConstraintJac& J, geo::ConstraintHess& H) const override {
+  void constraints(const ManyRevProblem::State& x, const std::array<double, 5>&, double r_target, double v_target,
+                   geo::Constraint5& psi, geo::ConstraintJac& J, geo::ConstraintHess& H) const override {
     geo::geo_constraints_cartesian(x, r_target, v_target, psi, J, H);  // eq. 4.16b
   }
+  [[nodiscard]] bool element_targets() const override { return false; }
 };
 
 struct RepresentationEntry {
@@ -250,8 +256,14 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
     mesh.back() = 2.0 * M_PI * spec_.revolutions;
     set_mesh(std::move(mesh), spec_.forced_coast);
   }
-  p_target_ = units_.length_nd(spec_.target_radius_km);
-  r_target_ = p_target_;
+  r_target_ = units_.length_nd(spec_.target_radius_km);
+  mee_target_ = {r_target_, 0.0, 0.0, 0.0, 0.0};
+  if (spec_.target_mee) {
+    if (!rep_->element_targets())
+      throw std::invalid_argument("ManyRevProblem: a target orbit in elements needs the MEE state");
+    const auto& t = *spec_.target_mee;
+    mee_target_ = {units_.length_nd(t[0]), t[1], t[2], t[3], t[4]};
+  }
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
   x0_.setZero();  // t = 0
   rep_->initial_orbit(spec_, units_, x0_);
@@ -273,7 +285,7 @@ ManyRevProblem::State ManyRevProblem::from_cartesian(double t, const Eigen::Vect
 
 void ManyRevProblem::constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J,
                                  geo::ConstraintHess& H) const {
-  rep_->constraints(x, p_target_, r_target_, v_target_, psi, J, H);
+  rep_->constraints(x, mee_target_, r_target_, v_target_, psi, J, H);
 }
 
 Eigen::Matrix<double, 5, 1> ManyRevProblem::terminal_constraints(const State& x) const {

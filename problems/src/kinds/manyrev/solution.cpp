@@ -75,6 +75,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"initial_rv", s.initial_rv},
                   {"target_radius_km", s.target_radius_km},
                   {"target_velocity_kms", s.target_velocity_kms},
+                  {"target_mee", s.target_mee ? json(*s.target_mee) : json(nullptr)},
                   {"du_km", s.du_km},
                   {"time_factor", s.time_factor},
                   {"mesh", s.mesh.empty() ? "uniform" : "refined"}};
@@ -194,6 +195,8 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   s.initial_rv = field<std::array<double, 6>>(pr, "initial_rv", src);
   s.target_radius_km = field<double>(pr, "target_radius_km", src);
   s.target_velocity_kms = field<double>(pr, "target_velocity_kms", src);
+  if (pr.contains("target_mee") && !pr["target_mee"].is_null())
+    s.target_mee = field<std::array<double, 5>>(pr, "target_mee", src);
   s.du_km = field<double>(pr, "du_km", src);
   s.time_factor = field<double>(pr, "time_factor", src);
   if (pr.contains("mesh")) {

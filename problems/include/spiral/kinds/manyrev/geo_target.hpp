@@ -15,6 +15,16 @@ using Constraint5 = Eigen::Matrix<double, 5, 1>;
 using ConstraintJac = Eigen::Matrix<double, 5, 8>;
 using ConstraintHess = std::array<Eigen::Matrix<double, 8, 8>, 5>;
 
+// An MEE target orbit (eq. 6.5c, Case E): psi = [p, f, g, h, k] - target, the final
+// longitude free; linear. GEO (eq. 4.26a) is the target [p_GEO, 0, 0, 0, 0].
+inline void mee_target_constraints(const State8& x, const std::array<double, 5>& target, Constraint5& psi,
+                                   ConstraintJac& J, ConstraintHess& H) {
+  psi << x[1] - target[0], x[2] - target[1], x[3] - target[2], x[4] - target[3], x[5] - target[4];
+  J.setZero();
+  for (int i = 0; i < 5; ++i) J(i, 1 + i) = 1.0;
+  for (auto& Hi : H) Hi.setZero();
+}
+
 // Eq. 4.26a (MEE): psi = [p - p_target, f, g, h, k]; linear.
 inline void geo_constraints_mee(const State8& x, double p_target, Constraint5& psi,
                                 ConstraintJac& J, ConstraintHess& H) {

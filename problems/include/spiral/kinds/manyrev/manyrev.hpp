@@ -28,6 +28,7 @@
 #include <array>
 #include <iosfwd>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,9 @@ struct ManyRevSpec {
   // GEO target (eq. 4.16b, 4.26a).
   double target_radius_km = 42164.169972;
   double target_velocity_kms = 0.0;  // IJK constraint; 0: circular sqrt(mu/r)
+  // Or any target orbit in MEE [p km, f, g, h, k], the final longitude free (eq. 6.5c;
+  // Case E), for the MEE state only. Empty: the GEO of target_radius_km.
+  std::optional<std::array<double, 5>> target_mee;
   // Scaling (eq. 4.17, 4.27): DU, TU = time_factor sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
   double du_km = 42164.0;
   double time_factor = 10.0;
@@ -171,7 +175,8 @@ class ManyRevProblem final : public IntegratedPhase {
   std::shared_ptr<const Representation> rep_;
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
-  double p_target_ = 0.0, r_target_ = 0.0, v_target_ = 0.0;
+  double r_target_ = 0.0, v_target_ = 0.0;
+  std::array<double, 5> mee_target_{};  // nondimensional p; GEO: [r_target, 0, 0, 0, 0]
   ManyRevStageCost stage_cost_;
   EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_
   State x0_;
@@ -195,6 +200,9 @@ struct ManyRevConfig {
   std::string source, text;
   ManyRevSpec spec;
   InitialGuessConfig initial_guess;
+  // [initial_guess] pitch_law (guess.hpp): "constant", "decrease_inclination" or
+  // "increase_inclination".
+  std::string pitch_law = "constant";
   ddp::Options solver;
   // [continuation] energy_to_fuel: epsilons of successive solves, ending at
   // 0; empty: one fuel-optimal solve.

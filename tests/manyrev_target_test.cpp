@@ -1,0 +1,114 @@
+// Many-revolution targets other than GEO (eq. 6.5c, Case E) and the first iterate's
+// out-of-plane steering law (sec. 6.1, kinds/manyrev/guess.hpp).
+#include <catch2/catch.hpp>
+
+#include <spiral/kinds/manyrev/guess.hpp>
+#include <spiral/kinds/manyrev/manyrev.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+using namespace spiral;
+using namespace spiral::problems;
+
+namespace {
+std::string read_text(const std::string& path) {
+  std::ifstream is(path);
+  std::stringstream ss;
+  ss << is.rdbuf();
+  return ss.str();
+}
+std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
+std::string replace(std::string s, const std::string& from, const std::string& to) {
+  const auto pos = s.find(from);
+  REQUIRE(pos != std::string::npos);
+  return s.replace(pos, from.size(), to);
+}
+}  // namespace
+
+TEST_CASE("Case E's target: classical elements become Table 6.2's MEE, and psi is eq. 6.5c", "[manyrev][target]") {
+  const auto cfg = load_manyrev_config(config_path("case_e_mee60.toml"));
+  REQUIRE(cfg.spec.target_mee.has_value());
+  const auto& t = *cfg.spec.target_mee;
+  // Table 6.2: p 13515 km, f 0, g 0.7, h -1.6003, k 0 (its h is rounded to 5 digits).
+  CHECK(t[0] == Approx(13515.0).margin(1e-9));
+  CHECK(t[1] == Approx(0.0).margin(1e-12));
+  CHECK(t[2] == Approx(0.7).margin(1e-12));
+  CHECK(t[3] == Approx(-1.6003).margin(5e-5));
+  CHECK(t[4] == Approx(0.0).margin(1e-12));
+  // The same target written in MEE gives the same constraints.
+  const std::string text = read_text(config_path("case_e_mee60.toml"));
+  const std::string classical = "a_km = 26500.0\ne = 0.7\ni_deg = 116.0\nargp_deg = 270.0\nraan_deg = 180.0";
+  const std::string mee = "p_km = 13515.0\nf = 0.0\ng = 0.7\nh = " + std::to_string(t[3]) + "\nk = 0.0";
+  const auto cfg2 = parse_manyrev_config(replace(text, classical, mee), "mee.toml");
+  const ManyRevProblem p(cfg.spec), p2(cfg2.spec);
+  ManyRevProblem::State x = p.initial();
+  x[1] = p.units().length_nd(13000.0);
+  x[3] = 0.65;
+  x[4] = -1.5;
+  const auto psi = p.terminal_constraints(x), psi2 = p2.terminal_constraints(x);
+  CHECK((psi - psi2).norm() < 1e-6);
+  CHECK(psi[0] == Approx(p.units().length_nd(13000.0 - 13515.0)).margin(1e-12));
+  CHECK(psi[2] == Approx(-0.05).margin(1e-12));
+  CHECK(psi[3] == Approx(-1.5 - t[3]).margin(1e-12));
+  // Refused: two target forms at once, none, a hyperbolic target, a Cartesian state.
+  for (const auto& [bad, mention] : std::vector<std::pair<std::string, std::string>>{
+           {replace(text, classical, classical + "\nradius_km = 42164.0"), "target.radius_km"},
+           {replace(text, classical, "raan_deg = 180.0"), "target.radius_km"},
+           {replace(text, "e = 0.7\ni_deg", "e = 1.2\ni_deg"), "target.e"},
+           {replace(text, "state = \"mee\"", "state = \"cartesian\""), "needs transfer.state = \"mee\""},
+           {replace(text, "pitch_law = \"decrease_inclination\"", "pitch_law = \"wobble\""), "initial_guess.pitch_law"},
+           {replace(text, "pitch_law = \"decrease_inclination\"", "pitch_law = \"decrease_inclination\"\npitch_deg = 5.0"),
+            "initial_guess.pitch_deg"}}) {
+    INFO(mention);
+    try {
+      (void)parse_manyrev_config(bad, "bad.toml");
+      FAIL("accepted a bad config");
+    } catch (const ConfigError& e) {
+      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
+    }
+  }
+}
+
+TEST_CASE("Out-of-plane steering law: beta switches at the nodes and turns the inclination the way it says",
+          "[manyrev][guess]") {
+  // The argument of latitude of hand-made states: 28.5 deg, node on the x axis.
+  const double i = 28.5 * M_PI / 180;
+  for (double u : {-2.5, -1.0, 0.3, 1.2, 2.9}) {
+    const Eigen::Vector3d r(std::cos(u), std::sin(u) * std::cos(i), std::sin(u) * std::sin(i));
+    const Eigen::Vector3d v(-std::sin(u), std::cos(u) * std::cos(i), std::cos(u) * std::sin(i));
+    CHECK(argument_of_latitude(r, v) == Approx(u).margin(1e-12));
+  }
+  // A 28.5 deg orbit thrusting at full throttle for two revolutions with each law.
+  auto cfg = load_manyrev_config(config_path("case_e_mee60.toml"));
+  cfg.spec.revolutions = 2;
+  cfg.spec.target_mee.reset();
+  cfg.spec.initial_mee = {11624.9863, 0.3, 0.0, std::tan(i / 2), 0.0, 0.0};
+  cfg.spec.path = PathConstraints{};
+  const ManyRevProblem p(cfg.spec);
+  InitialGuessConfig ig;
+  ig.throttle = 1.0;
+  const auto incl = [&](PitchLaw law) {
+    const ddp::PhaseTrajectory g = manyrev_first_iterate(p, ig, law);
+    ddp::VectorXd x = p.initial(), xn(8);
+    int switches = 0;
+    for (int k = 0; k < p.stages(); ++k) {
+      if (k > 0 && g.u(2, k) != g.u(2, k - 1)) ++switches;
+      CHECK(std::abs(g.u(2, k)) == Approx(0.5 * M_PI));
+      p.transition(0, k, x, g.u.col(k), g.w, xn);
+      x = xn;
+    }
+    CHECK(switches >= 3);  // twice per revolution, at the nodes
+    CHECK(switches <= 4);
+    return 2.0 * std::atan(std::hypot(x[4], x[5]));
+  };
+  const double down = incl(PitchLaw::decrease_inclination), up = incl(PitchLaw::increase_inclination);
+  CHECK(down < i - 1e-3);
+  CHECK(up > i + 1e-3);
+  // The constant law is the old constant guess.
+  ig.pitch_deg = 7.0;
+  const ddp::PhaseTrajectory c = manyrev_first_iterate(p, ig, PitchLaw::constant);
+  CHECK((c.u.row(2).array() == 7.0 * M_PI / 180.0).all());
+  CHECK((c.u.row(0).array() == 1.0).all());
+}
