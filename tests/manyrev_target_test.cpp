@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <spiral/kinds/manyrev/guess.hpp>
+#include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 
 #include <cmath>
@@ -111,4 +112,71 @@ TEST_CASE("Out-of-plane steering law: beta switches at the nodes and turns the i
   const ddp::PhaseTrajectory c = manyrev_first_iterate(p, ig, PitchLaw::constant);
   CHECK((c.u.row(2).array() == 7.0 * M_PI / 180.0).all());
   CHECK((c.u.row(0).array() == 1.0).all());
+}
+
+TEST_CASE("Minimum time and a target time at a fixed number of revolutions trade fuel against time of flight",
+          "[manyrev][objective]") {
+  const std::string base = read_text(std::string(SPIRAL_SOURCE_DIR) + "/tests/data/manyrev_short_mee.toml");
+  const auto solve = [](const ManyRevConfig& cfg, const ddp::PhaseTrajectory* from, ddp::Summary& sum) {
+    ManyRevProblem p(cfg.spec);
+    ddp::PhaseTrajectory g;
+    if (from) {
+      g = *from;
+      g.lambda.conservativeResize(p.num_constraints());
+      if (g.lambda.size() > ManyRevProblem::nc) g.lambda.tail(g.lambda.size() - ManyRevProblem::nc).setZero();
+    } else {
+      g.u = Eigen::MatrixXd::Zero(3, p.stages());
+      g.w.resize(0);
+      g.lambda.setZero(p.num_constraints());
+    }
+    ddp::Trajectory t{g};
+    sum = solve_manyrev(p, {}, cfg.solver, t);
+    return std::make_pair(manyrev_solution_to_json(p, t[0], sum, cfg.text), t[0]);
+  };
+  ddp::Summary s0, s1, s2;
+  const auto fuel = solve(parse_manyrev_config(base, "fuel.toml"), nullptr, s0);
+  REQUIRE(s0.converged());
+  const double tof_fuel = fuel.first["tof_days"].get<double>(), m_fuel = fuel.first["final_mass_kg"].get<double>();
+  // Minimum time from the fuel-optimal solution: shorter, and it burns more.
+  const std::string timed = replace(base, "revolutions = 5.5", "revolutions = 5.5\nobjective = \"time\"");
+  const auto fast = solve(parse_manyrev_config(timed, "time.toml"), &fuel.second, s1);
+  INFO(s1.brief_report());
+  REQUIRE(s1.converged());
+  const double tof_min = fast.first["tof_days"].get<double>(), m_min = fast.first["final_mass_kg"].get<double>();
+  CHECK(tof_min < tof_fuel - 0.05);
+  CHECK(m_min < m_fuel);
+  CHECK(fast.first["problem"]["objective"] == "time");
+  CHECK(verify_manyrev_solution(fast.first, "time", 1e-11).psi_norm <= 1e-7);
+  // A time of flight halfway: met, and a mass between the two.
+  const double target = 0.5 * (tof_min + tof_fuel);
+  const std::string mid =
+      replace(base, "revolutions = 5.5", "revolutions = 5.5\ntarget_time_days = " + std::to_string(target));
+  const auto cfg_mid = parse_manyrev_config(mid, "mid.toml");
+  REQUIRE(ManyRevProblem(cfg_mid.spec).num_constraints() == 6);
+  const auto half = solve(cfg_mid, &fuel.second, s2);
+  INFO(s2.brief_report());
+  REQUIRE(s2.converged());
+  const double tof_mid = half.first["tof_days"].get<double>(), m_mid = half.first["final_mass_kg"].get<double>();
+  CHECK(tof_mid == Approx(std::stod(std::to_string(target))).margin(1e-6));
+  CHECK(std::abs(half.first["target_time_error_days"].get<double>()) < 1e-6);
+  CHECK(m_mid < m_fuel + 1e-6);
+  CHECK(m_mid > m_min - 1e-6);
+  CHECK(verify_manyrev_solution(half.first, "mid", 1e-11).psi_norm <= 1e-7);
+  // The spec survives the file; refusals name the key.
+  const ManyRevSpec back = manyrev_spec_from_json(half.first, "mid");
+  REQUIRE(back.target_time_days.has_value());
+  CHECK(*back.target_time_days == Approx(target).epsilon(1e-6));
+  for (const auto& [bad, mention] : std::vector<std::pair<std::string, std::string>>{
+           {replace(base, "revolutions = 5.5", "revolutions = 5.5\nobjective = \"energy\""), "transfer.objective"},
+           {replace(base, "revolutions = 5.5", "revolutions = 5.5\ntarget_time_days = -3.0"), "transfer.target_time_days"},
+           {replace(base, "revolutions = 5.5", "revolutions = 5.5\nobjective = \"time\"\ntarget_time_days = 4.0"),
+            "transfer.target_time_days"}}) {
+    INFO(mention);
+    try {
+      (void)parse_manyrev_config(bad, "bad.toml");
+      FAIL("accepted a bad config");
+    } catch (const ConfigError& e) {
+      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
+    }
+  }
 }

@@ -31,6 +31,13 @@ void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
   if (std::abs(n - std::round(n)) > 1e-9 * n)
     t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));
   if (n > 5e7) t.fail("revolutions", fmt::format("{} stages is more than the 50,000,000 supported", n));
+  s.objective = t.one_of_or("objective", "mass", {"mass", "time"}) == "time" ? ManyRevObjective::time
+                                                                              : ManyRevObjective::mass;
+  if (auto tt = t.optional_number("target_time_days", Bounds::positive())) {
+    if (s.objective == ManyRevObjective::time)
+      t.fail("target_time_days", "fixes the time of flight: it needs objective = \"mass\"");
+    s.target_time_days = *tt;
+  }
   const std::string scale = t.one_of_or("time_scale", "TDB", {"TDB", "TT", "TAI", "UTC"});
   s.epoch = read_epoch(t, "epoch", scale);
   t.reject_unknown();

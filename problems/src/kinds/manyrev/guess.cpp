@@ -35,7 +35,7 @@ ddp::PhaseTrajectory manyrev_first_iterate(const ManyRevProblem& p, const Initia
   ddp::PhaseTrajectory g;
   g.u.resize(3, N);
   g.w.resize(0);
-  g.lambda.setZero(ManyRevProblem::nc);
+  g.lambda.setZero(p.num_constraints());
   const double yaw = ig.yaw_deg * M_PI / 180.0, pitch = ig.pitch_deg * M_PI / 180.0;
   ddp::VectorXd x = p.initial(), xn(ManyRevProblem::nx), u(3);
   for (int k = 0; k < N; ++k) {

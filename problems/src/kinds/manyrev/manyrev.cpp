@@ -14,6 +14,7 @@
 namespace spiral::problems {
 
 const char* to_string(StateRep s) { return s == StateRep::mee ? "mee" : "cartesian"; }
+const char* to_string(ManyRevObjective o) { return o == ManyRevObjective::time ? "time" : "mass"; }
 const char* to_string(MoonEphemeris e) { return e == MoonEphemeris::erfa ? "erfa" : "table_4_2"; }
 const char* to_string(geo::Anomaly a) {
   switch (a) {
@@ -53,6 +54,10 @@ void ManyRevSpec::validate() const {
     bad("the target orbit needs p > 0 and f^2 + g^2 < 1");
   if (!(initial_mee[0] > 0)) bad("initial semi-latus rectum must be positive");
   if (!(mu_sun_km3s2 > 0) || !(r_sun_km > 0)) bad("the Sun's mu and radius must be positive");
+  if (target_time_days && !(*target_time_days > 0 && std::isfinite(*target_time_days)))
+    bad("the target time of flight must be positive");
+  if (target_time_days && objective == ManyRevObjective::time)
+    bad("a target time of flight fixes the time: the objective must be the mass");
   if (eclipse.enabled && !(eclipse.sharpness > 0 && std::isfinite(eclipse.sharpness)))
     bad("eclipse sharpness must be positive and finite");
   if (eclipse.enabled && !(eclipse.transition > 0 && std::isfinite(eclipse.transition)))
@@ -265,6 +270,10 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
     mee_target_ = {units_.length_nd(t[0]), t[1], t[2], t[3], t[4]};
   }
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
+  if (spec_.target_time_days) {
+    nc_ = nc + 1;
+    t_target_ = units_.days_nd(*spec_.target_time_days);
+  }
   x0_.setZero();  // t = 0
   rep_->initial_orbit(spec_, units_, x0_);
   x0_[7] = units_.mass_nd(spec_.mass_kg);
@@ -303,21 +312,28 @@ void ManyRevProblem::initial_state(int, const ddp::VectorXd& w, ddp::VectorExpan
 
 void ManyRevProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
   out.resize(static_cast<int>(y.size()));
+  if (spec_.objective == ManyRevObjective::time) {
+    out.value = y[0];  // sec. 5.3.3: minimize the time of flight (t_0 = 0)
+    if (derivs) out.grad[0] = 1.0;
+    return;
+  }
   out.value = -y[7];  // eq. 4.16a: maximize final mass
   if (derivs) out.grad[7] = -1.0;
 }
 
 void ManyRevProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const {
-  out.resize(nc, static_cast<int>(y.size()));
+  out.resize(nc_, static_cast<int>(y.size()));
   const State x = y.head<nx>();
   geo::Constraint5 psi;
   geo::ConstraintJac J;
   geo::ConstraintHess H;
   constraints(x, psi, J, H);
-  out.value = psi;
+  out.value.head<nc>() = psi;
+  if (nc_ > nc) out.value[nc] = x[0] - t_target_;  // t_f = t_target (sec. 5.3.3)
   if (derivs) {
-    out.jac.leftCols(nx) = J;
+    out.jac.topLeftCorner(nc, nx) = J;
     for (int i = 0; i < nc; ++i) out.hess[static_cast<std::size_t>(i)].topLeftCorner(nx, nx) = H[static_cast<std::size_t>(i)];
+    if (nc_ > nc) out.jac(nc, 0) = 1.0;
   }
 }
 

@@ -78,7 +78,9 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"target_mee", s.target_mee ? json(*s.target_mee) : json(nullptr)},
                   {"du_km", s.du_km},
                   {"time_factor", s.time_factor},
-                  {"mesh", s.mesh.empty() ? "uniform" : "refined"}};
+                  {"mesh", s.mesh.empty() ? "uniform" : "refined"},
+                  {"objective", to_string(s.objective)},
+                  {"target_time_days", s.target_time_days ? json(*s.target_time_days) : json(nullptr)}};
   j["frame"] = "geocentric, Earth equator (ICRF axes)";
   j["units"] = {{"du_km", u.du_km}, {"tu_s", u.tu_s}, {"mu_kg", u.mu_kg}, {"fu_n", s.thrust_n}, {"g0_m_s2", kG0_m_s2}};
   j["control_model"] =
@@ -136,7 +138,8 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
   j["propellant_kg"] = s.mass_kg - u.mass_kg(xf[7]);
   j["tof_days"] = u.time_days(xf[0]);
   j["psi"] = std::vector<double>(psi.data(), psi.data() + 5);
-  j["constraint_norm"] = psi.norm();
+  j["constraint_norm"] = psi.norm();  // the target orbit's (a target time's error is below)
+  if (s.target_time_days) j["target_time_error_days"] = u.time_days(xf[0]) - *s.target_time_days;
   j["multipliers"] = std::vector<double>(t.lambda.data(), t.lambda.data() + t.lambda.size());
   j["summary"] = summary_to_json(sum);
   j["config"] = config_text;
@@ -199,6 +202,13 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
     s.target_mee = field<std::array<double, 5>>(pr, "target_mee", src);
   s.du_km = field<double>(pr, "du_km", src);
   s.time_factor = field<double>(pr, "time_factor", src);
+  if (pr.contains("objective")) {
+    const auto o = field<std::string>(pr, "objective", src);
+    if (o != "mass" && o != "time") throw SolutionError(src + ": problem.objective must be mass or time");
+    s.objective = o == "time" ? ManyRevObjective::time : ManyRevObjective::mass;
+  }
+  if (pr.contains("target_time_days") && !pr["target_time_days"].is_null())
+    s.target_time_days = field<double>(pr, "target_time_days", src);
   if (pr.contains("mesh")) {
     const auto mesh = field<std::string>(pr, "mesh", src);
     if (mesh != "uniform" && mesh != "refined") throw SolutionError(src + ": problem.mesh must be uniform or refined");
@@ -261,11 +271,13 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
   g.u = resample_manyrev_controls(frac, u, p);
   if (!g.u.allFinite()) throw SolutionError(src + ": non-finite controls");
   g.w.resize(0);
-  g.lambda.setZero(ManyRevProblem::nc);
+  g.lambda.setZero(p.num_constraints());
   if (j.contains("multipliers")) {
+    // The orbit's multipliers carry over; a target time's only to a problem with one.
     const auto l = field<std::vector<double>>(j, "multipliers", src);
-    if (l.size() == ManyRevProblem::nc)
-      for (int i = 0; i < ManyRevProblem::nc; ++i) g.lambda[i] = l[static_cast<std::size_t>(i)];
+    const std::size_t n = std::min(l.size(), static_cast<std::size_t>(p.num_constraints()));
+    if (l.size() >= ManyRevProblem::nc)
+      for (std::size_t i = 0; i < n; ++i) g.lambda[static_cast<Eigen::Index>(i)] = l[i];
   }
   return g;
 }

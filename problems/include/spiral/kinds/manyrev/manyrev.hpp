@@ -36,6 +36,8 @@ namespace spiral::problems {
 
 enum class StateRep { cartesian, mee };
 enum class MoonEphemeris { table_4_2, erfa };
+enum class ManyRevObjective { mass, time };
+const char* to_string(ManyRevObjective o);
 const char* to_string(MoonEphemeris e);
 
 // The smoothed eclipse model's settings (eq. 5.12): sharpness c_s (1/rad) and
@@ -92,6 +94,12 @@ struct ManyRevSpec {
   double time_factor = 10.0;
   // [path_constraints] (eq. 6.2-6.3): bounds on the osculating orbit of every stage.
   PathConstraints path;
+  // [transfer] objective (sec. 5.3.3): "mass" maximizes the final mass (eq. 4.16a), "time"
+  // minimizes the time of flight at the fixed number of revolutions. target_time_days
+  // adds the constraint t_f = t_target (with the mass objective), to trade fuel against
+  // time of flight at a fixed number of revolutions.
+  ManyRevObjective objective = ManyRevObjective::mass;
+  std::optional<double> target_time_days;
   // A refined mesh (sec. 5.5, eclipse_mesh.hpp): tau_0 = 0 < ... < tau_N = 2 pi N_rev and
   // one forced-coast flag per stage. Empty: N_rev x stages_per_revolution equal stages.
   std::vector<double> mesh;
@@ -111,6 +119,8 @@ Units manyrev_units(const ManyRevSpec& s);
 // the problem is built (manyrev.cpp, kRepresentations).
 class ManyRevProblem final : public IntegratedPhase {
  public:
+  // nc: the target orbit's constraints (eq. 4.16b, 4.26a, 6.5c); the problem has one
+  // more, t_f - t_target, with a target time (num_constraints()).
   static constexpr int nx = 8, nu = 3, nc = 5;
   using State = Eigen::Matrix<double, nx, 1>;
 
@@ -137,7 +147,8 @@ class ManyRevProblem final : public IntegratedPhase {
   [[nodiscard]] State from_cartesian(double t, const Eigen::Vector3d& r, const Eigen::Vector3d& v, double m) const;
 
   int num_phases() const override { return 1; }
-  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, n_}; }
+  [[nodiscard]] int num_constraints() const { return nc_; }
+  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc_, n_}; }
   void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
   void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
@@ -176,6 +187,8 @@ class ManyRevProblem final : public IntegratedPhase {
   double mu_ = 0.0, thrust_ = 0.0, c_ = 0.0;
   int n_ = 0;
   double r_target_ = 0.0, v_target_ = 0.0;
+  int nc_ = nc;
+  double t_target_ = 0.0;  // nondimensional, with a target time
   std::array<double, 5> mee_target_{};  // nondimensional p; GEO: [r_target, 0, 0, 0, 0]
   ManyRevStageCost stage_cost_;
   EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_
