@@ -153,6 +153,9 @@ TEST_CASE("Minimum time and a target time at a fixed number of revolutions trade
       replace(base, "revolutions = 5.5", "revolutions = 5.5\ntarget_time_days = " + std::to_string(target));
   const auto cfg_mid = parse_manyrev_config(mid, "mid.toml");
   REQUIRE(ManyRevProblem(cfg_mid.spec).num_constraints() == 6);
+  // Five penalties (one per orbit constraint) get a sixth, their largest, for the time.
+  const auto five = parse_manyrev_config(replace(mid, "penalty = 10.0", "penalty = [1.0, 2.0, 30.0, 4.0, 5.0]"), "five.toml");
+  CHECK(five.solver.penalty == std::vector<double>{1.0, 2.0, 30.0, 4.0, 5.0, 30.0});
   const auto half = solve(cfg_mid, &fuel.second, s2);
   INFO(s2.brief_report());
   REQUIRE(s2.converged());

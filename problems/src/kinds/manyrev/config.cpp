@@ -4,6 +4,7 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -220,7 +221,10 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   root.reject_unknown();
   if (c.solver.penalty.size() != 1 && c.solver.penalty.size() != 5)
     throw ConfigError("solver.penalty", fmt::format("{} entries", c.solver.penalty.size()),
-                      "expected one number or 5 (one per GEO constraint)", c.source);
+                      "expected one number or 5 (one per target constraint)", c.source);
+  // A target time adds a sixth constraint: its penalty is the largest of the five.
+  if (s.target_time_days && c.solver.penalty.size() == 5)
+    c.solver.penalty.push_back(*std::max_element(c.solver.penalty.begin(), c.solver.penalty.end()));
   return c;
 }
 

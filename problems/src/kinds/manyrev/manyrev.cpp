@@ -313,8 +313,13 @@ void ManyRevProblem::initial_state(int, const ddp::VectorXd& w, ddp::VectorExpan
 void ManyRevProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
   out.resize(static_cast<int>(y.size()));
   if (spec_.objective == ManyRevObjective::time) {
-    out.value = y[0];  // sec. 5.3.3: minimize the time of flight (t_0 = 0)
-    if (derivs) out.grad[0] = 1.0;
+    // Sec. 5.3.3: minimize the time of flight (t_0 = 0), scaled by T_max/c to the
+    // propellant full thrust would burn in it, so that the objective has the size of
+    // the mass objective (the time unit is ~1.6 days: t_f itself is ~30 for LEO-GEO,
+    // and the first steps overshoot).
+    const double w = thrust_ / c_;
+    out.value = w * y[0];
+    if (derivs) out.grad[0] = w;
     return;
   }
   out.value = -y[7];  // eq. 4.16a: maximize final mass
