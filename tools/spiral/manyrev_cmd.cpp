@@ -76,7 +76,7 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   // eclipse stages forced to coast, re-solved from the previous solution.
   const sp::ManyRevProblem* final_problem = &problem;
   const dd::PhaseTrajectory* final_traj = &traj[0];
-  std::vector<sp::EclipseMeshUpdate> updates;
+  std::optional<sp::EclipseMeshUpdate> last;  // the latest update: its problem and trajectory
   if (s.eclipse.enabled && s.eclipse.mesh_updates > 0) {
     const auto row = [&](int i, const sp::ManyRevProblem& p, const dd::PhaseTrajectory& t, const dd::Summary& su,
                          int crossings, int coasts) {
@@ -92,9 +92,11 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     int iterations = sum.iterations;
     double seconds = sum.total_seconds;
     for (int i = 1; i <= s.eclipse.mesh_updates; ++i) {
-      updates.push_back(sp::update_eclipse_mesh(problem.spec(), *final_problem, *final_traj, cfg.solver,
-                                                args.quiet ? nullptr : &printer));
-      const auto& u = updates.back();
+      // The next update starts from the latest one, which it replaces.
+      sp::EclipseMeshUpdate next = sp::update_eclipse_mesh(problem.spec(), *final_problem, *final_traj, cfg.solver,
+                                                           args.quiet ? nullptr : &printer);
+      last = std::move(next);
+      const auto& u = *last;
       final_problem = u.problem.get();
       final_traj = &u.trajectory[0];
       row(i, *u.problem, u.trajectory[0], u.summary, u.crossings, u.coast_stages);

@@ -389,12 +389,13 @@ const BodyState& cached_plan94_node(const BodyInfo& b, double node, double days)
 }  // namespace
 
 namespace {
-void require_epv00_range(const Epoch& t, const char* who) {
-  const double days = t.days_since_j2000();
-  if (!(std::fabs(days) <= kEpv00HalfRangeDays))
-    throw EphemerisError(std::string(who) + ": epoch " + describe(t) + " is outside the ephemeris range (" +
-                         format_epoch_tdb(Epoch{kJ2000 - kEpv00HalfRangeDays, 0.0}) + " to " +
-                         format_epoch_tdb(Epoch{kJ2000 + kEpv00HalfRangeDays, 0.0}) + " TDB)");
+// Throws unless t is within half_days of J2000 (also for a NaN epoch); `whose` names the
+// ephemeris in the message (e.g. " of 'mars'", or empty).
+void require_range(const Epoch& t, double half_days, const std::string& who, const std::string& whose) {
+  if (!(std::fabs(t.days_since_j2000()) <= half_days))
+    throw EphemerisError(who + ": epoch " + describe(t) + " is outside the ephemeris range" + whose + " (" +
+                         format_epoch_tdb(Epoch{kJ2000 - half_days, 0.0}) + " to " +
+                         format_epoch_tdb(Epoch{kJ2000 + half_days, 0.0}) + " TDB)");
 }
 GeocentricState from_au(const double pv[2][3], double sign) {
   const double vscale = kAuKm / kDaySec;
@@ -403,14 +404,14 @@ GeocentricState from_au(const double pv[2][3], double sign) {
 }  // namespace
 
 GeocentricState sun_geocentric_equatorial(const Epoch& t) {
-  require_epv00_range(t, "sun_geocentric_equatorial");
+  require_range(t, kEpv00HalfRangeDays, "sun_geocentric_equatorial", "");
   double pvh[2][3], pvb[2][3];
   (void)eraEpv00(t.jd1, t.jd2, pvh, pvb);
   return from_au(pvh, -1.0);
 }
 
 GeocentricState moon_geocentric_equatorial(const Epoch& t) {
-  require_epv00_range(t, "moon_geocentric_equatorial");
+  require_range(t, kEpv00HalfRangeDays, "moon_geocentric_equatorial", "");
   double pv[2][3];
   eraMoon98(t.jd1, t.jd2, pv);
   return from_au(pv, 1.0);
@@ -418,12 +419,8 @@ GeocentricState moon_geocentric_equatorial(const Epoch& t) {
 
 BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk) {
   const BodyInfo b = require_body(body, "body_state");
-  const double half = half_range_days(b);
+  require_range(t, half_range_days(b), "body_state", " of '" + body + "'");
   const double days = t.days_since_j2000();
-  if (!(std::fabs(days) <= half))  // also rejects NaN
-    throw EphemerisError("body_state: epoch " + describe(t) + " is outside the ephemeris range of '" +
-                         body + "' (" + format_epoch_tdb(Epoch{kJ2000 - half, 0.0}) + " to " +
-                         format_epoch_tdb(Epoch{kJ2000 + half, 0.0}) + " TDB)");
   BodyState s;
   const double h = b.step_days;
   const double hs = h * kDaySec;

@@ -154,7 +154,6 @@ class IntegratedPhase : public ddp::Problem {
     return mesh_.empty() ? dtau_ : mesh_[static_cast<std::size_t>(k) + 1] - mesh_[static_cast<std::size_t>(k)];
   }
   [[nodiscard]] bool forced_coast(int k) const { return !coast_.empty() && coast_[static_cast<std::size_t>(k)] != 0; }
-  [[nodiscard]] bool uniform_mesh() const { return mesh_.empty(); }
 
   void transition(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
                   Eigen::Ref<ddp::VectorXd> x_next) const final {

@@ -10,12 +10,18 @@
 
 namespace spiral::problems {
 
-double penumbra_margin(const ManyRevProblem& p, const ManyRevProblem::State& x) {
+namespace {
+// The shadow geometry (eq. 5.4-5.7) at a state of p.
+geo::ShadowGeometry geometry_at(const ManyRevProblem& p, const ManyRevProblem::State& x) {
   Eigen::Vector3d r, v;
   p.cartesian(x, r, v);
-  const geo::ShadowGeometry g = p.cartesian_model().shadow.geometry(x[0], r);
-  if (!g.body_nearer) return M_PI;
-  return g.aD - (g.aSR + g.aBR);
+  return p.cartesian_model().shadow.geometry(x[0], r);
+}
+double terminator_margin(const geo::ShadowGeometry& g) { return g.body_nearer ? g.aD - (g.aSR + g.aBR) : M_PI; }
+}  // namespace
+
+double penumbra_margin(const ManyRevProblem& p, const ManyRevProblem::State& x) {
+  return terminator_margin(geometry_at(p, x));
 }
 
 std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, const ddp::PhaseTrajectory& t,
@@ -27,6 +33,7 @@ std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, c
   const int N = p.stages();
   if (t.x.cols() != N + 1 || t.u.cols() != N)
     throw std::invalid_argument("find_penumbra_crossings: the trajectory does not match the problem's stages");
+  const geo::SmoothedShadow& shadow = p.cartesian_model().shadow;
   const ddp::VectorXd w(0);
   ddp::VectorXd xk(ManyRevProblem::nx), uk(ManyRevProblem::nu), out(ManyRevProblem::nx);
   std::vector<PenumbraCrossing> found;
@@ -36,15 +43,11 @@ std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, c
     const double t0 = p.stage_start(k), t1 = p.stage_start(k + 1);
     // The terminator margin and the band's along the stage's own transition from x_k
     // (the RK8 map over [t0, tau]).
-    const geo::SmoothedShadow& shadow = p.cartesian_model().shadow;
     const auto margins = [&](double tau) -> std::array<double, 2> {
       if (tau != t0) map.propagate(xk, uk, w, t0, tau, out);
-      const ManyRevProblem::State x = tau == t0 ? ManyRevProblem::State(xk) : ManyRevProblem::State(out);
-      Eigen::Vector3d r, v;
-      p.cartesian(x, r, v);
-      const geo::ShadowGeometry g = shadow.geometry(x[0], r);
-      if (!g.body_nearer) return {M_PI, kSunlitBand + 1.0};
-      return {g.aD - (g.aSR + g.aBR), shadow.argument(g) - kSunlitBand};
+      const geo::ShadowGeometry g =
+          geometry_at(p, tau == t0 ? ManyRevProblem::State(xk) : ManyRevProblem::State(out));
+      return {terminator_margin(g), g.body_nearer ? shadow.argument(g) - kSunlitBand : 1.0};
     };
     double a = t0;
     std::array<double, 2> fa = margins(t0);

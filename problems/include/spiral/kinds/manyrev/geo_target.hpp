@@ -28,10 +28,7 @@ inline void mee_target_constraints(const State8& x, const std::array<double, 5>&
 // Eq. 4.26a (MEE): psi = [p - p_target, f, g, h, k]; linear.
 inline void geo_constraints_mee(const State8& x, double p_target, Constraint5& psi,
                                 ConstraintJac& J, ConstraintHess& H) {
-  psi << x[1] - p_target, x[2], x[3], x[4], x[5];
-  J.setZero();
-  for (int i = 0; i < 5; ++i) J(i, 1 + i) = 1.0;
-  for (auto& Hi : H) Hi.setZero();
+  mee_target_constraints(x, {p_target, 0.0, 0.0, 0.0, 0.0}, psi, J, H);
 }
 
 // Eq. 4.16b / 4.26a (Cartesian): psi = [|r| - r_t, |v| - v_t, r.v, z, vz].
