@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include "spiral_cli.hpp"
+#include "test_files.hpp"
 
 #include <spiral/astro/ephemeris.hpp>
 #include <spiral/dynamics/dual2.hpp>
@@ -21,26 +22,22 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <unistd.h>
 
 using namespace spiral;
 using namespace spiral::problems;
 using geo::ShadowRegion;
 namespace fs = std::filesystem;
+using spiral_test::check_refused;
+using spiral_test::config_path;
+using spiral_test::data;
+using spiral_test::read_text;
 
 namespace {
 
 constexpr double kAu = 149597870.7, kRe = 6378.14, kRs = 695500.0;  // km (Table 5.2)
 
-std::string read_text(const std::string& path) {
-  std::ifstream is(path);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
-std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
-std::string data(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/tests/data/" + name; }
+const auto parse = [](const std::string& text, const std::string& source) { return parse_manyrev_config(text, source); };
 
 }  // namespace
 
@@ -261,25 +258,13 @@ TEST_CASE("Eclipse and Sun configs: bad input names the key and the value, exit 
   };
   for (const auto& c : cases) {
     INFO(c.extra);
-    try {
-      (void)parse_manyrev_config(with(c.extra), "test.toml");
-      FAIL("accepted a bad config");
-    } catch (const ConfigError& e) {
-      CHECK_THAT(std::string(e.what()), Catch::Contains(c.must_mention));
-    }
+    check_refused(parse, with(c.extra), c.must_mention);
   }
   // [sun] and [moon] keys.
   for (const auto& [from, to, mention] : std::vector<std::tuple<std::string, std::string, std::string>>{
            {"radius_km = 695500.0", "radius_km = -1.0", "sun.radius_km = -1.0"},
            {"ephemeris = \"erfa\"", "ephemeris = \"de440\"", "moon.ephemeris"}}) {
-    std::string text = base;
-    text.replace(text.find(from), from.size(), to);
-    try {
-      (void)parse_manyrev_config(text, "test.toml");
-      FAIL("accepted a bad config");
-    } catch (const ConfigError& e) {
-      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
-    }
+    check_refused(parse, spiral_test::replace(base, from, to), mention);
   }
   // A heliocentric rendezvous has no occulting body.
   const std::string rv = read_text(config_path("earth_mars_2007.toml"));
@@ -293,11 +278,8 @@ TEST_CASE("Eclipse and Sun configs: bad input names the key and the value, exit 
   // The command line: exit 2, the key named, no file written.
   const fs::path dir = fs::temp_directory_path() / ("spiral_eclipse_cli_" + std::to_string(::getpid()));
   fs::create_directories(dir);
-  std::string shorter = read_text(data("leo_raise_eclipse_short.toml"));
-  const std::string key = "sharpness = 289.78";
-  REQUIRE(shorter.find(key) != std::string::npos);
-  shorter.replace(shorter.find(key), key.size(), "sharpness = 0.0");
-  std::ofstream(dir / "bad.toml") << shorter;
+  std::ofstream(dir / "bad.toml") << spiral_test::replace(read_text(data("leo_raise_eclipse_short.toml")),
+                                                          "sharpness = 289.78", "sharpness = 0.0");
   const auto r = spiral_test::run_spiral("solve bad.toml -o out.json --quiet", dir);
   CHECK(r.code == 2);
   CHECK_THAT(r.err, Catch::Contains("eclipse.sharpness = 0.0"));

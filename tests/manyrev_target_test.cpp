@@ -2,30 +2,24 @@
 // out-of-plane steering law (sec. 6.1, kinds/manyrev/guess.hpp).
 #include <catch2/catch.hpp>
 
+#include "test_files.hpp"
+
 #include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 using namespace spiral;
 using namespace spiral::problems;
 
+using spiral_test::check_refused;
+using spiral_test::config_path;
+using spiral_test::read_text;
+using spiral_test::replace;
+
 namespace {
-std::string read_text(const std::string& path) {
-  std::ifstream is(path);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
-std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
-std::string replace(std::string s, const std::string& from, const std::string& to) {
-  const auto pos = s.find(from);
-  REQUIRE(pos != std::string::npos);
-  return s.replace(pos, from.size(), to);
-}
+const auto parse = [](const std::string& text, const std::string& source) { return parse_manyrev_config(text, source); };
 }  // namespace
 
 TEST_CASE("Case E's target: classical elements become Table 6.2's MEE, and psi is eq. 6.5c", "[manyrev][target]") {
@@ -61,15 +55,8 @@ TEST_CASE("Case E's target: classical elements become Table 6.2's MEE, and psi i
            {replace(text, "state = \"mee\"", "state = \"cartesian\""), "needs transfer.state = \"mee\""},
            {replace(text, "pitch_law = \"decrease_inclination\"", "pitch_law = \"wobble\""), "initial_guess.pitch_law"},
            {replace(text, "pitch_law = \"decrease_inclination\"", "pitch_law = \"decrease_inclination\"\npitch_deg = 5.0"),
-            "initial_guess.pitch_deg"}}) {
-    INFO(mention);
-    try {
-      (void)parse_manyrev_config(bad, "bad.toml");
-      FAIL("accepted a bad config");
-    } catch (const ConfigError& e) {
-      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
-    }
-  }
+            "initial_guess.pitch_deg"}})
+    check_refused(parse, bad, mention);
 }
 
 TEST_CASE("Out-of-plane steering law: beta switches at the nodes and turns the inclination the way it says",
@@ -116,7 +103,7 @@ TEST_CASE("Out-of-plane steering law: beta switches at the nodes and turns the i
 
 TEST_CASE("Minimum time and a target time at a fixed number of revolutions trade fuel against time of flight",
           "[manyrev][objective]") {
-  const std::string base = read_text(std::string(SPIRAL_SOURCE_DIR) + "/tests/data/manyrev_short_mee.toml");
+  const std::string base = read_text(spiral_test::data("manyrev_short_mee.toml"));
   const auto solve = [](const ManyRevConfig& cfg, const ddp::PhaseTrajectory* from, ddp::Summary& sum) {
     ManyRevProblem p(cfg.spec);
     ddp::PhaseTrajectory g;
@@ -173,13 +160,6 @@ TEST_CASE("Minimum time and a target time at a fixed number of revolutions trade
            {replace(base, "revolutions = 5.5", "revolutions = 5.5\nobjective = \"energy\""), "transfer.objective"},
            {replace(base, "revolutions = 5.5", "revolutions = 5.5\ntarget_time_days = -3.0"), "transfer.target_time_days"},
            {replace(base, "revolutions = 5.5", "revolutions = 5.5\nobjective = \"time\"\ntarget_time_days = 4.0"),
-            "transfer.target_time_days"}}) {
-    INFO(mention);
-    try {
-      (void)parse_manyrev_config(bad, "bad.toml");
-      FAIL("accepted a bad config");
-    } catch (const ConfigError& e) {
-      CHECK_THAT(std::string(e.what()), Catch::Contains(mention));
-    }
-  }
+            "transfer.target_time_days"}})
+    check_refused(parse, bad, mention);
 }

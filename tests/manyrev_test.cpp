@@ -5,6 +5,7 @@
 
 #include "problem_fd.hpp"
 #include "spiral_cli.hpp"
+#include "test_files.hpp"
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
@@ -20,20 +21,12 @@
 using namespace spiral;
 namespace fs = std::filesystem;
 
+using spiral_test::config_path;
+using spiral_test::data;
+using spiral_test::read_text;
+using spiral_test::replace;
+
 namespace {
-std::string read_text(const std::string& path) {
-  std::ifstream is(path);
-  std::stringstream ss;
-  ss << is.rdbuf();
-  return ss.str();
-}
-std::string data(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/tests/data/" + name; }
-std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
-std::string replace(std::string s, const std::string& from, const std::string& to) {
-  const auto pos = s.find(from);
-  REQUIRE(pos != std::string::npos);
-  return s.replace(pos, from.size(), to);
-}
 
 // Central-difference check of the STM and STT through ddp::Problem. Steps
 // scale with the state; truncation O(h^2) and rounding O(eps |f| / h) ~ 1e-10

@@ -6,6 +6,8 @@
 // a new model or representation is one more entry.
 #include <catch2/catch.hpp>
 
+#include "test_files.hpp"
+
 #include <Eigen/Core>
 
 #include <functional>
@@ -25,7 +27,7 @@ using spiral::ddp::VectorXd;
 
 namespace {
 
-std::string config_path(const std::string& name) { return std::string(SPIRAL_SOURCE_DIR) + "/configs/" + name; }
+using spiral_test::config_path;
 
 // A problem holding its stage map, a point z = [x, u, w] of a stage and the stage.
 struct Case {
@@ -83,14 +85,15 @@ std::vector<Case> every_stage_map() {
                           "leo_geo_mee60_248_eclipse.toml", rep, geo::Anomaly::true_anomaly);
     const auto& mp = dynamic_cast<const ManyRevProblem&>(*c.problem);
     const auto& shadow = mp.cartesian_model().shadow;
-    ManyRevSpec spec = mp.spec();
+    // The initial orbit's MEE (nondimensional), its longitude scanned.
+    const auto& m0 = mp.spec().initial_mee;
+    geo::Mee e;
+    e << mp.units().length_nd(m0[0]), m0[1], m0[2], m0[3], m0[4], m0[5];
+    Eigen::Vector3d r, v;
     double L = 0.0, last = 1.0;
     for (double l = 0.0; l < 2 * M_PI; l += 1e-3) {
-      spec.state = StateRep::mee;
-      spec.initial_mee[5] = l;
-      const ManyRevProblem q(spec);
-      Eigen::Vector3d r, v;
-      q.cartesian(q.initial(), r, v);
+      e[5] = l;
+      geo::mee_to_cartesian(e, mp.mu(), r, v);
       const double g = shadow.sunlight_at(0.0, r);
       if (last >= 0.5 && g < 0.5) {
         L = l - 0.02;  // 1.1 deg before the crossing: the stage (6 deg) spans it
@@ -98,13 +101,9 @@ std::vector<Case> every_stage_map() {
       }
       last = g;
     }
-    spec = mp.spec();
-    spec.initial_mee[5] = L;
-    spec.state = StateRep::mee;
-    Eigen::Vector3d r, v;
-    const ManyRevProblem at(spec);
-    at.cartesian(at.initial(), r, v);
-    c.x = mp.from_cartesian(0.0, r, v, at.initial()[7]);
+    e[5] = L;
+    geo::mee_to_cartesian(e, mp.mu(), r, v);
+    c.x = mp.from_cartesian(0.0, r, v, mp.initial()[7]);
     cases.push_back(c);
   }
   return cases;
