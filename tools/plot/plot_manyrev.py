@@ -205,10 +205,25 @@ def title_of(s):
     return ", ".join(parts)
 
 
+def equatorial_frame(ax, s, pts):
+    """The Earth as a filled circle and equal x-y axes in km around the points."""
+    from matplotlib.patches import Circle
+
+    re = s["problem"].get("r_earth_km")
+    re = float(re) if isinstance(re, (int, float)) and re > 0 else EARTH_RADIUS_KM
+    ax.add_patch(Circle((0.0, 0.0), re, facecolor="tab:green", edgecolor="darkgreen", lw=0.5, zorder=4))
+    ext = float(np.max(np.abs(pts[:, :2]))) * 1.05
+    ax.set_xlim(-ext, ext)
+    ax.set_ylim(-ext, ext)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.ticklabel_format(style="sci", scilimits=(-3, 4))
+
+
 def plot_projection(s, plt, threshold):
     from matplotlib.collections import LineCollection
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle
 
     r, v = s["r"], s["v"]
     n = s["throttle"].size
@@ -237,17 +252,7 @@ def plot_projection(s, plt, threshold):
     ax.add_collection(LineCollection(segs, colors=colors, linewidths=lw, zorder=2))
     ax.plot(first[:, 0], first[:, 1], color="black", lw=1.4, zorder=3)
     ax.plot(last[:, 0], last[:, 1], color="black", lw=1.4, zorder=3)
-    re = s["problem"].get("r_earth_km")
-    re = float(re) if isinstance(re, (int, float)) and re > 0 else EARTH_RADIUS_KM
-    ax.add_patch(Circle((0.0, 0.0), re, facecolor="tab:green", edgecolor="darkgreen",
-                        lw=0.5, zorder=4))
-    ext = float(np.max(np.abs(pts[:, :2]))) * 1.05
-    ax.set_xlim(-ext, ext)
-    ax.set_ylim(-ext, ext)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (km)")
-    ax.set_ylabel("y (km)")
-    ax.ticklabel_format(style="sci", scilimits=(-3, 4))
+    equatorial_frame(ax, s, pts)
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.set_title(title_of(s), fontsize=10)
     ax.legend(handles=[Line2D([], [], color=THRUST_COLOR, label="thrust (u > %g)" % threshold),
@@ -362,7 +367,6 @@ def plot_thrust(s, plt, zoom_revs):
 
 def plot_eclipses(s, plt):
     from matplotlib.collections import LineCollection
-    from matplotlib.patches import Circle
 
     t, g = s["t_days"], s["sunlight"]
     fig = plt.figure(figsize=(9.0, 11.0))
@@ -393,16 +397,7 @@ def plot_eclipses(s, plt):
     # Sunlit arcs light grey, eclipse arcs from grey to black.
     colors = np.stack([0.85 * shade] * 3 + [np.ones_like(shade)], axis=1)
     ax2.add_collection(LineCollection(seg, colors=colors, linewidths=0.4))
-    re = s["problem"].get("r_earth_km")
-    re = float(re) if isinstance(re, (int, float)) and re > 0 else EARTH_RADIUS_KM
-    ax2.add_patch(Circle((0.0, 0.0), re, facecolor="tab:green", edgecolor="darkgreen", lw=0.5, zorder=4))
-    ext = float(np.max(np.abs(pts[:, :2]))) * 1.05
-    ax2.set_xlim(-ext, ext)
-    ax2.set_ylim(-ext, ext)
-    ax2.set_aspect("equal")
-    ax2.set_xlabel("x (km)")
-    ax2.set_ylabel("y (km)")
-    ax2.ticklabel_format(style="sci", scilimits=(-3, 4))
+    equatorial_frame(ax2, s, pts)
     ax2.set_title("equatorial projection, eclipse arcs black (total) to light grey (sunlight)", fontsize=9)
     fig.tight_layout()
     return fig
