@@ -414,6 +414,24 @@ std::string ConfigReader::one_of_or(std::string_view key, std::string fallback,
   return v;
 }
 
+std::vector<std::string> ConfigReader::choices_or_empty(std::string_view key,
+                                                        std::initializer_list<std::string_view> choices) const {
+  const toml::node* n = node(key);
+  if (!n) return {};
+  const auto* a = n->as_array();
+  if (!a) type_error(key, "expected an array of strings");
+  std::vector<std::string> out;
+  for (const toml::node& e : *a) {
+    const auto* s = e.as_string();
+    if (!s) type_error(key, "expected an array of strings");
+    std::string v = s->get();
+    check_choice(key, v, choices);
+    if (std::find(out.begin(), out.end(), v) != out.end()) fail(key, "lists \"" + v + "\" twice");
+    out.push_back(std::move(v));
+  }
+  return out;
+}
+
 bool ConfigReader::boolean(std::string_view key) const {
   const auto* b = require(key)->as_boolean();
   if (!b) type_error(key, "expected a boolean (true or false)");

@@ -137,6 +137,9 @@ class ConfigReader {
   std::string one_of_or(std::string_view key, std::string fallback,
                         std::initializer_list<std::string_view> choices) const;
 
+  // An array of strings, each one of `choices`, none twice; empty when the key is absent.
+  std::vector<std::string> choices_or_empty(std::string_view key,
+                                            std::initializer_list<std::string_view> choices) const;
   bool boolean(std::string_view key) const;
   bool boolean_or(std::string_view key, bool fallback) const;
 
