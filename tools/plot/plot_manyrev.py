@@ -23,6 +23,13 @@ and, for a solution with the eclipse model (trajectory.sunlight, thesis ch. 5):
                          shaded from black (total eclipse) to light grey
                          (sunlight), thesis Fig. 5.4
 
+and, for a solution with beta angles (trajectory.beta_deg, thesis sec. 6.2):
+
+  PREFIX_eclipse_map.png the eclipse map: contours of the circular-orbit eclipse
+                         duration (eq. 6.11, cylindrical shadow) over the beta
+                         angle and the orbit radius, with the trajectory's
+                         (beta, r) on it and its eclipses marked (Fig. 6.12)
+
 PREFIX defaults to the solution's path without ".json". Exit status 0 on
 success, 2 for a missing, malformed or foreign file or a bad argument.
 """
@@ -99,6 +106,10 @@ def load_solution(path):
             raise InputError("%s: trajectory.%s has %d entries, expected stages + 1 = %d"
                              % (path, {"r": "r_km", "v": "v_kms"}.get(name, name), s[name].shape[0], n + 1))
     s["sunlight"] = arr("sunlight") if "sunlight" in tr else None
+    s["beta_deg"] = arr("beta_deg") if "beta_deg" in tr else None
+    if s["beta_deg"] is not None and s["beta_deg"].size != n + 1:
+        raise InputError("%s: trajectory.beta_deg has %d entries, expected stages + 1 = %d"
+                         % (path, s["beta_deg"].size, n + 1))
     if s["sunlight"] is not None and s["sunlight"].size != n + 1:
         raise InputError("%s: trajectory.sunlight has %d entries, expected stages + 1 = %d"
                          % (path, s["sunlight"].size, n + 1))
@@ -403,6 +414,50 @@ def plot_eclipses(s, plt):
     return fig
 
 
+def circular_eclipse_minutes(r, beta_deg, rb, mu):
+    """Eq. 6.11-6.12: the eclipse duration (minutes) of a circular orbit of radius r (km)
+    at beta angle beta in a cylindrical shadow of radius rb, 0 where there is none."""
+    c = np.sqrt(np.clip(1.0 - (rb / r) ** 2, 0.0, None)) / np.cos(np.radians(beta_deg))
+    period = 2.0 * np.pi * np.sqrt(r ** 3 / mu)
+    return np.where(np.abs(c) < 1.0, np.arccos(np.clip(c, -1.0, 1.0)) * period / np.pi / 60.0, 0.0)
+
+
+def plot_eclipse_map(s, plt):
+    prob = s["problem"]
+    # The central body's constants (files before the Mars transfer: the Earth of Table 4.1).
+    mu, rb = float(prob.get("mu_earth_km3s2", 398600.44)), float(prob.get("r_earth_km", 6378.136))
+    body = str(prob.get("central_body", "earth")).capitalize()
+    rad = np.linalg.norm(s["r"], axis=1)
+    beta = s["beta_deg"]
+    fig, ax = plt.subplots(figsize=(9.0, 6.5))
+    rmax = max(1.0e5, 1.05 * rad.max())
+    rr = np.linspace(rb + 100.0, rmax, 400)
+    bb = np.linspace(-90.0, 90.0, 721)
+    B, R = np.meshgrid(bb, rr)
+    D = circular_eclipse_minutes(R, B, rb, mu)
+    top = np.nanmax(D)
+    levels = np.linspace(0.0, top, 15)[1:] if top > 0 else [1.0]
+    cs = ax.contourf(B, R, D, levels=levels, cmap="viridis", alpha=0.8)
+    fig.colorbar(cs, ax=ax, label="eclipse duration of a circular orbit (min, eq. 6.11)")
+    ax.plot(beta, rad, color="tab:red", lw=0.8, label="trajectory (osculating beta, radius)")
+    ax.plot(beta[0], rad[0], "o", color="tab:red", ms=5, label="start")
+    for e in s["json"].get("eclipses", []):
+        k = int(e["first_stage"])
+        ax.plot(beta[k], rad[k], "s", color="tab:blue" if e.get("cylinder") else "white", mec="tab:blue", ms=6)
+    ax.plot([], [], "s", color="tab:blue", ms=6, label="eclipse (cylinder passage)")
+    ax.plot([], [], "s", color="white", mec="tab:blue", ms=6, label="eclipse (penumbra only)")
+    lo, hi = min(beta.min(), -10.0), max(beta.max(), 10.0)
+    ax.set_xlim(lo - 5.0, hi + 5.0)
+    ax.set_ylim(rb, rmax)
+    ax.set_xlabel("beta angle (deg, eq. 6.9)")
+    ax.set_ylabel("radius (km)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title("%s eclipse map, cylindrical shadow: %s" % (body, title_of(s)), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Plots a Spiral many-revolution solution (thesis Fig. 4.2-4.4, 4.12).")
     ap.add_argument("solution", help="solution JSON file (format spiral-manyrev-solution)")
@@ -435,7 +490,8 @@ def main(argv=None):
     for kind, make in (("projection", lambda: plot_projection(s, plt, args.thrust_threshold)),
                        ("elements", lambda: plot_elements(s, plt)),
                        ("thrust", lambda: plot_thrust(s, plt, args.zoom_revs))) + (
-                           (("eclipses", lambda: plot_eclipses(s, plt)),) if s["sunlight"] is not None else ()):
+                           (("eclipses", lambda: plot_eclipses(s, plt)),) if s["sunlight"] is not None else ()) + (
+                           (("eclipse_map", lambda: plot_eclipse_map(s, plt)),) if s["beta_deg"] is not None else ()):
         fig = make()
         out = "%s_%s.png" % (prefix, kind)
         try:

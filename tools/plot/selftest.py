@@ -250,6 +250,13 @@ def main():
     es["trajectory"]["sunlight"] = [0.0 if math.cos(tau) < -0.6 else 1.0 for tau in es["trajectory"]["tau"]]
     es["trajectory"]["forced_coast"] = [1 if math.cos(tau) < -0.6 else 0 for tau in es["trajectory"]["tau"][:nst]]
     es["problem"]["mesh"] = "refined"
+    # Beta angles and eclipse events (sec. 6.2): the eclipse map.
+    ntau = len(es["trajectory"]["tau"])
+    es["trajectory"]["beta_deg"] = [-30.0 + 60.0 * k / (ntau - 1) for k in range(ntau)]
+    es["eclipses"] = [{"first_stage": ntau // 2, "t_days": 1.0, "radius_km": 20000.0, "beta_deg": 0.0,
+                       "cylinder": True, "cylinder_passage_min": 60.0},
+                      {"first_stage": ntau // 3, "t_days": 0.5, "radius_km": 15000.0, "beta_deg": -10.0,
+                       "cylinder": False, "cylinder_passage_min": 0.0}]
     with open(ec, "w") as f:
         json.dump(es, f)
     rz_sol = rendezvous_solution()
@@ -264,7 +271,7 @@ def main():
     c.expect_pngs("plot_manyrev.py", [mr], [os.path.join(d, "manyrev_%s.png" % k)
                                             for k in ("projection", "elements", "thrust")])
     c.expect_pngs("plot_manyrev.py", [ec], [os.path.join(d, "eclipsed_%s.png" % k)
-                                            for k in ("projection", "elements", "thrust", "eclipses")])
+                                            for k in ("projection", "elements", "thrust", "eclipses", "eclipse_map")])
     # A trade-off plot of two solutions (a sweep of revolutions).
     c.expect_pngs("plot_tradeoff.py", [mr, ec, "-o", os.path.join(d, "tradeoff.png")], [os.path.join(d, "tradeoff.png")])
     c.expect_error("plot_tradeoff.py", [rz, "-o", os.path.join(d, "bad_tradeoff.png")], "on a rendezvous solution")

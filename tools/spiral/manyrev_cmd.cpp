@@ -57,7 +57,8 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     std::string pert;
     for (auto [on, nm] : {std::pair{s.j2, "J2"}, {s.j3, "J3"}, {s.j4, "J4"}, {s.moon, "Moon"}, {s.sun, "Sun"}})
       if (on) pert += std::string(pert.empty() ? "" : "+") + nm;
-    fmt::print("  {:.1f} kg, {:.3f} N, Isp {:.0f} s, perturbations: {}\n", s.mass_kg, s.thrust_n, s.isp_s,
+    fmt::print("  about {}, {} in time; {:.1f} kg, {:.4g} N, Isp {:.0f} s, perturbations: {}\n", s.central_body,
+               s.backward ? "backward" : "forward", s.mass_kg, s.thrust_n, s.isp_s,
                pert.empty() ? "none (two-body)" : pert);
     if (s.eclipse.enabled)
       fmt::print("  smoothed conical eclipses (c_s {}, c_t {}), T_a = gamma_L T_max; {} penumbra mesh update{}\n",

@@ -417,6 +417,35 @@ GeocentricState moon_geocentric_equatorial(const Epoch& t) {
   return from_au(pv, 1.0);
 }
 
+Eigen::Matrix3d mars_equatorial_from_ecliptic(const Epoch& t) {
+  constexpr double d2r = 3.14159265358979323846 / 180.0;
+  const double T = t.days_since_j2000() / 36525.0;
+  const double a0 = (317.68143 - 0.1061 * T) * d2r, d0 = (52.88650 - 0.0609 * T) * d2r;
+  const Vec3 pole_icrs(std::cos(d0) * std::cos(a0), std::cos(d0) * std::sin(a0), std::sin(d0));
+  // ecliptic = R1(eps) equatorial (ecliptic_state above).
+  const double eps = kObliquityArcsec * kArcsecToRad;
+  const Vec3 z(pole_icrs.x(), std::cos(eps) * pole_icrs.y() + std::sin(eps) * pole_icrs.z(),
+               -std::sin(eps) * pole_icrs.y() + std::cos(eps) * pole_icrs.z());
+  const Vec3 x = z.cross(Vec3::UnitZ()).normalized();
+  const Vec3 y = z.cross(x);
+  Eigen::Matrix3d m;
+  m.row(0) = x.transpose();
+  m.row(1) = y.transpose();
+  m.row(2) = z.transpose();
+  return m;
+}
+
+GeocentricState sun_planetocentric(const std::string& body, const Epoch& t) {
+  const std::string b = ascii_lower(body);
+  if (b == "earth") return sun_geocentric_equatorial(t);
+  if (b == "mars") {
+    const BodyState m = body_state("mars", t);
+    const Eigen::Matrix3d R = mars_equatorial_from_ecliptic(t);
+    return {-(R * m.r_km), -(R * m.v_kms)};
+  }
+  throw EphemerisError("sun_planetocentric: no frame for the central body '" + body + "' (earth, mars)");
+}
+
 BodyState body_state(const std::string& body, const Epoch& t, bool with_jerk) {
   const BodyInfo b = require_body(body, "body_state");
   require_range(t, half_range_days(b), "body_state", " of '" + body + "'");

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <string>
 #include <string_view>
 #include <stdexcept>
@@ -75,6 +76,18 @@ struct GeocentricState {
 };
 GeocentricState sun_geocentric_equatorial(const Epoch& t);
 GeocentricState moon_geocentric_equatorial(const Epoch& t);
+
+// The frame of a Mars-centred problem (thesis sec. 6.2.6), as a rotation from the J2000
+// ecliptic: z along Mars' north pole at t (IAU WGCCRE 2009: alpha_0 = 317.68143 -
+// 0.1061 T, delta_0 = 52.88650 - 0.0609 T deg in the ICRS, T in Julian centuries of TDB
+// from J2000), x along the ascending node of the J2000 ecliptic on Mars' equator
+// (z x z_ecliptic), y = z x x. With it the thesis' initial orbit (i 92.7 deg, Omega 30 deg at
+// 2024-01-01) has the beta angle -33.50 deg; the thesis reports -33.48 (Fig. 6.12).
+Eigen::Matrix3d mars_equatorial_from_ecliptic(const Epoch& t);
+// The Sun about a planet in that planet's frame, km and km/s: "earth", the geocentric Sun
+// above (ICRS-aligned equatorial axes); "mars", minus body_state("mars") rotated into the
+// frame of mars_equatorial_from_ecliptic. EphemerisError for another body.
+GeocentricState sun_planetocentric(const std::string& body, const Epoch& t);
 
 // Synodic period of two bodies from their mean motions at `t`, in days
 // (Earth-Mars about 779.9 days).

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <tuple>
 
 namespace spiral::problems {
 
@@ -32,6 +33,8 @@ void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
   if (std::abs(n - std::round(n)) > 1e-9 * n)
     t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));
   if (n > 5e7) t.fail("revolutions", fmt::format("{} stages is more than the 50,000,000 supported", n));
+  // "backward": integrate from the given state back in time (sec. 6.2.6).
+  s.backward = t.one_of_or("direction", "forward", {"forward", "backward"}) == "backward";
   s.objective = t.one_of_or("objective", "mass", {"mass", "time"}) == "time" ? ManyRevObjective::time
                                                                               : ManyRevObjective::mass;
   if (auto tt = t.optional_number("target_time_days", Bounds::positive())) {
@@ -44,6 +47,20 @@ void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
   t.reject_unknown();
 }
 
+// The central bodies and their default constants: the Earth of Table 4.1 (J3, J4
+// EGM96-like) and Mars of Table 6.4 (no default J3, J4: give them to use them). A new body
+// is a line here and its frame in sun_planetocentric (astro/ephemeris.hpp).
+struct CentralBodyDefaults {
+  const char* name;
+  double mu_km3s2, radius_km, J2, J3, J4;
+};
+constexpr double kNoDefault = std::numeric_limits<double>::quiet_NaN();
+constexpr CentralBodyDefaults kCentralBodies[] = {
+    {"earth", 398600.44, 6378.136, 1.0826265e-3, -2.5327e-6, -1.6196e-6},
+    {"mars", 42828.3, 3389.9, 1.96045e-3, kNoDefault, kNoDefault},
+};
+
+// [earth] (the Earth's constants) or [central_body] (name and constants).
 void read_earth_table(const ConfigReader& e, ManyRevSpec& s) {
   s.mu_earth_km3s2 = e.number_or("mu_km3s2", s.mu_earth_km3s2, Bounds::positive());
   s.r_earth_km = e.number_or("radius_km", s.r_earth_km, Bounds::positive());
@@ -53,12 +70,37 @@ void read_earth_table(const ConfigReader& e, ManyRevSpec& s) {
   e.reject_unknown();
 }
 
+void read_central_body_table(const ConfigReader& b, ManyRevSpec& s) {
+  const std::string name = b.one_of("name", {"earth", "mars"});
+  for (const auto& d : kCentralBodies)
+    if (name == d.name) {
+      s.central_body = d.name;
+      s.mu_earth_km3s2 = d.mu_km3s2;
+      s.r_earth_km = d.radius_km;
+      s.J2 = d.J2;
+      s.J3 = d.J3;
+      s.J4 = d.J4;
+    }
+  s.mu_earth_km3s2 = b.number_or("mu_km3s2", s.mu_earth_km3s2, Bounds::positive());
+  s.r_earth_km = b.number_or("radius_km", s.r_earth_km, Bounds::positive());
+  s.J2 = b.number_or("j2", s.J2);
+  s.J3 = b.number_or("j3", s.J3);
+  s.J4 = b.number_or("j4", s.J4);
+  b.reject_unknown();
+}
+
 void read_perturbations_table(const ConfigReader& p, ManyRevSpec& s) {
   s.j2 = p.boolean_or("j2", false);
   s.j3 = p.boolean_or("j3", false);
   s.j4 = p.boolean_or("j4", false);
   s.moon = p.boolean_or("moon", false);
   s.sun = p.boolean_or("sun", false);
+  if (s.moon && s.central_body != "earth")
+    p.fail("moon", "the Moon perturbs an Earth-centred transfer, not one about " + s.central_body);
+  for (const auto& [key, on, J] : {std::tuple{"j3", s.j3, &s.J3}, std::tuple{"j4", s.j4, &s.J4}}) {
+    if (on && !std::isfinite(*J))
+      p.fail(key, std::string("needs central_body.") + key + ": " + s.central_body + " has no default");
+  }
   p.reject_unknown();
 }
 
@@ -74,6 +116,9 @@ void read_moon_table(const ConfigReader& m, ManyRevSpec& s) {
 void read_sun_table(const ConfigReader& t, ManyRevSpec& s) {
   s.mu_sun_km3s2 = t.number_or("mu_km3s2", s.mu_sun_km3s2, Bounds::positive());
   s.r_sun_km = t.number_or("radius_km", s.r_sun_km, Bounds::positive());
+  s.sun_time_mirrored = t.one_of_or("time", "physical", {"physical", "mirrored"}) == "mirrored";
+  if (s.sun_time_mirrored && !s.backward)
+    t.fail("time", "\"mirrored\" is for transfers backward in time (transfer.direction = \"backward\")");
   t.reject_unknown();
 }
 
@@ -84,6 +129,8 @@ void read_eclipse_table(const ConfigReader& t, ManyRevSpec& s) {
   s.eclipse.sharpness = t.number("sharpness", Bounds::positive());
   s.eclipse.transition = t.number_or("transition", 1.0, Bounds::positive());
   s.eclipse.mesh_updates = t.integer_or("mesh_updates", 0, Bounds::closed(0, 20));
+  if (s.eclipse.mesh_updates > 0 && s.backward)
+    t.fail("mesh_updates", "penumbra mesh updates are for transfers forward in time (transfer.direction)");
   t.reject_unknown();
 }
 
@@ -109,7 +156,7 @@ void read_initial_orbit(const ConfigReader& o, ManyRevSpec& s) {
     const double i = o.number("i_deg", Bounds::closed(0.0, 179.0));
     const double raan = o.number_or("raan_deg", 0.0), argp = o.number_or("argp_deg", 0.0);
     const double nu = o.number_or("true_anomaly_deg", 0.0);
-    if (a * (1 - e) <= s.r_earth_km) o.fail("a_km", "perigee is below the Earth's surface");
+    if (a * (1 - e) <= s.r_earth_km) o.fail("a_km", "periapsis is below the central body's surface");
     const geo::Mee m = geo::classical_to_mee(a, e, i * d2r, raan * d2r, argp * d2r, nu * d2r);
     for (int c = 0; c < 6; ++c) s.initial_mee[static_cast<std::size_t>(c)] = m[c];
     Eigen::Vector3d r, v;
@@ -118,7 +165,7 @@ void read_initial_orbit(const ConfigReader& o, ManyRevSpec& s) {
   } else {
     const auto r = o.numbers("position_km", 3), v = o.numbers("velocity_kms", 3);
     const Eigen::Vector3d rr(r[0], r[1], r[2]), vv(v[0], v[1], v[2]);
-    if (rr.norm() <= s.r_earth_km) o.fail("position_km", "is inside the Earth");
+    if (rr.norm() <= s.r_earth_km) o.fail("position_km", "is inside the central body");
     if (vv.squaredNorm() >= 2 * mu / rr.norm()) o.fail("velocity_kms", "gives an unbound (hyperbolic) orbit");
     if (rr.cross(vv).norm() == 0) o.fail("velocity_kms", "is parallel to position_km (rectilinear orbit)");
     s.initial_rv = {r[0], r[1], r[2], v[0], v[1], v[2]};
@@ -138,9 +185,20 @@ void read_target_table(const ConfigReader& t, ManyRevSpec& s) {
     s.target_radius_km = t.number("radius_km", Bounds::positive());
     s.target_velocity_kms = t.number_or("velocity_kms", 0.0, Bounds::non_negative());
   } else if (mee) {
-    s.target_mee = std::array<double, 5>{t.number("p_km", Bounds::positive()), t.number("f"), t.number("g"),
-                                         t.number("h"), t.number("k")};
-    const auto& m = *s.target_mee;
+    // free: elements left out of the target (their rows of psi vanish), e.g. ["h", "k"]
+    // for a target plane left open (sec. 6.2.6); a free element needs no value.
+    const auto free = t.choices_or_empty("free", {"p", "f", "g", "h", "k"});
+    constexpr const char* names[5] = {"p", "f", "g", "h", "k"};
+    std::array<double, 5> m{};
+    for (int i = 0; i < 5; ++i) {
+      const std::string key = i == 0 ? "p_km" : names[i];
+      const bool is_free = std::find(free.begin(), free.end(), names[i]) != free.end();
+      s.target_free[static_cast<std::size_t>(i)] = is_free;
+      if (is_free && t.contains(key)) t.fail(key, "is listed in " + t.key_path("free") + ": give one or the other");
+      if (!is_free) m[static_cast<std::size_t>(i)] = i == 0 ? t.number(key, Bounds::positive()) : t.number(key);
+    }
+    if (s.target_free[0]) t.fail("free", "the semi-latus rectum p cannot be free");
+    s.target_mee = m;
     if (m[1] * m[1] + m[2] * m[2] >= 1.0) t.fail("f", "f^2 + g^2 must be below 1 (an elliptic orbit)");
   } else {
     constexpr double d2r = M_PI / 180.0;
@@ -148,7 +206,7 @@ void read_target_table(const ConfigReader& t, ManyRevSpec& s) {
     const double e = t.number("e", Bounds{0.0, 1.0, false, true});
     const double i = t.number("i_deg", Bounds::closed(0.0, 179.0));
     const double raan = t.number_or("raan_deg", 0.0), argp = t.number_or("argp_deg", 0.0);
-    if (a * (1 - e) <= s.r_earth_km) t.fail("a_km", "perigee is below the Earth's surface");
+    if (a * (1 - e) <= s.r_earth_km) t.fail("a_km", "periapsis is below the central body's surface");
     const geo::Mee m = geo::classical_to_mee(a, e, i * d2r, raan * d2r, argp * d2r, 0.0);
     s.target_mee = std::array<double, 5>{m[0], m[1], m[2], m[3], m[4]};
   }
@@ -183,15 +241,24 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   s.thrust_n = sc.thrust_n;
   s.isp_s = sc.isp_s;
   read_transfer_table(root.table("transfer"), s);
+  if (root.contains("earth") && root.contains("central_body"))
+    root.table("central_body").fail("name", "give [central_body] or [earth], not both");
   if (auto e = root.optional_table("earth")) read_earth_table(*e, s);
+  if (auto b = root.optional_table("central_body")) read_central_body_table(*b, s);
   if (auto p = root.optional_table("perturbations")) read_perturbations_table(*p, s);
+  for (double* J : {&s.J3, &s.J4})  // a body's coefficient without a default, unused
+    if (!std::isfinite(*J)) *J = 0.0;
   if (auto m = root.optional_table("moon")) read_moon_table(*m, s);
   if (auto t = root.optional_table("sun")) read_sun_table(*t, s);
   if (auto t = root.optional_table("eclipse")) read_eclipse_table(*t, s);
   read_initial_orbit(root.table("initial_orbit"), s);
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
-  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s.path);
+  if (auto pc = root.optional_table("path_constraints")) {
+    read_path_constraints(*pc, s.path);
+    if (s.path.eclipse_duration() && s.state != StateRep::mee)
+      pc->fail("eclipse_duration_max_min", "the cylindrical-shadow duration is written for transfer.state = \"mee\"");
+  }
   if (auto g = root.optional_table("initial_guess")) {
     read_guess_controls(*g, c.initial_guess);
     c.pitch_law = g->one_of_or("pitch_law", "constant", {"constant", "decrease_inclination", "increase_inclination"});

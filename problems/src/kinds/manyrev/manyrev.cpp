@@ -62,6 +62,12 @@ void ManyRevSpec::validate() const {
     bad("eclipse sharpness must be positive and finite");
   if (eclipse.enabled && !(eclipse.transition > 0 && std::isfinite(eclipse.transition)))
     bad("eclipse transition must be positive and finite");
+  if (central_body != "earth" && central_body != "mars") bad("unknown central body '" + central_body + "'");
+  if (moon && central_body != "earth") bad("the Moon perturbs an Earth-centred transfer only");
+  if (sun_time_mirrored && !backward) bad("a mirrored Sun is for transfers backward in time");
+  if (backward && (!mesh.empty() || eclipse.mesh_updates > 0))
+    bad("penumbra mesh updates are for transfers forward in time");
+  if (!(std::isfinite(J2) && std::isfinite(J3) && std::isfinite(J4))) bad("zonal coefficients must be finite");
   path.validate();
   if (!mesh.empty()) {
     const double end = 2.0 * M_PI * revolutions;
@@ -185,8 +191,9 @@ const std::vector<RepresentationEntry>& representations() {
 // The models share the Cartesian one's constants, anomaly and perturbations.
 template <class Model>
 void ManyRevProblem::install_model(const Model& model) {
+  // Backward in time (sec. 6.2.6): the anomaly decreases stage by stage, dt = eta dtau < 0.
   set_stages(make_stage_map<RswSphericalControls>(model, spec_.steps_per_stage),
-             2.0 * M_PI / spec_.stages_per_revolution);
+             (spec_.backward ? -2.0 : 2.0) * M_PI / spec_.stages_per_revolution);
   add_stage_terms(without_forces(model));
 }
 
@@ -231,12 +238,15 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   }
   pert_.sun = spec_.sun;
   geo::SmoothedShadow shadow;
-  if (spec_.sun || spec_.eclipse.enabled) {
-    // Sec. 5.3.2: the Sun from the Earth's heliocentric Keplerian motion, started from
-    // its osculating elements at the epoch (mu_sun + mu_earth: the relative orbit).
+  if (spec_.sun || spec_.eclipse.enabled || spec_.path.eclipse_duration()) {
+    // Sec. 5.3.2: the Sun from the central body's heliocentric Keplerian motion, started
+    // from its osculating elements at the epoch (mu_sun + mu_body: the relative orbit).
     pert_.mu_sun = units_.mu_nd(spec_.mu_sun_km3s2);
-    pert_.sun_orbit =
-        osculating_orbit(sun_geocentric_equatorial(spec_.epoch), units_, spec_.mu_sun_km3s2 + spec_.mu_earth_km3s2);
+    GeocentricState sun = sun_planetocentric(spec_.central_body, spec_.epoch);
+    // Kepler motion is time-reversible: the orbit from (r, -v) is at time t where the
+    // orbit from (r, v) is at -t, so a mirrored Sun is at epoch + |t| for t < 0.
+    if (spec_.sun_time_mirrored) sun.v_kms = -sun.v_kms;
+    pert_.sun_orbit = osculating_orbit(sun, units_, spec_.mu_sun_km3s2 + spec_.mu_earth_km3s2);
   }
   if (spec_.eclipse.enabled) {
     shadow.enabled = true;
@@ -269,10 +279,11 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
     const auto& t = *spec_.target_mee;
     mee_target_ = {units_.length_nd(t[0]), t[1], t[2], t[3], t[4]};
   }
+  target_free_ = spec_.target_free;
   v_target_ = spec_.target_velocity_kms > 0 ? units_.speed_nd(spec_.target_velocity_kms) : std::sqrt(mu_ / r_target_);
   if (spec_.target_time_days) {
     nc_ = nc + 1;
-    t_target_ = units_.days_nd(*spec_.target_time_days);
+    t_target_ = units_.days_nd(*spec_.target_time_days) * (spec_.backward ? -1.0 : 1.0);
   }
   x0_.setZero();  // t = 0
   rep_->initial_orbit(spec_, units_, x0_);
@@ -295,6 +306,12 @@ ManyRevProblem::State ManyRevProblem::from_cartesian(double t, const Eigen::Vect
 void ManyRevProblem::constraints(const State& x, geo::Constraint5& psi, geo::ConstraintJac& J,
                                  geo::ConstraintHess& H) const {
   rep_->constraints(x, mee_target_, r_target_, v_target_, psi, J, H);
+  for (int i = 0; i < nc; ++i)  // a free element's row is identically zero
+    if (target_free_[static_cast<std::size_t>(i)]) {
+      psi[i] = 0.0;
+      J.row(i).setZero();
+      H[static_cast<std::size_t>(i)].setZero();
+    }
 }
 
 Eigen::Matrix<double, 5, 1> ManyRevProblem::terminal_constraints(const State& x) const {
@@ -317,13 +334,17 @@ void ManyRevProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExp
     // propellant full thrust would burn in it, so that the objective has the size of
     // the mass objective (the time unit is ~1.6 days: t_f itself is ~30 for LEO-GEO,
     // and the first steps overshoot).
-    const double w = thrust_ / c_;
+    // Backward in time t_f < 0: minimize -t_f.
+    const double w = (spec_.backward ? -1.0 : 1.0) * thrust_ / c_;
     out.value = w * y[0];
     if (derivs) out.grad[0] = w;
     return;
   }
-  out.value = -y[7];  // eq. 4.16a: maximize final mass
-  if (derivs) out.grad[7] = -1.0;
+  // Eq. 4.16a: maximize the final mass; backward in time, minimize the mass at the far
+  // end, which is the transfer's initial mass (eq. 6.28a).
+  const double sign = spec_.backward ? 1.0 : -1.0;
+  out.value = sign * y[7];
+  if (derivs) out.grad[7] = sign;
 }
 
 void ManyRevProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const {
@@ -352,7 +373,7 @@ template <class Model>
 void ManyRevProblem::add_stage_terms(const Model& eta_model) {
   auto& energy = stage_cost_.add<EnergyToFuelTerm<Model>>(eta_model, thrust_ / c_);
   energy_ = &energy;
-  add_path_terms<Model>(spec_.path, mu_, units_, stage_cost_);
+  add_path_terms<Model>(spec_.path, mu_, units_, pert_, stage_cost_);
 }
 
 void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,

@@ -16,6 +16,10 @@ void PathConstraints::validate() const {
     bad("periapsis_min_km must be positive");
   if (apoapsis_weight > 0 && !(apoapsis_max_km > 0 && std::isfinite(apoapsis_max_km)))
     bad("apoapsis_max_km must be positive");
+  if (!(eclipse_duration_weight >= 0) || !std::isfinite(eclipse_duration_weight))
+    bad("the eclipse-duration weight must be finite and non-negative");
+  if (eclipse_duration_weight > 0 && !(eclipse_duration_max_min > 0 && std::isfinite(eclipse_duration_max_min)))
+    bad("eclipse_duration_max_min must be positive");
 }
 
 void read_path_constraints(const ConfigReader& p, PathConstraints& s) {
@@ -30,6 +34,16 @@ void read_path_constraints(const ConfigReader& p, PathConstraints& s) {
     s.apoapsis_weight = p.number_or("apoapsis_weight", 1e3, Bounds::positive());
   } else if (p.contains("apoapsis_weight")) {
     p.fail_missing("apoapsis_max_km", "required with " + p.key_path("apoapsis_weight"));
+  }
+  if (auto d = p.optional_number("eclipse_duration_max_min", Bounds::positive())) {
+    s.eclipse_duration_max_min = *d;
+    s.eclipse_duration_weight = p.number_or("eclipse_duration_weight", 1e3, Bounds::positive());
+    s.eclipse_stages = p.one_of_or("eclipse_stages", "in_shadow", {"in_shadow", "eclipse_season"}) == "eclipse_season"
+                           ? EclipseStages::eclipse_season
+                           : EclipseStages::in_shadow;
+  } else {
+    for (const char* key : {"eclipse_duration_weight", "eclipse_stages"})
+      if (p.contains(key)) p.fail_missing("eclipse_duration_max_min", "required with " + p.key_path(key));
   }
   if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
     p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));

@@ -1,6 +1,7 @@
 // Many-revolution solution files and their independent verification
 // (kinds/manyrev/manyrev.hpp).
 #include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/dynamics/cylindrical_shadow.hpp>
 #include <spiral/dynamics/rk8.hpp>
 #include <spiral/io/json.hpp>
 
@@ -46,6 +47,8 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"mass_kg", s.mass_kg},
                   {"thrust_n", s.thrust_n},
                   {"isp_s", s.isp_s},
+                  {"central_body", s.central_body},
+                  {"direction", s.backward ? "backward" : "forward"},
                   {"mu_earth_km3s2", s.mu_earth_km3s2},
                   {"r_earth_km", s.r_earth_km},
                   {"j2", s.j2},
@@ -65,6 +68,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"sun", s.sun},
                   {"mu_sun_km3s2", s.mu_sun_km3s2},
                   {"r_sun_km", s.r_sun_km},
+                  {"sun_time", s.sun_time_mirrored ? "mirrored" : "physical"},
                   {"eclipse",
                    {{"enabled", s.eclipse.enabled},
                     {"model", "smoothed_conical"},
@@ -76,12 +80,15 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
                   {"target_radius_km", s.target_radius_km},
                   {"target_velocity_kms", s.target_velocity_kms},
                   {"target_mee", s.target_mee ? json(*s.target_mee) : json(nullptr)},
+                  {"target_free", s.target_free},
                   {"du_km", s.du_km},
                   {"time_factor", s.time_factor},
                   {"mesh", s.mesh.empty() ? "uniform" : "refined"},
                   {"objective", to_string(s.objective)},
                   {"target_time_days", s.target_time_days ? json(*s.target_time_days) : json(nullptr)}};
-  j["frame"] = "geocentric, Earth equator (ICRF axes)";
+  j["frame"] = s.central_body == "mars"
+                   ? "Mars-centred, Mars equator (IAU pole), x at the ascending node of the J2000 ecliptic"
+                   : "geocentric, Earth equator (ICRF axes)";
   j["units"] = {{"du_km", u.du_km}, {"tu_s", u.tu_s}, {"mu_kg", u.mu_kg}, {"fu_n", s.thrust_n}, {"g0_m_s2", kG0_m_s2}};
   j["control_model"] =
       "throttle T in [0,1], RSW angles alpha, beta (thesis eq. 2.11), constant over each stage of equal anomaly";
@@ -124,6 +131,51 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     }
     tr["sunlight"] = gam;
   }
+  const geo::Perturbations& pert = p.perturbations();
+  if ((shadow.enabled || s.path.eclipse_duration()) && s.state == StateRep::mee) {
+    // Sec. 6.2: the beta angle (eq. 6.9) and the cylindrical-shadow passage of the
+    // osculating orbit (sec. 6.2.4) at every stage boundary, and the eclipses: runs of
+    // boundaries with gamma_L <= 0.5 (the thesis' test, Fig. 6.12) or in the cylinder.
+    std::vector<double> beta(N + 1), passage(N + 1);
+    std::vector<char> dark(N + 1), cyl(N + 1);
+    const double tu_min = u.tu_s / 60.0;
+    for (int k = 0; k <= N; ++k) {
+      const ManyRevProblem::State x = t.x.col(k);
+      const Eigen::Vector3d sun = pert.sun_orbit.kinematics(x[0]).r.normalized();
+      const std::array<double, 3> sh{sun[0], sun[1], sun[2]};
+      const double hh = x[4], kk = x[5], s2 = 1.0 + hh * hh + kk * kk;
+      const std::array<double, 3> w{2.0 * kk / s2, -2.0 * hh / s2, (1.0 - hh * hh - kk * kk) / s2};
+      beta[k] = geo::beta_angle(w, sh) * 180.0 / M_PI;
+      const auto d = geo::cylindrical_eclipse_duration(x[1], x[2], x[3], x[4], x[5], x[6], sh, pert.r_earth, p.mu());
+      passage[k] = d.current * tu_min;
+      cyl[k] = d.in_shadow ? 1 : 0;
+      Eigen::Vector3d r, v;
+      p.cartesian(x, r, v);
+      dark[k] = (cyl[k] != 0 || (shadow.enabled && shadow.sunlight_at(x[0], r) <= 0.5)) ? 1 : 0;
+    }
+    tr["beta_deg"] = beta;
+    tr["shadow_passage_min"] = passage;
+    json ev = json::array();
+    for (int k = 0; k <= N;) {
+      if (!dark[k]) {
+        ++k;
+        continue;
+      }
+      int e = k;
+      double longest = 0.0;
+      while (e <= N && dark[e]) longest = std::max(longest, passage[e++]);
+      Eigen::Vector3d r, v;
+      p.cartesian(t.x.col(k), r, v);
+      ev.push_back({{"first_stage", k},
+                    {"t_days", u.time_days(t.x(0, k))},
+                    {"radius_km", r.norm() * u.du_km},
+                    {"beta_deg", beta[k]},
+                    {"cylinder", longest > 0.0},
+                    {"cylinder_passage_min", longest}});
+      k = e;
+    }
+    j["eclipses"] = std::move(ev);
+  }
   if (!s.forced_coast.empty()) {
     std::vector<int> fc(N);
     for (int k = 0; k < N; ++k) fc[k] = p.forced_coast(k) ? 1 : 0;
@@ -135,11 +187,12 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
   const ManyRevProblem::State xf = t.x.col(N);
   const auto psi = p.terminal_constraints(xf);
   j["final_mass_kg"] = u.mass_kg(xf[7]);
-  j["propellant_kg"] = s.mass_kg - u.mass_kg(xf[7]);
-  j["tof_days"] = u.time_days(xf[0]);
+  // Backward in time the mass grows towards the far end, the transfer's start.
+  j["propellant_kg"] = std::abs(s.mass_kg - u.mass_kg(xf[7]));
+  j["tof_days"] = p.time_of_flight_days(xf);
   j["psi"] = std::vector<double>(psi.data(), psi.data() + 5);
   j["constraint_norm"] = psi.norm();  // the target orbit's (a target time's error is below)
-  if (s.target_time_days) j["target_time_error_days"] = u.time_days(xf[0]) - *s.target_time_days;
+  if (s.target_time_days) j["target_time_error_days"] = p.time_of_flight_days(xf) - *s.target_time_days;
   j["multipliers"] = std::vector<double>(t.lambda.data(), t.lambda.data() + t.lambda.size());
   j["summary"] = summary_to_json(sum);
   j["config"] = config_text;
@@ -165,6 +218,13 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   s.mass_kg = field<double>(pr, "mass_kg", src);
   s.thrust_n = field<double>(pr, "thrust_n", src);
   s.isp_s = field<double>(pr, "isp_s", src);
+  // Added with the Mars transfer; files written before are geocentric and forward.
+  if (pr.contains("central_body")) s.central_body = field<std::string>(pr, "central_body", src);
+  if (pr.contains("direction")) {
+    const auto d = field<std::string>(pr, "direction", src);
+    if (d != "forward" && d != "backward") throw SolutionError(src + ": problem.direction must be forward or backward");
+    s.backward = d == "backward";
+  }
   s.mu_earth_km3s2 = field<double>(pr, "mu_earth_km3s2", src);
   s.r_earth_km = field<double>(pr, "r_earth_km", src);
   s.j2 = field<bool>(pr, "j2", src);
@@ -187,6 +247,7 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   if (pr.contains("sun")) s.sun = field<bool>(pr, "sun", src);
   if (pr.contains("mu_sun_km3s2")) s.mu_sun_km3s2 = field<double>(pr, "mu_sun_km3s2", src);
   if (pr.contains("r_sun_km")) s.r_sun_km = field<double>(pr, "r_sun_km", src);
+  if (pr.contains("sun_time")) s.sun_time_mirrored = field<std::string>(pr, "sun_time", src) == "mirrored";
   if (pr.contains("eclipse")) {
     const json e = field<json>(pr, "eclipse", src);
     s.eclipse.enabled = field<bool>(e, "enabled", src);
@@ -200,6 +261,7 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   s.target_velocity_kms = field<double>(pr, "target_velocity_kms", src);
   if (pr.contains("target_mee") && !pr["target_mee"].is_null())
     s.target_mee = field<std::array<double, 5>>(pr, "target_mee", src);
+  if (pr.contains("target_free")) s.target_free = field<std::array<bool, 5>>(pr, "target_free", src);
   s.du_km = field<double>(pr, "du_km", src);
   s.time_factor = field<double>(pr, "time_factor", src);
   if (pr.contains("objective")) {
@@ -263,7 +325,8 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
   std::vector<double> frac(n0 + 1);
   if (tr.contains("tau")) {
     const auto tau = field<std::vector<double>>(tr, "tau", src);
-    if (tau.size() != n0 + 1 || !(tau.back() > tau.front())) throw SolutionError(src + ": trajectory.tau does not match the controls");
+    if (tau.size() != n0 + 1 || !(tau.back() != tau.front()) || !std::isfinite(tau.back() - tau.front()))
+      throw SolutionError(src + ": trajectory.tau does not match the controls");
     for (std::size_t i = 0; i <= n0; ++i) frac[i] = (tau[i] - tau.front()) / (tau.back() - tau.front());
   } else {
     for (std::size_t i = 0; i <= n0; ++i) frac[i] = static_cast<double>(i) / static_cast<double>(n0);
@@ -326,7 +389,9 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
     for (std::size_t k = 0; k < N; ++k) {
       const Eigen::Vector3d c(th[k], al[k], be[k]);
       const double t0 = u.days_nd(td[k]), t1 = u.days_nd(td[k + 1]);
-      if (!(t1 > t0)) throw SolutionError(src + ": stage times must increase (stage " + std::to_string(k) + ")");
+      if (!(spec.backward ? t1 < t0 : t1 > t0))
+        throw SolutionError(src + ": stage times must " + (spec.backward ? "decrease" : "increase") + " (stage " +
+                            std::to_string(k) + ")");
       AdaptiveStats stats;
       try {
         rk87_adaptive(model, x, c, t0, t1, rtol, atol, x1, &stats);
@@ -372,7 +437,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
   rep.velocity_diff_kms = (v * u.vu_km_s() - vf).norm();
   rep.final_mass_kg = u.mass_kg(m);
   rep.claimed_final_mass_kg = mk[N];
-  rep.tof_days = u.time_days(t);
+  rep.tof_days = std::abs(u.time_days(t));
   return rep;
 }
 

@@ -57,11 +57,18 @@ struct ManyRevSpec {
   std::string name;
   StateRep state = StateRep::mee;
   geo::Anomaly anomaly = geo::Anomaly::eccentric;
-  double revolutions = 0.0;      // N_rev; tau runs over [0, 2 pi N_rev]
+  double revolutions = 0.0;      // N_rev; tau runs over [0, 2 pi N_rev] (backward: [0, -2 pi N_rev])
+  // Backward in time (sec. 6.2.6): the stages run the anomaly down from the given state,
+  // so the time falls, the mass grows while thrusting, and the mass objective minimizes
+  // the mass at the far end (the transfer's true initial mass).
+  bool backward = false;
   int stages_per_revolution = 24;
   int steps_per_stage = 1;       // fixed RK8 steps per stage
   double mass_kg = 0.0, thrust_n = 0.0, isp_s = 0.0;
-  // Earth and perturbations (Table 4.1; J3, J4 EGM96-like, see geocentric.hpp).
+  // The central body ("earth" or "mars", [central_body]; the frame and the Sun's orbit
+  // follow it: sun_planetocentric) and its constants, here named for the Earth, the
+  // chapter 4-5 body: Table 4.1 (J3, J4 EGM96-like, see geocentric.hpp) or Table 6.4.
+  std::string central_body = "earth";
   double mu_earth_km3s2 = 398600.44;
   double r_earth_km = 6378.136;
   bool j2 = false, j3 = false, j4 = false, moon = false, sun = false;
@@ -76,6 +83,12 @@ struct ManyRevSpec {
   // always the osculating orbit of ERFA's Sun about the Earth at `epoch` (sec. 5.3.2).
   double mu_sun_km3s2 = 132712440018.0;
   double r_sun_km = 695500.0;
+  // [sun] time: "physical" puts the Sun where it is at the state's time (earlier, backward
+  // in time); "mirrored" where it is at epoch + |t|, the Kepler orbit run the other way.
+  // The thesis' Mars transfer (sec. 6.2.6) reports beta angles from -33.48 deg at the
+  // start to 23.59 deg at the end and an eclipse season mid-transfer: the Sun run forward
+  // gives -33.50 deg and 23.5 deg (102 days on), the Sun run backward never nears 0 deg.
+  bool sun_time_mirrored = false;
   // [eclipse]: the smoothed conical eclipse model (sec. 5.1-5.2), T_a = gamma_L T_max.
   EclipseSpec eclipse;
   // Initial orbit as MEE [p km, f, g, h, k, L rad] (eq. 4.25b) and the same
@@ -89,6 +102,9 @@ struct ManyRevSpec {
   // Or any target orbit in MEE [p km, f, g, h, k], the final longitude free (eq. 6.5c;
   // Case E), for the MEE state only. Empty: the GEO of target_radius_km.
   std::optional<std::array<double, 5>> target_mee;
+  // Elements of target_mee left free ([target] free, e.g. h and k: the plane of sec.
+  // 6.2.6): their constraint rows are identically zero. Order p, f, g, h, k.
+  std::array<bool, 5> target_free{};
   // Scaling (eq. 4.17, 4.27): DU, TU = time_factor sqrt(DU^3/mu), FU = T_max, MU = FU TU^2/DU.
   double du_km = 42164.0;
   double time_factor = 10.0;
@@ -130,7 +146,9 @@ class ManyRevProblem final : public IntegratedPhase {
   [[nodiscard]] const Units& units() const { return units_; }
   [[nodiscard]] int stages() const { return n_; }
   [[nodiscard]] double dtau() const { return stage_spacing(); }  // the uniform mesh's spacing
-  [[nodiscard]] double final_tau() const { return 2.0 * M_PI * spec_.revolutions; }
+  [[nodiscard]] double final_tau() const { return (spec_.backward ? -2.0 : 2.0) * M_PI * spec_.revolutions; }
+  // The time of flight in days (|t_f - t_0|: t_f < 0 backward in time).
+  [[nodiscard]] double time_of_flight_days(const State& xf) const { return std::abs(units_.time_days(xf[0])); }
   [[nodiscard]] const State& initial() const { return x0_; }
   [[nodiscard]] const geo::Perturbations& perturbations() const { return pert_; }
   [[nodiscard]] double mu() const { return mu_; }
@@ -190,6 +208,7 @@ class ManyRevProblem final : public IntegratedPhase {
   int nc_ = nc;
   double t_target_ = 0.0;  // nondimensional, with a target time
   std::array<double, 5> mee_target_{};  // nondimensional p; GEO: [r_target, 0, 0, 0, 0]
+  std::array<bool, 5> target_free_{};
   ManyRevStageCost stage_cost_;
   EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_
   State x0_;

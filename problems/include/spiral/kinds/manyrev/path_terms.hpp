@@ -8,7 +8,12 @@
 
 #include <spiral/astro/units.hpp>
 #include <spiral/io/config.hpp>
+#include <spiral/dynamics/geocentric.hpp>
+#include <spiral/phase/eclipse_duration_term.hpp>
 #include <spiral/phase/stage_terms.hpp>
+
+#include <stdexcept>
+#include <type_traits>
 
 namespace spiral::problems {
 
@@ -17,16 +22,31 @@ struct PathConstraints {
   // leaves the bound out.
   double periapsis_min_km = 0.0, periapsis_weight = 0.0;
   double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
+  // Delta t_eclipse <= eclipse_duration_max_min (eq. 6.6), cylindrical shadow, the MEE
+  // state only (phase/eclipse_duration_term.hpp); c in 1/min^2.
+  double eclipse_duration_max_min = 0.0, eclipse_duration_weight = 0.0;
+  EclipseStages eclipse_stages = EclipseStages::in_shadow;
+  [[nodiscard]] bool eclipse_duration() const { return eclipse_duration_weight > 0.0; }
   void validate() const;  // std::invalid_argument naming the field
 };
 
 // [path_constraints]: each bound with its weight; the weight defaults to 1e6 for the
-// periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3).
+// periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3) and for the eclipse
+// duration (sec. 6.2.6: c = 1000).
 void read_path_constraints(const ConfigReader& table, PathConstraints& pc);
 
-// The active terms, for a problem of gravitational parameter `mu` in `units`.
+// The active terms, for a problem of gravitational parameter `mu` in `units`, with the
+// central body's radius and the Sun of `pert` (nondimensional).
 template <class Model>
-void add_path_terms(const PathConstraints& pc, double mu, const Units& units, ManyRevStageCost& cost) {
+void add_path_terms(const PathConstraints& pc, double mu, const Units& units, const geo::Perturbations& pert,
+                    ManyRevStageCost& cost) {
+  if (pc.eclipse_duration()) {
+    if constexpr (std::is_same_v<Model, geo::MeeSundman>)
+      cost.add<EclipseDurationTerm>(pert.sun_orbit, pert.r_earth, mu, units.tu_s / 60.0, pc.eclipse_duration_max_min,
+                                    pc.eclipse_duration_weight, pc.eclipse_stages);
+    else
+      throw std::invalid_argument("ManyRevSpec: the eclipse-duration constraint needs the MEE state");
+  }
   if (pc.periapsis_weight > 0.0)
     cost.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu, units.length_nd(pc.periapsis_min_km),
                                       pc.periapsis_weight);

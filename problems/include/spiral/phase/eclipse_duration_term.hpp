@@ -1,0 +1,70 @@
+// The maximum eclipse duration as a stage penalty (thesis sec. 6.2, eq. 6.6 with eq. 6.2):
+//   g_k = Delta t_eclipse,k - Delta t_eclipse,max,  L_k = c g_k^2 for g_k > 0,
+// Delta t_eclipse,k the duration of the cylindrical-shadow passage of the osculating
+// Keplerian orbit of stage k's state, the Sun held fixed through it (sec. 6.2.1, 6.2.4:
+// the shadow quartic and Kepler's equation, dynamics/cylindrical_shadow.hpp). Which stages
+// pay:
+//   - in_shadow (the thesis, sec. 6.2.5): a stage whose position is in the shadow cylinder,
+//     the duration of the passage it is in; successive stages of one passage each pay;
+//   - eclipse_season: every stage whose osculating orbit crosses the shadow, the longest
+//     passage of that orbit (smooth in the state; more stages pay per eclipse).
+// The Sun direction is the unit vector of the problem's Kepler Sun at the stage's time
+// x[0], so the penalty's derivatives include its time dependence. Durations are in
+// minutes (the unit of the limit), so c is per square minute of excess; the state is the
+// MEE one, x = [t, p, f, g, h, k, L, m] (nondimensional, gravitational parameter mu, time
+// unit tu_minutes).
+#pragma once
+
+#include <array>
+#include <string>
+
+#include <spiral/dynamics/cylindrical_shadow.hpp>
+#include <spiral/dynamics/geocentric.hpp>
+#include <spiral/dynamics/kepler_orbit.hpp>
+#include <spiral/dynamics/scalar.hpp>
+#include <spiral/phase/stage_terms.hpp>
+
+namespace spiral::problems {
+
+enum class EclipseStages { in_shadow, eclipse_season };
+
+class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kManyRevNx, kManyRevNu> {
+ public:
+  // body_radius, mu: nondimensional; tu_minutes: the time unit in minutes; limit in minutes.
+  EclipseDurationTerm(const geo::KeplerOrbit& sun, double body_radius, double mu, double tu_minutes,
+                      double limit_minutes, double weight, EclipseStages stages)
+      : sun_(sun), rb_(body_radius), mu_(mu), tu_min_(tu_minutes), limit_(limit_minutes), c_(weight),
+        stages_(stages) {}
+  [[nodiscard]] std::string name() const override { return "eclipse_duration_max"; }
+  [[nodiscard]] bool active() const override { return c_ > 0.0; }
+
+  // The duration (minutes) the term measures at a state, with T = double or ad::Dual2.
+  template <class T>
+  T duration_minutes(const std::array<T, kManyRevNx>& x) const {
+    using scalar::rpow;
+    using scalar::sq;
+    using scalar::time_function;
+    const geo::KeplerKinematics k = sun_.kinematics(scalar::val(x[0]));
+    const T sx = time_function(x[0], k.r[0], k.v[0], k.a[0]);
+    const T sy = time_function(x[0], k.r[1], k.v[1], k.a[1]);
+    const T sz = time_function(x[0], k.r[2], k.v[2], k.a[2]);
+    const T is = rpow(sq(sx) + sq(sy) + sq(sz), -0.5);
+    const std::array<T, 3> s_hat{sx * is, sy * is, sz * is};
+    const auto d = geo::cylindrical_eclipse_duration(x[1], x[2], x[3], x[4], x[5], x[6], s_hat, rb_, mu_);
+    return tu_min_ * (stages_ == EclipseStages::in_shadow ? d.current : d.longest);
+  }
+
+  template <class T>
+  T value(const StageAt&, const std::array<T, kManyRevNx>& x, const std::array<T, kManyRevNu>&) const {
+    const T g = duration_minutes(x) - limit_;
+    if (!(detail::value_of(g) > 0.0)) return T(0.0);
+    return c_ * (g * g);
+  }
+
+ private:
+  geo::KeplerOrbit sun_;
+  double rb_, mu_, tu_min_, limit_, c_;
+  EclipseStages stages_;
+};
+
+}  // namespace spiral::problems

@@ -1,0 +1,148 @@
+// The maximum-eclipse-duration stage penalty (thesis eq. 6.6 with eq. 6.2,
+// phase/eclipse_duration_term.hpp): its gradient and Hessian over [t, MEE, m, u] against
+// central differences, the Sun's motion included; zero when the stage is sunlit or the
+// passage is short enough; the [path_constraints] keys.
+#include <catch2/catch.hpp>
+
+#include "test_files.hpp"
+
+#include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/phase/eclipse_duration_term.hpp>
+
+#include <cmath>
+
+using namespace spiral::problems;
+using spiral_test::check_refused;
+using spiral_test::config_path;
+using spiral_test::read_text;
+using spiral_test::replace;
+
+namespace {
+
+// Mars in DU = 23,460 km, TU = 10 sqrt(DU^3/mu) (mars_eclipse_40.toml's units).
+const Units kUnits = Units::thrust_scaled(23460.0, 42828.3, 0.2907, 10.0);
+const double kMu = kUnits.mu_nd(42828.3), kRb = kUnits.length_nd(3389.9);
+const double kTuMin = kUnits.tu_s / 60.0;
+
+// The Sun 1.48 au away along +x at t = 0, moving on its Kepler orbit about Mars.
+geo::KeplerOrbit sun() {
+  const double r = kUnits.length_nd(1.48 * 149597870.7);
+  const double mu_sun = kUnits.mu_nd(132712440018.0);
+  return geo::KeplerOrbit::from_state(Eigen::Vector3d(r, 0, 0), Eigen::Vector3d(0, std::sqrt(mu_sun / r), 0.05),
+                                      mu_sun, 0.0);
+}
+
+struct Eval {
+  double value;
+  Eigen::VectorXd grad;
+  Eigen::MatrixXd hess;
+};
+Eval eval(const ManyRevStageTerm& t, const std::array<double, 8>& x, bool derivs) {
+  spiral::ddp::ScalarExpansion out;
+  out.resize(11);
+  t.add({3, 0.0, 0.1}, x, {0.5, 0.1, 0.2}, out, derivs);
+  return {out.value, out.grad, out.hess};
+}
+
+// An eccentric, inclined orbit at the anti-Sun longitude (in the shadow) at t = 0.3 TU.
+std::array<double, 8> shadowed_state(double p_du, double f, double g) {
+  return {0.3, p_du, f, g, 0.02, -0.01, M_PI, 0.9};
+}
+
+}  // namespace
+
+TEST_CASE("Eclipse-duration penalty: exact derivatives, the Sun's motion included", "[eclipse_duration][stage_terms]") {
+  for (const auto stages : {EclipseStages::in_shadow, EclipseStages::eclipse_season}) {
+    for (const auto& [p, f, g] : {std::tuple{2.0, 0.2, 0.1}, std::tuple{1.2, 0.01, -0.3}, std::tuple{3.0, 1e-4, 0.0}}) {
+      const std::array<double, 8> x = shadowed_state(p, f, g);
+      // A limit 10 minutes below the passage's duration makes the penalty bind.
+      const EclipseDurationTerm probe(sun(), kRb, kMu, kTuMin, 1.0, 1.0, stages);
+      const double d = probe.duration_minutes(x);
+      INFO("p " << p << " f " << f << " g " << g << " duration " << d << " min");
+      REQUIRE(d > 30.0);
+      const EclipseDurationTerm term(sun(), kRb, kMu, kTuMin, d - 10.0, 1e-2, stages);
+      const Eval e0 = eval(term, x, true), v0 = eval(term, x, false);
+      CHECK(e0.value == Approx(1e-2 * 100.0).epsilon(1e-12));
+      // The double path takes the quartic's polished roots, the Dual2 path two Newton
+      // steps more: the durations agree to ~1e-13 relative, which g = d - limit (10 of
+      // ~130 minutes) amplifies ~13x and the square doubles.
+      CHECK(std::abs(e0.value - v0.value) <= 1e-10 * e0.value);
+      // Central differences, step 1e-6 of each coordinate's scale (1 for t, f, g, h, k, L;
+      // p): the duration's third derivatives are O(d / (e-scale)^3) so truncation stays
+      // below 1e-8 of the entries; rounding ~1e-16 / 1e-6. Tolerance 1e-6 of the largest.
+      const double sg = std::max(1.0, e0.grad.cwiseAbs().maxCoeff());
+      const double sh = std::max(1.0, e0.hess.cwiseAbs().maxCoeff());
+      for (int a = 0; a < 8; ++a) {
+        const double h = 1e-6 * std::max(1.0, std::abs(x[static_cast<std::size_t>(a)]));
+        auto xp = x, xm = x;
+        xp[static_cast<std::size_t>(a)] += h;
+        xm[static_cast<std::size_t>(a)] -= h;
+        const Eval ep = eval(term, xp, true), em = eval(term, xm, true);
+        INFO("x[" << a << "]: analytic " << e0.grad[a] << ", difference " << (ep.value - em.value) / (2 * h));
+        CHECK(std::abs((ep.value - em.value) / (2 * h) - e0.grad[a]) <= 1e-6 * sg);
+        CHECK(((ep.grad - em.grad) / (2 * h) - e0.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-6 * sh);
+      }
+      // The Sun moves: the duration depends on the time (the penalty's t-derivative).
+      CHECK(e0.grad[0] != 0.0);
+      // No dependence on the mass or the controls.
+      CHECK(e0.grad[7] == 0.0);
+      CHECK(e0.grad.tail<3>().isZero());
+    }
+  }
+}
+
+TEST_CASE("Eclipse-duration penalty: zero when sunlit or short enough", "[eclipse_duration][stage_terms]") {
+  std::array<double, 8> x = shadowed_state(2.0, 0.2, 0.1);
+  const EclipseDurationTerm shadow_only(sun(), kRb, kMu, kTuMin, 1.0, 1.0, EclipseStages::in_shadow);
+  const EclipseDurationTerm season(sun(), kRb, kMu, kTuMin, 1.0, 1.0, EclipseStages::eclipse_season);
+  const double d = shadow_only.duration_minutes(x);
+  // Below the limit: no cost, no derivatives.
+  const EclipseDurationTerm loose(sun(), kRb, kMu, kTuMin, d + 1.0, 1.0, EclipseStages::in_shadow);
+  const Eval e = eval(loose, x, true);
+  CHECK(e.value == 0.0);
+  CHECK(e.grad.isZero());
+  CHECK(e.hess.isZero());
+  // Sunlit (L = 0, towards the Sun): in_shadow charges nothing, eclipse_season the orbit's
+  // passage all the same.
+  x[6] = 0.0;
+  CHECK(eval(shadow_only, x, false).value == 0.0);
+  CHECK(season.duration_minutes(x) == Approx(d).epsilon(1e-12));
+  CHECK(eval(season, x, false).value > 0.0);
+  // An orbit whose plane faces the Sun (k = tan(i/2) sin Omega = 1: i = 90 deg, Omega =
+  // 90 deg, the normal w = [2k, -2h, 1 - h^2 - k^2]/s^2 = +x, the Sun line) sees no shadow.
+  std::array<double, 8> face = {0.0, 2.0, 0.0, 0.0, 0.0, 1.0, M_PI, 0.9};
+  CHECK(season.duration_minutes(face) == 0.0);
+  CHECK(eval(season, face, true).value == 0.0);
+}
+
+TEST_CASE("Eclipse-duration constraint: config keys and refusals", "[eclipse_duration][config]") {
+  std::string text = read_text(config_path("mars_eclipse_40.toml"));
+  const std::string limit = "[path_constraints]\neclipse_duration_max_min = 94.0\neclipse_duration_weight = 1000.0\n\n";
+  text = replace(text, "[initial_guess]", limit + "[initial_guess]");
+  const auto cfg = parse_manyrev_config(text, "limit.toml");
+  CHECK(cfg.spec.path.eclipse_duration_max_min == 94.0);
+  CHECK(cfg.spec.path.eclipse_duration_weight == 1000.0);
+  CHECK(cfg.spec.path.eclipse_stages == EclipseStages::in_shadow);
+  const ManyRevProblem p(cfg.spec);
+  bool found = false;
+  for (const auto& t : p.stage_terms().terms()) found = found || t->name() == "eclipse_duration_max";
+  CHECK(found);
+  const auto parse = [](const std::string& t, const std::string& s) { return parse_manyrev_config(t, s); };
+  for (const auto& [bad, mention] : std::vector<std::pair<std::string, std::string>>{
+           {replace(text, "eclipse_duration_max_min = 94.0", "eclipse_duration_max_min = -94.0"),
+            "path_constraints.eclipse_duration_max_min"},
+           {replace(text, "eclipse_duration_max_min = 94.0", "eclipse_duration_max_min = 0.0"),
+            "path_constraints.eclipse_duration_max_min"},
+           {replace(text, "eclipse_duration_weight = 1000.0", "eclipse_duration_weight = -1.0"),
+            "path_constraints.eclipse_duration_weight"},
+           {replace(text, "eclipse_duration_max_min = 94.0\n", ""), "path_constraints.eclipse_duration_max_min"},
+           {replace(text, "eclipse_duration_weight = 1000.0", "eclipse_stages = \"sometimes\""),
+            "path_constraints.eclipse_stages"},
+           {replace(text, "free = [\"h\", \"k\"]", "free = [\"h\", \"k\"]\neclipse_duration_max_min = 9.0"),
+            "target.eclipse_duration_max_min"}})
+    check_refused(parse, bad, mention);
+  // The duration is written for the MEE state: a Cartesian LEO raise asking for it is refused.
+  const std::string leo = read_text(spiral_test::data("leo_raise_eclipse_short.toml"));
+  check_refused(parse, replace(replace(leo, "state = \"mee\"", "state = \"cartesian\""), "[transfer]", limit + "[transfer]"),
+                "path_constraints.eclipse_duration_max_min");
+}
