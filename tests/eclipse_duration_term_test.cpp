@@ -60,9 +60,10 @@ TEST_CASE("Eclipse-duration penalty: exact derivatives, the Sun's motion include
       const double d = probe.duration_minutes(x);
       INFO("p " << p << " f " << f << " g " << g << " duration " << d << " min");
       REQUIRE(d > 30.0);
-      const EclipseDurationTerm term(sun(), kRb, kMu, kTuMin, d - 10.0, 1e-2, stages);
+      // g is in the time unit (TU = 2894 min here): c = 1e4 makes c g^2 ~ 0.1.
+      const EclipseDurationTerm term(sun(), kRb, kMu, kTuMin, d - 10.0, 1e4, stages);
       const Eval e0 = eval(term, x, true), v0 = eval(term, x, false);
-      CHECK(e0.value == Approx(1e-2 * 100.0).epsilon(1e-12));
+      CHECK(e0.value == Approx(1e4 * (10.0 / kTuMin) * (10.0 / kTuMin)).epsilon(1e-10));
       // The double path takes the quartic's polished roots, the Dual2 path two Newton
       // steps more: the durations agree to ~1e-13 relative, which g = d - limit (10 of
       // ~130 minutes) amplifies ~13x and the square doubles.
@@ -122,7 +123,7 @@ TEST_CASE("Eclipse-duration constraint: config keys and refusals", "[eclipse_dur
   const auto cfg = parse_manyrev_config(text, "limit.toml");
   CHECK(cfg.spec.path.eclipse_duration_max_min == 94.0);
   CHECK(cfg.spec.path.eclipse_duration_weight == 1000.0);
-  CHECK(cfg.spec.path.eclipse_stages == EclipseStages::in_shadow);
+  CHECK(cfg.spec.path.eclipse_stages == EclipseStages::eclipse_season);  // the default
   const ManyRevProblem p(cfg.spec);
   bool found = false;
   for (const auto& t : p.stage_terms().terms()) found = found || t->name() == "eclipse_duration_max";

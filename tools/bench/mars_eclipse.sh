@@ -6,6 +6,7 @@
 #    53.93 kg over 125.6 days, eclipses of 87.8, 104.4, 102.5 and 75.1 minutes.
 # 2. configs/mars_eclipse_40_94min.toml from solution 1: at most 94 minutes (c = 1000):
 #    54.1 kg over 117.5 days, eclipses of 84.7, 94.0, 94.0 and 84.5 minutes.
+#    configs/mars_eclipse_40x2_94min.toml re-solves it with two RK8 steps per stage.
 # 3. configs/mars_eclipse_40_physical.toml: the Sun where it really is before the epoch.
 # Each solve is followed by spiral verify. Run it on an otherwise idle machine: it prints
 # wall times. A few minutes on 2 cores.
@@ -28,6 +29,7 @@ run() {  # name config [guess]
 }
 run free "$here/configs/mars_eclipse_40.toml"
 run limit94 "$here/configs/mars_eclipse_40_94min.toml" "$out/free.json"
+run limit94x2 "$here/configs/mars_eclipse_40x2_94min.toml" "$out/limit94.json"
 run physical "$here/configs/mars_eclipse_40_physical.toml"
 python3 - "$out" <<'PY'
 import json, re, sys
@@ -44,6 +46,7 @@ def eclipses(j):
 print("%-34s %12s %12s %6s %8s  %s" % ("case", "Spiral", "thesis", "iter", "wall (s)", "spiral verify"))
 for name, label, tm, tt, te in (("free", "no limit", 53.93, 125.6, "87.8, 104.4, 102.5, 75.1"),
                                 ("limit94", "<= 94 min, c = 1000", 54.1, 117.5, "84.7, 94.0, 94.0, 84.5"),
+                                ("limit94x2", "  the same, 2 RK8 steps per stage", 54.1, 117.5, "84.7, 94.0, 94.0, 84.5"),
                                 ("physical", "no limit, Sun before the epoch", None, None, "")):
     j = sol(name)
     print("%-34s %9.3f kg %9s kg %6d %8.1f  %s" % (label + ": propellant", j["propellant_kg"],

@@ -9,8 +9,10 @@
 //   - eclipse_season: every stage whose osculating orbit crosses the shadow, the longest
 //     passage of that orbit (smooth in the state; more stages pay per eclipse).
 // The Sun direction is the unit vector of the problem's Kepler Sun at the stage's time
-// x[0], so the penalty's derivatives include its time dependence. Durations are in
-// minutes (the unit of the limit), so c is per square minute of excess; the state is the
+// x[0], so the penalty's derivatives include its time dependence. The limit is given in
+// minutes; g is in the problem's time unit, as the apsis penalties' g is in its length
+// unit, so c weighs the nondimensional excess (the thesis' c = 1000 of sec. 6.2.6 binds
+// the limit to about a minute in mars_eclipse_40_94min.toml's units). The state is the
 // MEE one, x = [t, p, f, g, h, k, L, m] (nondimensional, gravitational parameter mu, time
 // unit tu_minutes).
 #pragma once
@@ -33,7 +35,7 @@ class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kM
   // body_radius, mu: nondimensional; tu_minutes: the time unit in minutes; limit in minutes.
   EclipseDurationTerm(const geo::KeplerOrbit& sun, double body_radius, double mu, double tu_minutes,
                       double limit_minutes, double weight, EclipseStages stages)
-      : sun_(sun), rb_(body_radius), mu_(mu), tu_min_(tu_minutes), limit_(limit_minutes), c_(weight),
+      : sun_(sun), rb_(body_radius), mu_(mu), tu_min_(tu_minutes), limit_(limit_minutes / tu_minutes), c_(weight),
         stages_(stages) {}
   [[nodiscard]] std::string name() const override { return "eclipse_duration_max"; }
   [[nodiscard]] bool active() const override { return c_ > 0.0; }
@@ -41,6 +43,11 @@ class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kM
   // The duration (minutes) the term measures at a state, with T = double or ad::Dual2.
   template <class T>
   T duration_minutes(const std::array<T, kManyRevNx>& x) const {
+    return tu_min_ * duration(x);
+  }
+  // The same in the problem's time unit.
+  template <class T>
+  T duration(const std::array<T, kManyRevNx>& x) const {
     using scalar::rpow;
     using scalar::sq;
     using scalar::time_function;
@@ -51,12 +58,12 @@ class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kM
     const T is = rpow(sq(sx) + sq(sy) + sq(sz), -0.5);
     const std::array<T, 3> s_hat{sx * is, sy * is, sz * is};
     const auto d = geo::cylindrical_eclipse_duration(x[1], x[2], x[3], x[4], x[5], x[6], s_hat, rb_, mu_);
-    return tu_min_ * (stages_ == EclipseStages::in_shadow ? d.current : d.longest);
+    return stages_ == EclipseStages::in_shadow ? d.current : d.longest;
   }
 
   template <class T>
   T value(const StageAt&, const std::array<T, kManyRevNx>& x, const std::array<T, kManyRevNu>&) const {
-    const T g = duration_minutes(x) - limit_;
+    const T g = duration(x) - limit_;
     if (!(detail::value_of(g) > 0.0)) return T(0.0);
     return c_ * (g * g);
   }

@@ -38,9 +38,11 @@ void read_path_constraints(const ConfigReader& p, PathConstraints& s) {
   if (auto d = p.optional_number("eclipse_duration_max_min", Bounds::positive())) {
     s.eclipse_duration_max_min = *d;
     s.eclipse_duration_weight = p.number_or("eclipse_duration_weight", 1e3, Bounds::positive());
-    s.eclipse_stages = p.one_of_or("eclipse_stages", "in_shadow", {"in_shadow", "eclipse_season"}) == "eclipse_season"
-                           ? EclipseStages::eclipse_season
-                           : EclipseStages::in_shadow;
+    // Every stage whose orbit crosses the shadow by default (smooth in the state); the
+    // thesis' sec. 6.2.5 charges only the stages in it ("in_shadow").
+    s.eclipse_stages = p.one_of_or("eclipse_stages", "eclipse_season", {"in_shadow", "eclipse_season"}) == "in_shadow"
+                           ? EclipseStages::in_shadow
+                           : EclipseStages::eclipse_season;
   } else {
     for (const char* key : {"eclipse_duration_weight", "eclipse_stages"})
       if (p.contains(key)) p.fail_missing("eclipse_duration_max_min", "required with " + p.key_path(key));

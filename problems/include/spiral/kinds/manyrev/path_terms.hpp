@@ -23,7 +23,7 @@ struct PathConstraints {
   double periapsis_min_km = 0.0, periapsis_weight = 0.0;
   double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
   // Delta t_eclipse <= eclipse_duration_max_min (eq. 6.6), cylindrical shadow, the MEE
-  // state only (phase/eclipse_duration_term.hpp); c in 1/min^2.
+  // state only (phase/eclipse_duration_term.hpp); c weighs g^2 with g in the time unit.
   double eclipse_duration_max_min = 0.0, eclipse_duration_weight = 0.0;
   EclipseStages eclipse_stages = EclipseStages::in_shadow;
   [[nodiscard]] bool eclipse_duration() const { return eclipse_duration_weight > 0.0; }
