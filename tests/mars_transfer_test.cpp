@@ -181,3 +181,53 @@ TEST_CASE("A short backward Mars transfer converges, spends propellant and verif
   CHECK(back.sun_time_mirrored);
   CHECK(back.target_free == cfg.spec.target_free);
 }
+
+// The maximum eclipse duration end to end (sec. 6.2.6 in miniature): five revolutions in
+// eclipse season (the mirrored Sun puts beta near 0 on 2024-03-02), every passage about 84
+// minutes; a limit of 80 minutes (c = 1000) must shorten them at a propellant cost, and
+// both solutions verify. Four RK8 steps per 12-degree stage resolve the c_s = 100 ramp
+// (one step leaves ||psi|| 4.6e-5 on re-integration).
+TEST_CASE("A short eclipse-season transfer: the duration limit shortens the eclipses", "[mars][eclipse_duration][solve]") {
+  std::string text = short_mars_config();
+  text = replace(text, "epoch = \"2024-01-01T00:00:00\"", "epoch = \"2024-03-02T00:00:00\"");
+  text = replace(text, "stages_per_revolution = 30", "stages_per_revolution = 30\nsteps_per_stage = 4");
+  const auto free_cfg = parse(text, "free.toml");
+  const auto lim_cfg =
+      parse(replace(text, "[initial_guess]", "[path_constraints]\neclipse_duration_max_min = 80.0\n\n[initial_guess]"),
+            "limit.toml");
+  const auto longest = [](const nlohmann::json& j, int& count) {
+    double m = 0.0;
+    count = 0;
+    for (const auto& e : j["eclipses"])
+      if (e["cylinder"].get<bool>()) {
+        m = std::max(m, e["cylinder_passage_min"].get<double>());
+        ++count;
+      }
+    return m;
+  };
+  ManyRevProblem pf(free_cfg.spec);
+  ddp::Trajectory tf{manyrev_first_iterate(pf, free_cfg.initial_guess, PitchLaw::constant)};
+  const ddp::Summary sf = ddp::Solver(pf, free_cfg.solver).solve(tf);
+  REQUIRE(sf.converged());
+  const auto jf = manyrev_solution_to_json(pf, tf[0], sf, free_cfg.text);
+  int nf = 0;
+  const double df = longest(jf, nf);
+  CHECK(nf == 5);  // one passage a revolution
+  CHECK(df > 82.0);
+  ManyRevProblem pl(lim_cfg.spec);
+  ddp::Trajectory tl{manyrev_guess_from_json(jf, "free.json", pl)};
+  const ddp::Summary sl = ddp::Solver(pl, lim_cfg.solver).solve(tl);
+  REQUIRE(sl.converged());
+  const auto jl = manyrev_solution_to_json(pl, tl[0], sl, lim_cfg.text);
+  int nl = 0;
+  const double dl = longest(jl, nl);
+  // Shorter eclipses (measured 84.3 -> 83.2 min) for more propellant (2.88 -> 4.05 kg):
+  // five revolutions cannot make the orbit eccentric enough to reach 80 minutes, so the
+  // quadratic penalty settles where its slope balances the propellant's.
+  CHECK(dl < df - 0.5);
+  CHECK(jl["propellant_kg"].get<double>() > jf["propellant_kg"].get<double>() + 0.5);
+  for (const auto* j : {&jf, &jl}) {
+    const auto rep = verify_manyrev_solution(*j, "short.json", 1e-11, VerifyDomain::anomaly);
+    CHECK(rep.psi_norm < 1e-7);
+  }
+}
