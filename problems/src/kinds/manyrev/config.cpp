@@ -60,8 +60,8 @@ constexpr CentralBodyDefaults kCentralBodies[] = {
     {"mars", 42828.3, 3389.9, 1.96045e-3, kNoDefault, kNoDefault},
 };
 
-// [earth] (the Earth's constants) or [central_body] (name and constants).
-void read_earth_table(const ConfigReader& e, ManyRevSpec& s) {
+// The constants of [earth] and [central_body], over the defaults already in s.
+void read_body_constants(const ConfigReader& e, ManyRevSpec& s) {
   s.mu_earth_km3s2 = e.number_or("mu_km3s2", s.mu_earth_km3s2, Bounds::positive());
   s.r_earth_km = e.number_or("radius_km", s.r_earth_km, Bounds::positive());
   s.J2 = e.number_or("j2", s.J2);
@@ -69,6 +69,9 @@ void read_earth_table(const ConfigReader& e, ManyRevSpec& s) {
   s.J4 = e.number_or("j4", s.J4);
   e.reject_unknown();
 }
+
+// [earth]: the Earth's constants.
+void read_earth_table(const ConfigReader& e, ManyRevSpec& s) { read_body_constants(e, s); }
 
 void read_central_body_table(const ConfigReader& b, ManyRevSpec& s) {
   const std::string name = b.one_of("name", {"earth", "mars"});
@@ -81,12 +84,7 @@ void read_central_body_table(const ConfigReader& b, ManyRevSpec& s) {
       s.J3 = d.J3;
       s.J4 = d.J4;
     }
-  s.mu_earth_km3s2 = b.number_or("mu_km3s2", s.mu_earth_km3s2, Bounds::positive());
-  s.r_earth_km = b.number_or("radius_km", s.r_earth_km, Bounds::positive());
-  s.J2 = b.number_or("j2", s.J2);
-  s.J3 = b.number_or("j3", s.J3);
-  s.J4 = b.number_or("j4", s.J4);
-  b.reject_unknown();
+  read_body_constants(b, s);
 }
 
 void read_perturbations_table(const ConfigReader& p, ManyRevSpec& s) {
