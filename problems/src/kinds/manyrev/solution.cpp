@@ -120,9 +120,10 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
   }
   tr["throttle"] = th;
   const geo::SmoothedShadow& shadow = p.cartesian_model().shadow;
+  std::vector<double> gam;  // gamma_L at the stage boundaries, with the shadow model
   if (shadow.enabled) {
     // gamma_L (eq. 5.12) at every stage boundary, for plots and reports.
-    std::vector<double> gam(N + 1);
+    gam.resize(N + 1);
     for (int k = 0; k <= N; ++k) {
       const ManyRevProblem::State x = t.x.col(k);
       Eigen::Vector3d r, v;
@@ -137,7 +138,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     // osculating orbit (sec. 6.2.4) at every stage boundary, and the eclipses: runs of
     // boundaries with gamma_L <= 0.5 (the thesis' test, Fig. 6.12) or in the cylinder.
     std::vector<double> beta(N + 1), passage(N + 1);
-    std::vector<char> dark(N + 1), cyl(N + 1);
+    std::vector<char> dark(N + 1);
     const double tu_min = u.tu_s / 60.0;
     for (int k = 0; k <= N; ++k) {
       const ManyRevProblem::State x = t.x.col(k);
@@ -148,10 +149,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
       beta[k] = geo::beta_angle(w, sh) * 180.0 / M_PI;
       const auto d = geo::cylindrical_eclipse_duration(x[1], x[2], x[3], x[4], x[5], x[6], sh, pert.r_earth, p.mu());
       passage[k] = d.current * tu_min;
-      cyl[k] = d.in_shadow ? 1 : 0;
-      Eigen::Vector3d r, v;
-      p.cartesian(x, r, v);
-      dark[k] = (cyl[k] != 0 || (shadow.enabled && shadow.sunlight_at(x[0], r) <= 0.5)) ? 1 : 0;
+      dark[k] = (d.in_shadow || (shadow.enabled && gam[k] <= 0.5)) ? 1 : 0;
     }
     tr["beta_deg"] = beta;
     tr["shadow_passage_min"] = passage;
