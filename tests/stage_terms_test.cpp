@@ -209,6 +209,15 @@ TEST_CASE("A many-revolution problem's stage cost is the sum of its terms", "[st
   // The GTO's perigee (6678 km) is above 6578 km and its apogee above 40,000 km: the
   // apoapsis penalty and the homotopy contribute, the periapsis one adds zero.
   CHECK(out.value != 0.0);
+  // The penalty continuation scales the penalties' weights and leaves the homotopy.
+  p.set_penalty_scale(0.01);
+  spiral::ddp::ScalarExpansion scaled;
+  p.stage_cost(0, 2, x, u, spiral::ddp::VectorXd(), scaled, true);
+  const double homotopy = eval(*p.stage_terms().terms()[0], {2, 2 * p.dtau(), p.dtau()}, xs, us, false).value;
+  CHECK(homotopy != 0.0);
+  CHECK(scaled.value - homotopy == Approx(0.01 * (out.value - homotopy)).epsilon(1e-12));
+  CHECK_THROWS_AS(p.set_penalty_scale(0.0), std::invalid_argument);
+  CHECK_THROWS_AS(p.set_penalty_scale(1.5), std::invalid_argument);
 }
 
 TEST_CASE("[path_constraints]: bounds, weights and what is refused", "[stage_terms][config]") {
@@ -235,6 +244,19 @@ TEST_CASE("[path_constraints]: bounds, weights and what is refused", "[stage_ter
         "config error: path_constraints.periapsis_min_km: missing (required with path_constraints.periapsis_weight)");
   CHECK(message("[path_constraints]\nperiapsis_min_km = 7000\napoapsis_max_km = 6000\n") ==
         "config error: path_constraints.apoapsis_max_km = 6000: must exceed path_constraints.periapsis_min_km = 7000");
+  // The penalty continuation: not written, empty (spiral solve then chooses); refused
+  // when it cannot end at the weights given.
+  CHECK(c.spec.path.continuation.empty());
+  CHECK(parse("[path_constraints]\napoapsis_max_km = 60000\ncontinuation = [0.001, 1.0]\n").spec.path.continuation ==
+        std::vector<double>{0.001, 1.0});
+  CHECK(message("[path_constraints]\napoapsis_max_km = 60000\ncontinuation = [0.1, 0.5]\n") ==
+        "config error: path_constraints.continuation = [0.1, 0.5]: must end at 1 (the weights given), not 0.5");
+  CHECK(message("[path_constraints]\napoapsis_max_km = 60000\ncontinuation = [0.1, 0.01, 1.0]\n") ==
+        "config error: path_constraints.continuation = [0.1, 0.01, 1.0]: must increase strictly (0.01 follows 0.1)");
+  CHECK(message("[path_constraints]\napoapsis_max_km = 60000\ncontinuation = [-1.0, 1.0]\n") ==
+        "config error: path_constraints.continuation = [-1.0, 1.0]: factor -1 is outside (0, 1]");
+  CHECK(message("[path_constraints]\ncontinuation = [0.1, 1.0]\n") ==
+        "config error: path_constraints.continuation = [0.1, 1.0]: scales the penalty weights, but no bound is given");
   CHECK_THAT(message("[path_constraints]\napoapsis_max = 6000\n"),
              StartsWith("config error: path_constraints.apoapsis_max: unknown key (did you mean 'apoapsis_max_km'?)"));
 }

@@ -15,31 +15,19 @@ here="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${1:-$here/build/release}"
 out="${2:-/tmp/spiral-mars}"
 mkdir -p "$out"
-run() {  # name config [guess]
-  local start end
-  start=$(date +%s.%N)
-  if [ -n "${3:-}" ]; then
-    "$build/spiral" solve "$2" --initial-guess "$3" -o "$out/$1.json" > "$out/$1.log" 2>&1
-  else
-    "$build/spiral" solve "$2" -o "$out/$1.json" > "$out/$1.log" 2>&1
-  fi
-  end=$(date +%s.%N)
-  echo "$end - $start" | bc > "$out/$1.wall"
-  "$build/spiral" verify "$out/$1.json" > "$out/$1.verify" 2>&1
-}
+source "$here/tools/bench/_reproduce.sh"
 run free "$here/configs/mars_eclipse_40.toml"
 run limit94 "$here/configs/mars_eclipse_40_94min.toml" "$out/free.json"
 run limit94x2 "$here/configs/mars_eclipse_40x2_94min.toml" "$out/limit94.json"
 run physical "$here/configs/mars_eclipse_40_physical.toml"
-python3 - "$out" <<'PY'
-import json, re, sys
+python3 - "$out" "$here" <<'PY'
+import re, sys
+sys.path.insert(0, sys.argv[2] + "/tools/bench")
+from _reproduce import Runs
 out = sys.argv[1]
-def sol(n): return json.load(open("%s/%s.json" % (out, n)))
-def wall(n): return float(open("%s/%s.wall" % (out, n)).read())
-def verdict(n):
-    t = open("%s/%s.verify" % (out, n)).read()
-    m = re.findall(r"rtol 1e-13 \(\d+ steps\): true psi .*\|\|psi\|\| ([0-9.e+-]+)", t)
-    return "%s (||psi|| %s)" % ("FEASIBLE" if "  FEASIBLE" in t else "NOT FEASIBLE", m[0] if m else "?")
+runs = Runs(out)
+sol, wall = runs.sol, runs.wall
+def verdict(n): return runs.verdict(n, "||psi||")
 def eclipses(j):
     ev = j.get("eclipses", [])
     return ", ".join(("%.1f" % e["cylinder_passage_min"]) if e["cylinder"] else "penumbra" for e in ev) or "none"

@@ -7,32 +7,24 @@
 # 3. Case E, 90 revolutions, r_apo,max = 60,000 km (sec. 6.1): 163 iterations, 11 min on
 #    24 cores; the sweep over revolutions is tools/bench/case_e_sweep.sh.
 # Each solve is followed by spiral verify. Run it on an otherwise idle machine: it prints
-# wall times. About 15 minutes on 2 cores.
+# wall times. About 12 minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${1:-$here/build/release}"
 out="${2:-/tmp/spiral-ch5-6}"
 mkdir -p "$out"
-run() {  # name config
-  local start end
-  start=$(date +%s.%N)
-  "$build/spiral" solve "$2" -o "$out/$1.json" > "$out/$1.log" 2>&1
-  end=$(date +%s.%N)
-  echo "$end - $start" | bc > "$out/$1.wall"
-  "$build/spiral" verify "$out/$1.json" > "$out/$1.verify" 2>&1
-}
+source "$here/tools/bench/_reproduce.sh"
 run leo_geo "$here/configs/leo_geo_mee60_248.toml"
 run leo_geo_eclipse "$here/configs/leo_geo_mee60_248_eclipse.toml"
 run case_e_090 "$here/configs/case_e_mee60.toml"
-python3 - "$out" <<'PY'
-import json, re, sys
+python3 - "$out" "$here" <<'PY'
+import re, sys
+sys.path.insert(0, sys.argv[2] + "/tools/bench")
+from _reproduce import Runs
 out = sys.argv[1]
-def sol(n): return json.load(open("%s/%s.json" % (out, n)))
-def wall(n): return float(open("%s/%s.wall" % (out, n)).read())
-def verdict(n):
-    t = open("%s/%s.verify" % (out, n)).read()
-    m = re.findall(r"rtol 1e-13 \(\d+ steps\): true psi .*\|\|psi\|\| ([0-9.e+-]+)", t)
-    return "%s (anomaly-domain ||psi|| %s)" % ("FEASIBLE" if "  FEASIBLE" in t else "NOT FEASIBLE", m[0] if m else "?")
+runs = Runs(out)
+sol, wall = runs.sol, runs.wall
+def verdict(n): return runs.verdict(n, "anomaly-domain ||psi||")
 print("%-38s %14s %14s %7s %9s  %s" % ("case", "Spiral", "thesis", "iter", "wall (s)", "spiral verify"))
 j = sol("leo_geo")
 print("%-38s %9.2f kg %11.2f kg %7d %9.1f  %s" % ("LEO-GEO 248 rev, no eclipses: m_f", j["final_mass_kg"], 744.04,

@@ -8,6 +8,7 @@
 #include <spiral/io/json.hpp>
 
 #include <fmt/core.h>
+#include <fmt/format.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -37,12 +38,15 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   if (!std::filesystem::is_directory(out_dir))
     throw sp::ConfigError("--output", args.output_path, "directory " + out_dir.string() + " does not exist");
 
+  const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
+  // The penalty continuation by default from a first iterate built here (path_terms.hpp).
+  if (cfg.spec.path.continuation.empty() && cfg.spec.path.any() && gfile.empty())
+    cfg.spec.path.continuation = sp::kPenaltyContinuation;
   sp::ManyRevProblem problem(cfg.spec);
   const auto& s = problem.spec();
   sp::require_solver_memory(problem, 1, args.stages ? "--stages" : "transfer.stages_per_revolution",
                             std::to_string(s.stages_per_revolution));
   dd::PhaseTrajectory guess;
-  const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
   if (!gfile.empty()) {
     guess = sp::manyrev_guess_from_json(sp::read_json_file(gfile), gfile, problem);
   } else {
@@ -60,6 +64,8 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     fmt::print("  about {}, {} in time; {:.1f} kg, {:.4g} N, Isp {:.0f} s, perturbations: {}\n", s.central_body,
                s.backward ? "backward" : "forward", s.mass_kg, s.thrust_n, s.isp_s,
                pert.empty() ? "none (two-body)" : pert);
+    if (s.path.continuation.size() > 1)
+      fmt::print("  path penalties: continuation over their weights x {}\n", fmt::join(s.path.continuation, ", "));
     if (s.eclipse.enabled)
       fmt::print("  smoothed conical eclipses (c_s {}, c_t {}), T_a = gamma_L T_max; {} penumbra mesh update{}\n",
                  s.eclipse.sharpness, s.eclipse.transition, s.eclipse.mesh_updates,

@@ -30,7 +30,8 @@ namespace spiral::problems {
 
 enum class EclipseStages { in_shadow, eclipse_season };
 
-class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kManyRevNx, kManyRevNu> {
+class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kManyRevNx, kManyRevNu>,
+                                  public PenaltyWeightControl {
  public:
   // body_radius, mu: nondimensional; tu_minutes: the time unit in minutes; limit in minutes.
   EclipseDurationTerm(const geo::KeplerOrbit& sun, double body_radius, double mu, double tu_minutes,
@@ -65,7 +66,7 @@ class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kM
   T value(const StageAt&, const std::array<T, kManyRevNx>& x, const std::array<T, kManyRevNu>&) const {
     const T g = duration(x) - limit_;
     if (!(detail::value_of(g) > 0.0)) return T(0.0);
-    return c_ * (g * g);
+    return (c_ * scale_) * (g * g);
   }
 
  private:

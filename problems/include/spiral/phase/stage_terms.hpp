@@ -9,6 +9,8 @@
 //   - ApsisPenaltyTerm (periapsis_min, apoapsis_max): the path inequality constraints
 //     r_per >= r_per,min and r_apo <= r_apo,max (eq. 6.3a-b) on the osculating orbit of
 //     the stage's state, with the quadratic penalty L = c g^2 for g > 0 (eq. 6.2).
+// The penalty terms derive from PenaltyWeightControl, so that a solve can scale their
+// weights (the many-revolution kind's penalty continuation).
 // A new term is a class here (or in its own header) and one line where its problem
 // builds its StageCost; tests/stage_terms_test.cpp checks every term of
 // all_manyrev_stage_terms() against finite differences.
@@ -163,6 +165,22 @@ class EnergyToFuelTerm final : public ScalarStageTerm<EnergyToFuelTerm<Model>, k
   double thrust_over_c_;
 };
 
+// The handle of a penalty term's weight c (eq. 6.2), for a continuation that solves with
+// c scaled down first (s c, s < 1) and re-solves from that solution up to s = 1. Why: a
+// stiff penalty c g^2 (Case E's c_0 = 1e6 on g in DU) whose curvature jumps from 0 to 2c
+// where g crosses 0 breaks the quadratic model of every step that moves a stage across
+// the bound, so the trust region shrinks until hardly any stage does. With hundreds of
+// stages riding the bounds that holds the radius near 1e-5 for thousands of iterations.
+class PenaltyWeightControl {
+ public:
+  virtual ~PenaltyWeightControl() = default;
+  void set_weight_scale(double s) { scale_ = s; }
+  [[nodiscard]] double weight_scale() const { return scale_; }
+
+ protected:
+  double scale_ = 1.0;
+};
+
 namespace detail {
 // Semi-latus rectum p and eccentricity squared of the osculating orbit of a
 // many-revolution state (nondimensional, gravitational parameter mu).
@@ -206,7 +224,8 @@ template <class T> T smooth_eccentricity(const T& e2) {
 enum class Apsis { periapsis_min, apoapsis_max };
 
 template <class Model>
-class ApsisPenaltyTerm final : public ScalarStageTerm<ApsisPenaltyTerm<Model>, kManyRevNx, kManyRevNu> {
+class ApsisPenaltyTerm final : public ScalarStageTerm<ApsisPenaltyTerm<Model>, kManyRevNx, kManyRevNu>,
+                               public PenaltyWeightControl {
  public:
   ApsisPenaltyTerm(Apsis which, double mu, double bound, double weight)
       : which_(which), mu_(mu), bound_(bound), c_(weight) {}
@@ -227,7 +246,7 @@ class ApsisPenaltyTerm final : public ScalarStageTerm<ApsisPenaltyTerm<Model>, k
       g = p / (1.0 - e) - bound_;
     }
     if (!(detail::value_of(g) > 0.0)) return T(0.0);
-    return c_ * (g * g);
+    return (c_ * scale_) * (g * g);
   }
 
  private:

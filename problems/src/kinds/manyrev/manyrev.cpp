@@ -9,6 +9,7 @@
 #include <ostream>
 #include <memory>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 namespace spiral::problems {
@@ -373,7 +374,13 @@ template <class Model>
 void ManyRevProblem::add_stage_terms(const Model& eta_model) {
   auto& energy = stage_cost_.add<EnergyToFuelTerm<Model>>(eta_model, thrust_ / c_);
   energy_ = &energy;
-  add_path_terms<Model>(spec_.path, mu_, units_, pert_, stage_cost_);
+  add_path_terms<Model>(spec_.path, mu_, units_, pert_, stage_cost_, penalty_weights_);
+}
+
+void ManyRevProblem::set_penalty_scale(double s) {
+  if (!(s > 0.0 && s <= 1.0)) throw std::invalid_argument(fmt::format("penalty scale {} is outside (0, 1]", s));
+  penalty_scale_ = s;
+  for (auto* w : penalty_weights_) w->set_weight_scale(s);
 }
 
 void ManyRevProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd&,
@@ -390,14 +397,27 @@ ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& e
                            std::ostream* log) {
   const std::vector<double> eps = energy_to_fuel.empty() ? std::vector<double>{0.0} : energy_to_fuel;
   if (eps.back() != 0.0) throw std::invalid_argument("solve_manyrev: the continuation must end at epsilon = 0");
+  // The steps (epsilon, penalty factor): the energy continuation at the first factor,
+  // then the penalty continuation at epsilon = 0.
+  const std::vector<double> pen =
+      problem.spec().path.continuation.empty() ? std::vector<double>{1.0} : problem.spec().path.continuation;
+  std::vector<std::pair<double, double>> steps;
+  for (double e : eps) steps.emplace_back(e, pen.front());
+  for (std::size_t i = 1; i < pen.size(); ++i) steps.emplace_back(0.0, pen[i]);
   ddp::Summary sum;
   int iterations = 0, accepted = 0;
   double seconds = 0.0, stm = 0.0, backward = 0.0, forward = 0.0;
-  for (std::size_t step = 0; step < eps.size(); ++step) {
-    problem.set_energy_homotopy(eps[step]);
-    if (log && eps.size() > 1)
-      *log << fmt::format("continuation {}/{}: epsilon = {} ({})\n", step + 1, eps.size(), eps[step],
-                          eps[step] == 0.0 ? "fuel-optimal" : "energy-to-fuel homotopy")
+  for (std::size_t step = 0; step < steps.size(); ++step) {
+    const auto [epsilon, factor] = steps[step];
+    problem.set_energy_homotopy(epsilon);
+    problem.set_penalty_scale(factor);
+    const auto what = [&] {
+      std::string w = epsilon == 0.0 ? "fuel-optimal" : "energy-to-fuel homotopy";
+      if (pen.size() > 1) w += fmt::format(", path penalties x {}", factor);
+      return w;
+    };
+    if (log && steps.size() > 1)
+      *log << fmt::format("continuation {}/{}: epsilon = {} ({})\n", step + 1, steps.size(), epsilon, what())
            << std::flush;
     ddp::Solver solver(problem, options);
     sum = solver.solve(traj, observer);
@@ -407,13 +427,13 @@ ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& e
     stm += sum.stm_seconds;
     backward += sum.backward_seconds;
     forward += sum.forward_seconds;
-    if (log && eps.size() > 1)
-      *log << fmt::format("  epsilon {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n",
-                          eps[step], problem.units().mass_kg(traj[0].x(7, problem.stages())), sum.constraint_norm,
+    if (log && steps.size() > 1)
+      *log << fmt::format("  step {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n",
+                          step + 1, problem.units().mass_kg(traj[0].x(7, problem.stages())), sum.constraint_norm,
                           sum.iterations, sum.total_seconds, ddp::to_string(sum.termination))
            << std::flush;
     // An unconverged intermediate step still gives the next one its start;
-    // only the last (fuel-optimal) solve decides the outcome.
+    // only the last (fuel-optimal, weights as given) solve decides the outcome.
   }
   sum.iterations = iterations;
   sum.accepted_iterations = accepted;

@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include <fmt/format.h>
+
 namespace spiral::problems {
 
 void PathConstraints::validate() const {
@@ -16,6 +18,10 @@ void PathConstraints::validate() const {
     bad("periapsis_min_km must be positive");
   if (apoapsis_weight > 0 && !(apoapsis_max_km > 0 && std::isfinite(apoapsis_max_km)))
     bad("apoapsis_max_km must be positive");
+  if (!continuation.empty() && continuation.back() != 1.0) bad("the penalty continuation must end at 1");
+  for (std::size_t i = 0; i < continuation.size(); ++i)
+    if (!(continuation[i] > 0.0) || (i > 0 && !(continuation[i] > continuation[i - 1])))
+      bad("the penalty continuation's factors must be positive and increase");
   if (!(eclipse_duration_weight >= 0) || !std::isfinite(eclipse_duration_weight))
     bad("the eclipse-duration weight must be finite and non-negative");
   if (eclipse_duration_weight > 0 && !(eclipse_duration_max_min > 0 && std::isfinite(eclipse_duration_max_min)))
@@ -46,6 +52,20 @@ void read_path_constraints(const ConfigReader& p, PathConstraints& s) {
   } else {
     for (const char* key : {"eclipse_duration_weight", "eclipse_stages"})
       if (p.contains(key)) p.fail_missing("eclipse_duration_max_min", "required with " + p.key_path(key));
+  }
+  // The penalty continuation: factors in (0, 1], increasing strictly, ending at 1.
+  if (auto f = p.optional_numbers("continuation")) {
+    if (!s.any()) p.fail("continuation", "scales the penalty weights, but no bound is given");
+    if (f->empty()) p.fail("continuation", "must list at least one factor");
+    for (std::size_t i = 0; i < f->size(); ++i) {
+      if (!((*f)[i] > 0.0 && (*f)[i] <= 1.0))
+        p.fail("continuation", fmt::format("factor {} is outside (0, 1]", (*f)[i]));
+      if (i > 0 && !((*f)[i] > (*f)[i - 1]))
+        p.fail("continuation", fmt::format("must increase strictly ({} follows {})", (*f)[i], (*f)[i - 1]));
+    }
+    if (f->back() != 1.0)
+      p.fail("continuation", fmt::format("must end at 1 (the weights given), not {}", f->back()));
+    s.continuation = *f;
   }
   if (s.periapsis_weight > 0 && s.apoapsis_weight > 0 && !(s.periapsis_min_km < s.apoapsis_max_km))
     p.fail("apoapsis_max_km", "must exceed " + p.key_path("periapsis_min_km") + " = " + p.written("periapsis_min_km"));

@@ -180,6 +180,10 @@ class ManyRevProblem final : public IntegratedPhase {
   // fuel-optimal problem: results are reported at epsilon = 0.
   void set_energy_homotopy(double epsilon);
   [[nodiscard]] double energy_homotopy() const { return energy_->epsilon(); }
+  // Penalty continuation (PathConstraints::continuation): every path-constraint weight c
+  // becomes s c. 1 is the problem as specified.
+  void set_penalty_scale(double s);
+  [[nodiscard]] double penalty_scale() const { return penalty_scale_; }
   bool has_stage_cost(int) const override { return stage_cost_.active(); }
   // The stage's running cost: the sum of the terms (stage_terms.hpp): the energy-to-fuel
   // homotopy, and the apsis penalties of [path_constraints] (eq. 6.2-6.3).
@@ -211,12 +215,16 @@ class ManyRevProblem final : public IntegratedPhase {
   std::array<bool, 5> target_free_{};
   ManyRevStageCost stage_cost_;
   EnergyToFuelControl* energy_ = nullptr;  // a term of stage_cost_
+  std::vector<PenaltyWeightControl*> penalty_weights_;  // terms of stage_cost_
+  double penalty_scale_ = 1.0;
   State x0_;
 };
 
-// Solves `traj` once per epsilon of `energy_to_fuel` (empty: {0}), each
-// solve warm-started from the last one's controls and multipliers, and leaves
-// the problem at epsilon = 0 (fuel-optimal). Returns the last solve's summary
+// Solves `traj` once per epsilon of `energy_to_fuel` (empty: {0}) with the path
+// penalties at the first factor of the problem's penalty continuation, then once per
+// further factor at epsilon = 0; each solve is warm-started from the last one's controls
+// and multipliers, and the problem is left at epsilon = 0 (fuel-optimal) and the
+// weights as specified (factor 1). Returns the last solve's summary
 // with iterations and seconds totalled over the steps. `log`, if given,
 // receives a line per step; `observer` sees every iteration.
 ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& energy_to_fuel,

@@ -14,6 +14,7 @@
 
 #include <stdexcept>
 #include <type_traits>
+#include <vector>
 
 namespace spiral::problems {
 
@@ -26,33 +27,45 @@ struct PathConstraints {
   // state only (phase/eclipse_duration_term.hpp); c weighs g^2 with g in the time unit.
   double eclipse_duration_max_min = 0.0, eclipse_duration_weight = 0.0;
   EclipseStages eclipse_stages = EclipseStages::in_shadow;
+  // Penalty continuation (PenaltyWeightControl): the factors s of successive solves with
+  // every weight above scaled to s c, increasing to 1; each solve starts from the last.
+  // [path_constraints] continuation. Empty (not written): one solve at the weights
+  // given, except that `spiral solve` uses kPenaltyContinuation for a first iterate it
+  // builds itself (not for one read from a solution file, already near an optimum).
+  std::vector<double> continuation;
   [[nodiscard]] bool eclipse_duration() const { return eclipse_duration_weight > 0.0; }
+  [[nodiscard]] bool any() const {
+    return periapsis_weight > 0.0 || apoapsis_weight > 0.0 || eclipse_duration_weight > 0.0;
+  }
   void validate() const;  // std::invalid_argument naming the field
 };
 
 // [path_constraints]: each bound with its weight; the weight defaults to 1e6 for the
 // periapsis and 1e3 for the apoapsis (sec. 6.1: c_0 = 1e6, c_1 = 1e3) and for the eclipse
 // duration (sec. 6.2.6: c = 1000).
+inline const std::vector<double> kPenaltyContinuation = {0.01, 0.1, 1.0};
 void read_path_constraints(const ConfigReader& table, PathConstraints& pc);
 
 // The active terms, for a problem of gravitational parameter `mu` in `units`, with the
-// central body's radius and the Sun of `pert` (nondimensional).
+// central body's radius and the Sun of `pert` (nondimensional); the handles of their
+// weights are appended to `weights`.
 template <class Model>
 void add_path_terms(const PathConstraints& pc, double mu, const Units& units, const geo::Perturbations& pert,
-                    ManyRevStageCost& cost) {
+                    ManyRevStageCost& cost, std::vector<PenaltyWeightControl*>& weights) {
   if (pc.eclipse_duration()) {
     if constexpr (std::is_same_v<Model, geo::MeeSundman>)
-      cost.add<EclipseDurationTerm>(pert.sun_orbit, pert.r_earth, mu, units.tu_s / 60.0, pc.eclipse_duration_max_min,
-                                    pc.eclipse_duration_weight, pc.eclipse_stages);
+      weights.push_back(&cost.add<EclipseDurationTerm>(pert.sun_orbit, pert.r_earth, mu, units.tu_s / 60.0,
+                                                       pc.eclipse_duration_max_min, pc.eclipse_duration_weight,
+                                                       pc.eclipse_stages));
     else
       throw std::invalid_argument("ManyRevSpec: the eclipse-duration constraint needs the MEE state");
   }
   if (pc.periapsis_weight > 0.0)
-    cost.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu, units.length_nd(pc.periapsis_min_km),
-                                      pc.periapsis_weight);
+    weights.push_back(&cost.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu,
+                                                         units.length_nd(pc.periapsis_min_km), pc.periapsis_weight));
   if (pc.apoapsis_weight > 0.0)
-    cost.add<ApsisPenaltyTerm<Model>>(Apsis::apoapsis_max, mu, units.length_nd(pc.apoapsis_max_km),
-                                      pc.apoapsis_weight);
+    weights.push_back(&cost.add<ApsisPenaltyTerm<Model>>(Apsis::apoapsis_max, mu,
+                                                         units.length_nd(pc.apoapsis_max_km), pc.apoapsis_weight));
 }
 
 }  // namespace spiral::problems
