@@ -128,13 +128,7 @@ TEST_CASE("A backward transfer is the time reverse of a forward flight", "[mars]
   // Anti-track thrust backward in time raises the orbit.
   CHECK(X(1, N) > X(1, 0));
 
-  const geo::CartesianSundman& cm = p.cartesian_model();
-  geo::CartesianTime model;
-  model.mu = cm.mu;
-  model.thrust = cm.thrust;
-  model.exhaust_velocity = cm.exhaust_velocity;
-  model.perturbations = cm.perturbations;
-  model.shadow = cm.shadow;
+  const geo::CartesianTime model = geo::time_domain(p.cartesian_model());
   Eigen::Vector3d r, v;
   p.cartesian(X.col(N), r, v);
   Eigen::Matrix<double, 7, 1> y, y1;

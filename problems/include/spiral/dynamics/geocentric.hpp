@@ -389,6 +389,18 @@ struct CartesianTime {
   }
 };
 
+// The time-domain model with the forces of a Sundman model (gravity, thrust, exhaust
+// velocity, perturbations, shadow): what an independent re-integration in time flies.
+inline CartesianTime time_domain(const CartesianSundman& m) {
+  CartesianTime t;
+  t.mu = m.mu;
+  t.thrust = m.thrust;
+  t.exhaust_velocity = m.exhaust_velocity;
+  t.perturbations = m.perturbations;
+  t.shadow = m.shadow;
+  return t;
+}
+
 // ---------------------------------------------------------------------------
 // Modified equinoctial elements with the Sundman transformation (eq. 4.18-4.24):
 //   x = [t, p, f, g, h, k, L, m], inputs [T, alpha, beta],

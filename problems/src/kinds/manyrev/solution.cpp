@@ -375,13 +375,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
   rep.rtol = rtol;
   const double atol = rtol * 1e-3;
   if (domain == VerifyDomain::time) {
-    const geo::CartesianSundman& cm = p.cartesian_model();
-    geo::CartesianTime model;
-    model.mu = cm.mu;
-    model.thrust = cm.thrust;
-    model.exhaust_velocity = cm.exhaust_velocity;
-    model.perturbations = cm.perturbations;
-    model.shadow = cm.shadow;
+    const geo::CartesianTime model = geo::time_domain(p.cartesian_model());
     Eigen::Matrix<double, 7, 1> x, x1;
     x << r, v, m;
     for (std::size_t k = 0; k < N; ++k) {
