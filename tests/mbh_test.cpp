@@ -8,6 +8,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -15,6 +16,7 @@
 #include <set>
 #include <thread>
 #include <new>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -349,7 +351,7 @@ TEST_CASE("mbh: K = 1 runs are reproducible for a seed", "[mbh][repro]") {
 
 TEST_CASE("mbh: K = 2 concurrency, events on coordinating thread, no lost hop", "[mbh][tbb]") {
   Options o = rastrigin_options(3);
-  o.max_hops = 41;  // odd: last batch is partial
+  o.max_hops = 41;  // odd: the last hop has no partner
   o.concurrency = 2;
   const auto me = std::this_thread::get_id();
   std::vector<int> hop_events;
@@ -372,18 +374,84 @@ TEST_CASE("mbh: K = 2 concurrency, events on coordinating thread, no lost hop", 
   const Result r = run(solve, rastrigin_start(), o);
   CHECK(wrong_thread == 0);
   CHECK(r.hops == 41);
-  CHECK(calls.load() == 42);
+  CHECK(r.stop_reason == StopReason::MaxHops);
+  CHECK(calls.load() == 42);  // max_hops is exact: no solve beyond it starts
   REQUIRE(hop_events.size() == 41);
   for (int k = 0; k < 41; ++k) CHECK(hop_events[k] == k + 1);  // each once, in order
   CHECK(max_active.load() <= 2);
   INFO("max concurrent solves observed: " << max_active.load());
-  // Without a wall-time stop, K = 2 is also reproducible (timing-independent).
-  const Result r2 = run(rastrigin_local, rastrigin_start(), [&] {
-    Options o2 = o;
-    o2.on_event = nullptr;
-    return o2;
-  }());
-  CHECK(same_history(r, r2));
+}
+
+// The steady-state schedule: while one solve is slow, the other slot goes on
+// starting hops from the incumbent. A batch schedule (K start points drawn
+// together, the next batch after the slowest) would hold the fast slot, and
+// the slow solve below would wait for its 8 partners until the timeout.
+TEST_CASE("mbh: K = 2 is steady-state: a slow solve does not hold the other slot", "[mbh][tbb]") {
+  Options o = rastrigin_options(5);
+  o.max_hops = 12;
+  o.concurrency = 2;
+  std::mutex m;
+  std::condition_variable cv;
+  int calls = 0, fast_done = 0;
+  bool timed_out = false;
+  Eigen::VectorXd slow_start;
+  LocalSolve solve = [&](const Candidate& c) {
+    bool slow = false;
+    {
+      std::lock_guard lk(m);
+      slow = ++calls == 2;  // call 1 is the initial solve, call 2 the first hop
+      if (slow) slow_start = c.x;
+    }
+    if (slow) {
+      std::unique_lock lk(m);
+      timed_out = !cv.wait_for(lk, std::chrono::seconds(30), [&] { return fast_done >= 8; });
+    }
+    LocalResult r = rastrigin_local(c);
+    if (!slow && calls > 1) {
+      std::lock_guard lk(m);
+      ++fast_done;
+      cv.notify_all();
+    }
+    return r;
+  };
+  std::vector<Event> hops;
+  o.on_event = [&](const Event& e) {
+    if (e.kind == EventKind::HopResult) hops.push_back(e);
+  };
+  const Result r = run(solve, rastrigin_start(), o);
+  CHECK_FALSE(timed_out);
+  CHECK(r.hops == 12);
+  REQUIRE(hops.size() == 12);
+  // The slow hop started first and was processed after at least 7 others (it
+  // is released when the 8th fast solve counts itself, before that one returns).
+  int slow_at = -1;
+  for (int k = 0; k < 12; ++k) {
+    CHECK(hops[k].hop == k + 1);
+    if (hops[k].start.x == slow_start) slow_at = k;
+  }
+  INFO("slow hop processed at position " << slow_at);
+  CHECK(slow_at >= 7);
+}
+
+TEST_CASE("mbh: K = 2: an event handler that throws waits for the solve in flight", "[mbh][tbb]") {
+  Options o = rastrigin_options(7);
+  o.max_hops = 20;
+  o.concurrency = 2;
+  std::atomic<int> started{0}, finished{0};
+  LocalSolve solve = [&](const Candidate& c) {
+    ++started;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    LocalResult r = rastrigin_local(c);
+    ++finished;
+    return r;
+  };
+  o.on_event = [&](const Event& e) {
+    if (e.kind == EventKind::HopResult && e.hop == 3) throw std::runtime_error("handler failed");
+  };
+  CHECK_THROWS_WITH(run(solve, rastrigin_start(), o), "handler failed");
+  // run() returned only after every solve it started had returned (they use its frame).
+  CHECK(started.load() == finished.load());
+  CHECK(started.load() >= 4);
 }
 
 TEST_CASE("mbh: infeasible acceptance rule and payload carry-through", "[mbh][accept]") {
@@ -533,7 +601,7 @@ TEST_CASE("mbh: solver errors are counted, reported and end the run after the li
   CHECK(r.found_feasible);
 }
 
-TEST_CASE("mbh: stop_requested ends the run between batches, and the history is bounded", "[mbh]") {
+TEST_CASE("mbh: stop_requested stops the hops from starting, and the history is bounded", "[mbh]") {
   LocalSolve solve = feasible_at_start;
   Options o = box_options(1, -10.0, 10.0);
   o.max_hops = 50;

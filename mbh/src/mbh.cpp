@@ -1,12 +1,16 @@
 // Monotonic basin hopping, thesis sec. 3.9.2, Algorithm 1.
 #include "spiral/mbh/mbh.hpp"
 
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
-#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <utility>
 
@@ -74,6 +78,84 @@ Event make_event(EventKind kind, int hop, const Candidate& start, const LocalRes
   e.time_hopped = time_hopped;
   e.restart = restart;
   return e;
+}
+
+struct Job {
+  Candidate start;
+  bool time_hopped = false;
+  bool restart = false;
+};
+
+// The steady-state schedule of K > 1 solves. K solves are in flight in a task
+// arena; whenever one finishes, its hop is processed on the calling thread and
+// the next one starts at once from the incumbent of that moment. (Batches of
+// K drawn together waited for their slowest solve, and DDP solve times vary
+// tenfold: K = 2 made 1.23x the hops/s of K = 1 on 2 cores.)
+// next_job() and process() run on the calling thread only; stop() is asked
+// before each start, and once it names a reason no solve starts again: the
+// ones in flight are finished and processed.
+template <class Next, class Process, class Stop>
+StopReason run_steady(int K, const LocalSolve& solve, Next& next_job, Process& process, Stop& stop) {
+  // This thread waits for completions instead of joining the arena, so the
+  // arena reserves no slot for it and TBB's pool (by default one worker less
+  // than the hardware threads) is asked for K workers. A lower limit the
+  // application set with its own global_control still wins.
+  const auto want = static_cast<std::size_t>(K) + 1;
+  std::optional<tbb::global_control> workers;
+  if (tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism) < want)
+    workers.emplace(tbb::global_control::max_allowed_parallelism, want);
+  tbb::task_arena arena(K, 0);
+
+  struct Done {
+    Job job;
+    LocalResult result;
+  };
+  std::mutex m;
+  std::condition_variable cv;
+  std::deque<Done> done;  // finished, not yet processed (guarded by m)
+  int running = 0;        // started and not yet in `done` (guarded by m)
+  int in_flight = 0;      // started and not yet processed (this thread only)
+  auto start = [&](Job j) {
+    {
+      std::lock_guard lk(m);
+      ++running;
+    }
+    ++in_flight;
+    arena.enqueue([&, j = std::move(j)] {  // TBB calls it as const: j is copied out below
+      LocalResult r = solve_safe(solve, j.start);  // never throws
+      std::lock_guard lk(m);  // notified under the lock: this frame may end once it is released
+      done.push_back({j, std::move(r)});
+      --running;
+      cv.notify_one();
+    });
+  };
+
+  StopReason reason = StopReason::None;
+  try {
+    while (true) {
+      while (reason == StopReason::None && in_flight < K) {
+        reason = stop();
+        if (reason == StopReason::None) start(next_job());
+      }
+      if (in_flight == 0) break;
+      std::deque<Done> finished;
+      {
+        std::unique_lock lk(m);
+        cv.wait(lk, [&] { return !done.empty(); });
+        finished.swap(done);
+      }
+      for (Done& d : finished) {
+        --in_flight;
+        process(d.job, d.result);
+      }
+    }
+  } catch (...) {
+    // An event handler threw: the solves in flight still use this frame.
+    std::unique_lock lk(m);
+    cv.wait(lk, [&] { return running == 0; });
+    throw;
+  }
+  return reason;
 }
 
 }  // namespace
@@ -157,7 +239,6 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
   const auto t0 = Clock::now();
   Rng rng(opt.seed);
   const int K = opt.concurrency;
-  tbb::task_arena arena(K);
 
   Result res;
   auto emit = [&](Event e) {
@@ -203,125 +284,95 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
   if (current.feasible)
     emit(make_event(EventKind::Improvement, 0, initial, current, true, false, false));
 
-  int hop = 0;
+  int hop = 0;       // hops processed
+  int started = 0;   // hops started (== hop when K = 1)
   int failures = 0;  // consecutive non-accepted hops (for restarts)
   int stall = 0;     // consecutive hops without an Algorithm-1 acceptance
-  struct Job {
-    Candidate start;
-    bool time_hopped = false;
-    bool restart = false;
+
+  // Stop criteria, checked before a hop starts. A hop that has started is
+  // always finished and processed, so no hop is lost.
+  auto stop_reason = [&] {
+    if (opt.stop_requested && opt.stop_requested()) return StopReason::Requested;
+    if (opt.max_solver_errors >= 0 && res.solver_errors >= opt.max_solver_errors && res.solver_errors > 0)
+      return StopReason::SolverErrors;
+    if (opt.max_hops >= 0 && started >= opt.max_hops) return StopReason::MaxHops;
+    if (since(t0) >= opt.max_seconds) return StopReason::MaxSeconds;
+    if (opt.max_hops_without_improvement >= 0 && stall >= opt.max_hops_without_improvement)
+      return StopReason::MaxHopsWithoutImprovement;
+    return StopReason::None;
   };
-  std::vector<Job> batch;
-  std::vector<LocalResult> results;
 
-  while (true) {
-    // Stop criteria, checked between batches (a batch in flight is completed
-    // and every one of its hops is processed, so no hop is lost).
-    if (opt.stop_requested && opt.stop_requested()) {
-      res.stop_reason = StopReason::Requested;
-      break;
-    }
-    if (opt.max_solver_errors >= 0 && res.solver_errors >= opt.max_solver_errors &&
-        res.solver_errors > 0) {
-      res.stop_reason = StopReason::SolverErrors;
-      break;
-    }
-    if (opt.max_hops >= 0 && hop >= opt.max_hops) {
-      res.stop_reason = StopReason::MaxHops;
-      break;
-    }
-    if (since(t0) >= opt.max_seconds) {
-      res.stop_reason = StopReason::MaxSeconds;
-      break;
-    }
-    if (opt.max_hops_without_improvement >= 0 && stall >= opt.max_hops_without_improvement) {
-      res.stop_reason = StopReason::MaxHopsWithoutImprovement;
-      break;
-    }
-
-    batch.clear();
+  // The next start point, drawn on this thread from the incumbent of now.
+  auto next_job = [&] {
+    Job j;
+    ++started;
     if (opt.restart_after_failures > 0 && failures >= opt.restart_after_failures) {
-      // Optional restart: a single solve from a uniform random point in the bounds.
-      Job j;
+      // Optional restart: a solve from a uniform random point in the bounds.
       j.restart = true;
       j.start.x.resize(n);
       for (Eigen::Index i = 0; i < n; ++i)
         j.start.x[i] = opt.lower[i] + uniform01(rng) * (opt.upper[i] - opt.lower[i]);
-      emit(make_event(EventKind::Restart, hop + 1, j.start, LocalResult{}, false, false, true));
-      batch.push_back(std::move(j));
+      emit(make_event(EventKind::Restart, started, j.start, LocalResult{}, false, false, true));
       failures = 0;
       ++res.restarts;
-    } else {
-      int count = K;
-      if (opt.max_hops >= 0) count = std::min(count, opt.max_hops - hop);
-      for (int k = 0; k < count; ++k) {
-        // All K candidates perturb the same incumbent; the payload (e.g. controls
-        // and multipliers) is carried through the hop (sec. 3.9.2).
-        Perturbation p = perturb(current.x, opt, rng);
-        Job j;
-        j.start.x = std::move(p.x);
-        j.start.payload = current.payload;
-        j.time_hopped = p.time_hopped;
-        batch.push_back(std::move(j));
-      }
+      return j;
     }
+    // The payload (e.g. controls and multipliers) is carried through the hop (sec. 3.9.2).
+    Perturbation p = perturb(current.x, opt, rng);
+    j.start.x = std::move(p.x);
+    j.start.payload = current.payload;
+    j.time_hopped = p.time_hopped;
+    return j;
+  };
 
-    // Solve the batch concurrently in an arena of K threads.
-    results.assign(batch.size(), LocalResult{});
-    if (batch.size() == 1) {
-      results[0] = solve_safe(solve, batch[0].start);
-    } else {
-      arena.execute([&] {
-        tbb::task_group tg;
-        for (std::size_t k = 0; k < batch.size(); ++k)
-          tg.run([&, k] { results[k] = solve_safe(solve, batch[k].start); });
-        tg.wait();
-      });
+  // Algorithm 1's acceptance for one finished hop, on this thread.
+  auto process = [&](const Job& j, const LocalResult& r) {
+    ++hop;
+    count_error(r);
+    bool accepted = false;
+    bool improvement = false;  // Algorithm-1 acceptance
+    if (j.restart) {
+      accepted = true;  // restart point replaces x_current unconditionally
+      improvement = r.feasible && (!current.feasible || r.objective < current.objective);
+    } else if (r.feasible && (!current.feasible || r.objective < current.objective)) {
+      accepted = improvement = true;  // feasible and J decreased
+    } else if (!r.feasible && !current.feasible && r.constraint_norm < current.constraint_norm) {
+      accepted = improvement = true;  // infeasible, ||psi|| decreased
     }
+    const bool improved_best = r.feasible && (!res.found_feasible || r.objective < res.best.objective);
 
-    // Process results in hop order on this (coordinating) thread.
-    for (std::size_t k = 0; k < batch.size(); ++k) {
-      ++hop;
-      LocalResult& r = results[k];
-      const Job& j = batch[k];
-      count_error(r);
-      bool accepted = false;
-      bool improvement = false;  // Algorithm-1 acceptance
-      if (j.restart) {
-        accepted = true;  // restart point replaces x_current unconditionally
-        improvement = r.feasible && (!current.feasible || r.objective < current.objective);
-      } else if (r.feasible && (!current.feasible || r.objective < current.objective)) {
-        accepted = improvement = true;  // feasible and J decreased
-      } else if (!r.feasible && !current.feasible &&
-                 r.constraint_norm < current.constraint_norm) {
-        accepted = improvement = true;  // infeasible, ||psi|| decreased
-      }
-      const bool improved_best =
-          r.feasible && (!res.found_feasible || r.objective < res.best.objective);
+    HopRecord h = make_record(hop, j.restart, j.time_hopped, j.start, r);
+    h.accepted = accepted;
+    h.improved_best = improved_best;
+    keep(std::move(h));
 
-      HopRecord h = make_record(hop, j.restart, j.time_hopped, j.start, r);
-      h.accepted = accepted;
-      h.improved_best = improved_best;
-      keep(std::move(h));
-
-      if (improved_best) {
-        res.found_feasible = true;
-        res.best = r;
-      }
-      if (accepted) current = r;
-      failures = accepted && !j.restart ? 0 : failures + (accepted ? 0 : 1);
-      stall = improvement ? 0 : stall + 1;
-
-      emit(make_event(EventKind::HopResult, hop, j.start, r, accepted, j.time_hopped, j.restart));
-      if (accepted && r.feasible)  // Algorithm 1: "save x* to archive"
-        emit(make_event(EventKind::Improvement, hop, j.start, r, true, j.time_hopped, j.restart));
-      if (opt.status_every_hops > 0 && hop % opt.status_every_hops == 0) {
-        Event s;
-        s.kind = EventKind::Status;
-        s.hop = hop;
-        emit(std::move(s));
-      }
+    if (improved_best) {
+      res.found_feasible = true;
+      res.best = r;
     }
+    if (accepted) current = r;
+    failures = accepted && !j.restart ? 0 : failures + (accepted ? 0 : 1);
+    stall = improvement ? 0 : stall + 1;
+
+    emit(make_event(EventKind::HopResult, hop, j.start, r, accepted, j.time_hopped, j.restart));
+    if (accepted && r.feasible)  // Algorithm 1: "save x* to archive"
+      emit(make_event(EventKind::Improvement, hop, j.start, r, true, j.time_hopped, j.restart));
+    if (opt.status_every_hops > 0 && hop % opt.status_every_hops == 0) {
+      Event s;
+      s.kind = EventKind::Status;
+      s.hop = hop;
+      emit(std::move(s));
+    }
+  };
+
+  if (K == 1) {
+    // One solve at a time, on this thread: the reproducible mode.
+    while ((res.stop_reason = stop_reason()) == StopReason::None) {
+      const Job j = next_job();
+      process(j, solve_safe(solve, j.start));
+    }
+  } else {
+    res.stop_reason = run_steady(K, solve, next_job, process, stop_reason);
   }
 
   res.hops = hop;

@@ -4,10 +4,12 @@
 // Determinism: every random number is drawn on the coordinating thread (the
 // thread calling run()) from one boost::random::mt19937_64 seeded by
 // Options::seed. With concurrency == 1 a run is exactly reproducible (given a
-// deterministic local solver and no wall-time stop). With concurrency K > 1,
-// K candidates are drawn from the same incumbent and solved concurrently, and
-// their results are processed in hop order; the outcome then depends on timing
-// only through the wall-time stop criterion (max_seconds).
+// deterministic local solver and no wall-time stop): the reproducible mode.
+// With concurrency K > 1 the schedule is steady-state: K solves are in flight,
+// and whenever one finishes its hop is processed and the next start point is
+// drawn from the incumbent of that moment. Which incumbent a hop starts from
+// then depends on which solves finish first, so such a run is not
+// reproducible; hops are numbered in the order they finish.
 #pragma once
 
 #include "spiral/mbh/distributions.hpp"
@@ -52,7 +54,9 @@ using LocalSolve = std::function<LocalResult(const Candidate& start)>;
 // Initial: first solve done. HopResult: every hop, in hop order, exactly once.
 // Improvement: a feasible point became x_current (Algorithm 1 "save x* to
 // archive"; without restarts this is exactly a new best). Restart: a random
-// restart point was drawn (its solve follows as a HopResult with restart set).
+// restart point was drawn (its solve follows as a HopResult with restart set;
+// its hop field counts the hops started so far, which with K > 1 need not be
+// the number the HopResult gets).
 // Status: every status_every_hops hops and once at the end (with stop_reason).
 enum class EventKind { Initial, HopResult, Improvement, Restart, Status };
 enum class StopReason { None, MaxHops, MaxSeconds, MaxHopsWithoutImprovement, Requested, SolverErrors };
@@ -94,10 +98,10 @@ struct Options {
   double time_hop_period = 0.0;
   bool time_hop_together = false;
 
-  // Stop criteria, checked between batches of `concurrency` hops: a batch in
-  // flight is always finished and fully processed, so with K > 1 the wall-time
-  // and no-improvement criteria may overshoot by up to K - 1 hops (and one
-  // solve time). max_hops is exact (the last batch is shortened).
+  // Stop criteria, checked before each hop starts. A hop that has started is
+  // always finished and processed (none is lost), so with K > 1 the wall-time,
+  // no-improvement, error and stop_requested criteria may overshoot by up to
+  // K - 1 hops (and one solve time). max_hops is exact.
   int max_hops = 100;                       // < 0: unlimited
   double max_seconds = std::numeric_limits<double>::infinity();
   // < 0: disabled. Counts consecutive hops without an Algorithm-1 acceptance
@@ -110,11 +114,12 @@ struct Options {
   int restart_after_failures = 0;
 
   std::uint64_t seed = 0;
-  // K solves at once (tbb::task_arena with K slots). Actual parallelism is also
-  // limited by TBB's global worker pool (by default hardware threads).
+  // K solves at once, in a tbb::task_arena of K worker slots (run() asks TBB
+  // for K workers for its duration; a lower max_allowed_parallelism set by the
+  // application with its own tbb::global_control still limits them).
   int concurrency = 1;
 
-  // Stop between batches when this returns true (StopReason::Requested), e.g.
+  // Stop starting hops when this returns true (StopReason::Requested), e.g.
   // on a signal. Called on the coordinating thread; a solver may watch the
   // same condition to abandon a solve in flight.
   std::function<bool()> stop_requested;
