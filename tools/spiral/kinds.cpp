@@ -5,17 +5,19 @@
 #include "rendezvous_cmd.hpp"
 
 #include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/manyrev/state_table.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
+#include <spiral/kinds/rendezvous/state_table.hpp>
 
 namespace spiral::tool {
 
 const std::vector<ProblemKind>& problem_kinds() {
   static const std::vector<ProblemKind> kinds{
       {"rendezvous", "heliocentric rendezvous (thesis sec. 3.9), fixed or minimum time", run_solve_rendezvous, 1e-12,
-       problems::is_rendezvous_solution, run_verify_rendezvous},
+       problems::is_rendezvous_solution, run_verify_rendezvous, problems::rendezvous_state_table},
       {"manyrev", "many-revolution geocentric transfer (thesis ch. 4)", run_solve_manyrev,
        1e-11,  // as in the thesis (Fig. 4.5)
-       problems::is_manyrev_solution, run_verify_manyrev},
+       problems::is_manyrev_solution, run_verify_manyrev, problems::manyrev_state_table},
   };
   return kinds;
 }

@@ -1,9 +1,11 @@
-// The problem kinds `spiral solve` and `spiral verify` know, in one registry: a config's
-// [problem] kind, or a solution file's "format", chooses the entry. A new kind is its
-// command file (solve and verify) plus one line in kinds.cpp.
+// The problem kinds `spiral solve`, `spiral verify` and `spiral export` know, in one
+// registry: a config's [problem] kind, or a solution file's "format", chooses the entry.
+// A new kind is its command file (solve and verify), its state table, and one line in
+// kinds.cpp.
 #pragma once
 
 #include <spiral/io/config.hpp>
+#include <spiral/io/state_table.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -38,6 +40,9 @@ struct ProblemKind {
   bool (*owns_solution)(const nlohmann::json& j);
   // `spiral verify`: exit 0 feasible, 1 not; bad input throws.
   int (*verify)(const nlohmann::json& j, const std::string& path, const VerifyArgs& args);
+  // `spiral export`: the solution as states in time (io/state_table.hpp), at its stage
+  // boundaries (per_stage = 1) or re-integrated at `rtol`, per_stage rows per stage.
+  problems::StateTable (*states)(const nlohmann::json& j, const std::string& path, int per_stage, double rtol);
 };
 
 const std::vector<ProblemKind>& problem_kinds();

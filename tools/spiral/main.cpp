@@ -3,6 +3,7 @@
 //   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V] [--max-psi P]
 //   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet]
 //   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
+//   spiral export FILE.json --format oem|csv [-o FILE] [--per-stage N] [--rtol R]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
 // verification miss too large), 2 bad input (config, arguments, files, paths, sizes beyond
 // the memory limit), 3 internal error, 4 `search` could not write its archive (busy or full
@@ -23,10 +24,14 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
+#include <sstream>
 
 namespace sp = spiral::problems;
 namespace dd = spiral::ddp;
@@ -57,6 +62,59 @@ int run_verify(const std::string& path, std::optional<double> rtol_opt, double m
   for (auto [name, v] : {std::pair{"--max-position-km", max_km}, {"--max-velocity-mms", max_mms}, {"--max-psi", max_psi}})
     if (!(v > 0 && std::isfinite(v))) throw BadInput(fmt::format("{} = {}: must be a positive finite number", name, v));
   return kind.verify(j, path, {rtol, max_km, max_mms, max_psi});
+}
+
+struct ExportArgs {
+  std::string path, format, output;  // output "": standard output
+  int per_stage = 1;
+  double rtol = 1e-12;
+};
+
+// `spiral export`: the solution's kind builds the table of states, the format writes it.
+// Every argument is checked before anything is written; a file is written whole or not
+// at all (temporary file, then rename).
+int run_export(const ExportArgs& a) {
+  const sp::ExportFormat* format = sp::find_export_format(a.format);
+  if (!format)
+    throw BadInput(fmt::format("--format = {}: unknown format (known: {})", a.format, sp::known_export_formats()));
+  if (a.per_stage < 1 || a.per_stage > 10000)
+    throw BadInput(fmt::format("--per-stage = {}: must be in 1-10000", a.per_stage));
+  if (!(a.rtol > 0 && a.rtol < 1e-3)) throw BadInput(fmt::format("--rtol = {}: must be in (0, 1e-3)", a.rtol));
+  const auto j = sp::read_json_file(a.path);
+  const spiral::tool::ProblemKind& kind = spiral::tool::kind_of_solution(j);
+  sp::StateTable table;
+  try {
+    table = kind.states(j, a.path, a.per_stage, a.rtol);
+  } catch (const sp::ReintegrationFailure& e) {
+    fmt::print(stderr, "spiral: {}\n", e.what());
+    return kExitFailed;
+  }
+  char created[32];
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  std::strftime(created, sizeof created, "%Y-%m-%dT%H:%M:%S", &utc);
+  std::ostringstream text;
+  format->write(text, table, created);
+  if (a.output.empty() || a.output == "-") {
+    std::cout << text.str() << std::flush;
+    return 0;
+  }
+  const std::string tmp = a.output + ".tmp";
+  {
+    std::ofstream os(tmp, std::ios::binary);
+    if (os) os << text.str();
+    if (!os || !os.flush()) {
+      std::remove(tmp.c_str());
+      throw BadInput(fmt::format("--output = {}: cannot write {}", a.output, tmp));
+    }
+  }
+  if (std::rename(tmp.c_str(), a.output.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw BadInput(fmt::format("--output = {}: cannot rename {} to it", a.output, tmp));
+  }
+  fmt::print(stderr, "{} rows ({}) -> {}\n", table.rows.size(), format->name, a.output);
+  return 0;
 }
 
 }  // namespace
@@ -132,6 +190,17 @@ int main(int argc, char** argv) {
   a_export->add_option("id", aargs.id, "Solution id")->required();
   a_export->add_option("--output,-o", aargs.output, "File to write (default: standard output)");
 
+  auto* exp = app.add_subcommand("export", "Write a solution in a format other tools read (CCSDS OEM, CSV)");
+  ExportArgs eargs;
+  std::string format_help = "Format: ";
+  for (const auto& f : sp::export_formats()) format_help += fmt::format("{} ({}); ", f.name, f.description);
+  exp->add_option("solution", eargs.path, "JSON solution")->required();
+  exp->add_option("--format,-f", eargs.format, format_help)->required();
+  exp->add_option("--output,-o", eargs.output, "File to write (default: standard output)");
+  exp->add_option("--per-stage", eargs.per_stage,
+                  "Rows per stage: 1 (default) the solution's stage boundaries; N > 1 re-integrated, N per stage");
+  exp->add_option("--rtol", eargs.rtol, "Relative tolerance of the re-integration (default 1e-12)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -144,6 +213,7 @@ int main(int argc, char** argv) {
     if (*solve) return run_solve(config_path, {stages, guess_path, output_path, quiet});
     if (*verify) return run_verify(verify_path, rtol, max_km, max_mms, max_psi);
     if (*search) return spiral::tool::run_search(sargs);
+    if (*exp) return run_export(eargs);
     if (*arch) {
       for (auto* c : {a_best, a_list, a_show, a_export})
         if (*c) aargs.action = c->get_name();

@@ -21,6 +21,7 @@
 // RMS error is 2 m/s.) eraEpv00's velocity is the derivative of its position to 1e-8, so
 // Earth and EMB keep it and only a is differenced.
 #include "spiral/astro/ephemeris.hpp"
+#include "spiral/astro/exchange.hpp"
 
 #include <erfa.h>
 
@@ -299,20 +300,37 @@ Epoch parse_epoch(const std::string& text, const std::string& scale) {
   return normalize(tdb1, tdb2);
 }
 
-std::string format_epoch_tdb(const Epoch& e) {
+std::string format_epoch_tdb(const Epoch& e, int decimals) {
+  if (decimals < 0 || decimals > 9)
+    throw EphemerisError("format_epoch_tdb: " + std::to_string(decimals) + " decimals (0-9)");
   int iy = 0, im = 0, id = 0, ihmsf[4] = {0, 0, 0, 0};
-  // eraD2dtf rounds to ndp = 3 decimals and carries into the date; the scale name only
+  // eraD2dtf rounds to ndp decimals and carries into the date; the scale name only
   // matters for UTC, so any other name gives a plain 86400 s day.
   if (!std::isfinite(e.jd1) || !std::isfinite(e.jd2) ||
-      eraD2dtf("TDB", 3, e.jd1, e.jd2, &iy, &im, &id, ihmsf) < 0) {
+      eraD2dtf("TDB", decimals, e.jd1, e.jd2, &iy, &im, &id, ihmsf) < 0) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "JD %.6f", e.jd());
     throw EphemerisError(std::string("format_epoch_tdb: cannot format ") + buf);
   }
   char buf[64];
-  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03d", iy, im, id, ihmsf[0],
-                ihmsf[1], ihmsf[2], ihmsf[3]);
+  if (decimals == 0)
+    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d", iy, im, id, ihmsf[0], ihmsf[1], ihmsf[2]);
+  else
+    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%0*d", iy, im, id, ihmsf[0], ihmsf[1], ihmsf[2],
+                  decimals, ihmsf[3]);
   return buf;
+}
+
+std::string format_epoch_tdb(const Epoch& e) { return format_epoch_tdb(e, 3); }
+
+Eigen::Matrix3d icrf_from_ecliptic_j2000() {
+  // ecliptic = R1(eps) equatorial (ecliptic_state), so equatorial = R1(eps)^T ecliptic.
+  const double eps = kObliquityArcsec * kArcsecToRad;
+  Eigen::Matrix3d m;
+  m << 1.0, 0.0, 0.0,
+       0.0, std::cos(eps), -std::sin(eps),
+       0.0, std::sin(eps), std::cos(eps);
+  return m;
 }
 
 std::string ascii_lower(std::string_view s) {
