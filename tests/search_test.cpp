@@ -266,10 +266,10 @@ TEST_CASE("spiral search archives verified solutions, reproducibly with K = 1", 
   fs::remove_all(dir);
 }
 
-TEST_CASE("spiral search with K = 2 loses and duplicates no hop", "[search]") {
+TEST_CASE("spiral search with K = 2 loses and duplicates no hop, and logs each hop once", "[search]") {
   const fs::path dir = temp_dir("k2");
   write_text(dir / "s.toml", quick_config(6, 2));
-  const Run r = run_spiral("search s.toml --archive k2.db --quiet", dir);
+  const Run r = run_spiral("search s.toml --archive k2.db --quiet --hop-log hops.jsonl", dir);
   INFO(r.err);
   REQUIRE(r.code == 0);
   const auto a = ar::Archive::open(dir / "k2.db", ar::OpenMode::read_only);
@@ -282,6 +282,34 @@ TEST_CASE("spiral search with K = 2 loses and duplicates no hop", "[search]") {
     CHECK(rec.hop <= 6);
     if (rec.parent_id) CHECK(a.get(*rec.parent_id).has_value());
   }
+  // The hop log: one JSON line per hop, the initial solve (hop 0) included, in order;
+  // every archived hop is a feasible line with its mass; the best never falls.
+  std::ifstream log(dir / "hops.jsonl");
+  std::string line;
+  std::vector<nlohmann::json> lines;
+  while (std::getline(log, line)) lines.push_back(nlohmann::json::parse(line));
+  REQUIRE(lines.size() == 7);
+  std::set<std::int64_t> feasible_hops;
+  double best = 0.0;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const auto& l = lines[i];
+    CHECK(l.at("hop") == static_cast<int>(i));
+    CHECK(l.at("rank") == 0);
+    CHECK(l.at("start").at("w_days").size() == 2);
+    CHECK(l.at("result").at("departure").get<std::string>().size() == 23);
+    CHECK(l.at("accepted").is_boolean());
+    if (l.at("feasible").get<bool>()) {
+      feasible_hops.insert(static_cast<std::int64_t>(i));
+      CHECK(l.at("result").at("final_mass_kg").get<double>() > 600.0);
+    } else {
+      CHECK(l.at("result").at("final_mass_kg").is_null());
+    }
+    if (!l.at("best_kg").is_null()) {
+      CHECK(l.at("best_kg").get<double>() >= best);
+      best = l.at("best_kg").get<double>();
+    }
+  }
+  for (const auto& rec : recs) CHECK(feasible_hops.count(rec.hop) == 1);
   fs::remove_all(dir);
 }
 
@@ -405,6 +433,13 @@ TEST_CASE("spiral search refuses bad configs with exit code 2 and creates no arc
     write_text(dir / "ok.toml", cfg);
     const Run r = run_spiral("search ok.toml --archive bad.db --resume", dir);
     CHECK(r.code == 2);
+    CHECK(!fs::exists(dir / "bad.db"));
+  }
+  SECTION("a hop log in a missing directory") {
+    write_text(dir / "ok.toml", cfg);
+    const Run r = run_spiral("search ok.toml --archive bad.db --hop-log no-such-dir/h.jsonl", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("--hop-log = no-such-dir/h.jsonl") != std::string::npos);
     CHECK(!fs::exists(dir / "bad.db"));
   }
 }
@@ -659,5 +694,62 @@ TEST_CASE("spiral archive: bad filters and paths are bad input (exit 2)", "[sear
   }
   CHECK(run_spiral("archive list --archive file:u.db --limit 1", dir).code == 0);
   CHECK(run_spiral("archive list --archive no-such-dir/a.db", dir).code == 2);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral search --shard i/N searches its part of the window, and spiral archive merge joins the shards",
+          "[search][merge]") {
+  const fs::path dir = temp_dir("shard");
+  write_text(dir / "s.toml", quick_config(2, 1));
+  for (int i = 1; i <= 2; ++i) {
+    const Run r = run_spiral("search s.toml --quiet --shard " + std::to_string(i) + "/2 --archive s" +
+                                 std::to_string(i) + ".db",
+                             dir);
+    INFO(r.err);
+    REQUIRE(r.code <= 1);  // 1: no feasible solution in that part (then nothing to check)
+  }
+  // The window of earth_mars_search.toml: departures 2007-01-01 to 2010-12-31 (TDB).
+  const double lo = 2454101.5, hi = 2455561.5, mid = 0.5 * (lo + hi);
+  std::size_t total = 0;
+  for (int i = 1; i <= 2; ++i) {
+    const auto a = ar::Archive::open(dir / ("s" + std::to_string(i) + ".db"), ar::OpenMode::read_only);
+    const auto runs = a.runs();
+    REQUIRE(runs.size() == 1);
+    CHECK(runs[0].seed == static_cast<std::uint64_t>(i));  // seed 1 + i - 1
+    CHECK(runs[0].notes.find("shard " + std::to_string(i) + "/2") != std::string::npos);
+    for (const auto& rec : a.query()) {
+      CHECK(rec.t0_jd >= (i == 1 ? lo : mid) - 1e-6);
+      CHECK(rec.t0_jd <= (i == 1 ? mid : hi) + 1e-6);
+    }
+    total += static_cast<std::size_t>(a.count());
+  }
+  const Run m = run_spiral("archive merge s1.db s2.db -o all.db", dir);
+  INFO(m.err);
+  REQUIRE(m.code == 0);
+  {
+    const auto all = ar::Archive::open(dir / "all.db", ar::OpenMode::read_only);
+    CHECK(all.integrity_check());
+    CHECK(all.runs().size() == 2);
+    CHECK(static_cast<std::size_t>(all.count()) == total);
+  }
+  // Again: nothing new. Bad input: exit 2, nothing written.
+  CHECK(run_spiral("archive merge s1.db s2.db -o all.db", dir).out.find("0 solution(s) copied") != std::string::npos);
+  write_text(dir / "notes.txt", "not an archive");
+  for (const std::string& args : {std::string("archive merge s1.db notes.txt -o x.db"),
+                                  std::string("archive merge s1.db missing.db -o x.db"),
+                                  std::string("archive merge s1.db -o s1.db")}) {
+    INFO(args);
+    const Run r = run_spiral(args, dir);
+    CHECK(r.code == 2);
+    CHECK_FALSE(fs::exists(dir / "x.db"));
+  }
+  for (const char* text : {"3/2", "0/2", "1/0", "a/b", "2", "1/2/3"}) {
+    const std::string shard = text;
+    INFO(shard);
+    const Run r = run_spiral("search s.toml --quiet --shard " + shard + " --archive bad.db", dir);
+    CHECK(r.code == 2);
+    CHECK(r.err.find("--shard = " + shard) != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "bad.db"));
+  }
   fs::remove_all(dir);
 }

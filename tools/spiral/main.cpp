@@ -1,8 +1,9 @@
 // The `spiral` program: wires configs, problems and the DDP solver together.
 //   spiral solve CONFIG [--stages N] [--initial-guess FILE.json] [--output FILE.json] [--quiet]
 //   spiral verify FILE.json [--rtol R] [--max-position-km D] [--max-velocity-mms V] [--max-psi P]
-//   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet]
+//   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet] [--hop-log FILE] [--shard i/N]
 //   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
+//   spiral archive merge A.db B.db ... -o ALL.db
 //   spiral export FILE.json --format oem|csv [-o FILE] [--per-stage N] [--rtol R]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
 // verification miss too large), 2 bad input (config, arguments, files, paths, sizes beyond
@@ -163,6 +164,9 @@ int main(int argc, char** argv) {
   search->add_option("--archive", sargs.archive, "Archive file (overrides search.archive)");
   search->add_flag("--resume", sargs.resume, "Start from the archive's best solution");
   search->add_flag("--quiet,-q", sargs.quiet, "No progress lines");
+  search->add_option("--hop-log", sargs.hop_log, "Append one JSON line per hop to this file");
+  search->add_option("--shard", sargs.shard,
+                     "i/N: search the i-th of N equal parts of the departure window, with seed + i - 1");
 
   auto* arch = app.add_subcommand("archive", "Query a search archive");
   spiral::tool::ArchiveArgs aargs;
@@ -189,6 +193,9 @@ int main(int argc, char** argv) {
   a_show->add_option("id", aargs.id, "Solution id")->required();
   a_export->add_option("id", aargs.id, "Solution id")->required();
   a_export->add_option("--output,-o", aargs.output, "File to write (default: standard output)");
+  auto* a_merge = arch->add_subcommand("merge", "Merge archives into one (runs deduplicated, provenance kept)");
+  a_merge->add_option("sources", aargs.sources, "Archives to merge")->required();
+  a_merge->add_option("--output,-o", aargs.output, "The merged archive (created, or added to)")->required();
 
   auto* exp = app.add_subcommand("export", "Write a solution in a format other tools read (CCSDS OEM, CSV)");
   ExportArgs eargs;
@@ -215,7 +222,7 @@ int main(int argc, char** argv) {
     if (*search) return spiral::tool::run_search(sargs);
     if (*exp) return run_export(eargs);
     if (*arch) {
-      for (auto* c : {a_best, a_list, a_show, a_export})
+      for (auto* c : {a_best, a_list, a_show, a_export, a_merge})
         if (*c) aargs.action = c->get_name();
       return spiral::tool::run_archive(aargs);
     }

@@ -32,6 +32,9 @@
 //   checked against the memory limit (problems/memory.hpp) before the search starts.
 // - --resume starts from the best solution of the whole archive (any run).
 // - SPIRAL_SEARCH_TRACE=1 in the environment prints every solve and verification.
+// - --hop-log FILE appends one JSON object per line for each hop (HopLog below), flushed
+//   line by line, so a killed search leaves whole lines. A write that fails (a full
+//   disk) is reported once and ends the log, not the search.
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -58,9 +61,14 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <mutex>
 #include <optional>
+#include <sstream>
 #include <thread>
+
+#include <unistd.h>
 
 namespace spiral::tool {
 namespace {
@@ -140,6 +148,14 @@ constexpr int kMaxSolverErrors = 10;
 constexpr Clock::duration kSignalDrainLimit = std::chrono::seconds(30);
 constexpr int kExitInternal = 3;  // as for every internal error (main.cpp)
 
+std::string iso_epoch(const sp::Epoch& e) {
+  try {
+    return sp::format_epoch_tdb(e);
+  } catch (const std::exception&) {
+    return "?";
+  }
+}
+
 std::string iso_date(const sp::Epoch& e) {
   try {
     return sp::format_epoch_tdb(e).substr(0, 10);
@@ -211,6 +227,51 @@ bool persist(Write&& write, Clock::duration limit) {
   }
 }
 
+// The machine-readable hop log (--hop-log): one JSON object per line, per hop:
+//   time_s, rank (0 until searches span processes), hop, restart, time_hopped,
+//   start {departure, arrival, w_days}, result {departure, arrival, w_days, iterations,
+//   seconds, constraint_norm, final_mass_kg, tof_days, error}, feasible, accepted,
+//   archive_id (null when not archived or still queued), best_kg (null before the first).
+// Dates are TDB; w_days are the decision vector, days since the departure window opens.
+class HopLog {
+ public:
+  HopLog() = default;
+  HopLog(const HopLog&) = delete;
+  HopLog& operator=(const HopLog&) = delete;
+  ~HopLog() {
+    if (f_) std::fclose(f_);
+  }
+  // Checks before anything is written that the file can be created or appended to.
+  static void check_path(const std::string& path) {
+    namespace fs = std::filesystem;
+    const fs::path p(path);
+    std::error_code ec;
+    if (fs::is_directory(p, ec)) throw ToolBadInput(fmt::format("--hop-log = {}: is a directory", path));
+    const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
+    if (!fs::is_directory(dir, ec))
+      throw ToolBadInput(fmt::format("--hop-log = {}: directory {} does not exist", path, dir.string()));
+    if (::access(fs::exists(p, ec) ? p.c_str() : dir.c_str(), W_OK) != 0)
+      throw ToolBadInput(fmt::format("--hop-log = {}: not writable", path));
+  }
+  void open(const std::string& path) { path_ = path; }
+  void write(const json& line) {
+    if (path_.empty() || failed_) return;
+    if (!f_ && !(f_ = std::fopen(path_.c_str(), "a"))) return fail();
+    const std::string text = line.dump() + "\n";
+    if (std::fputs(text.c_str(), f_) < 0 || std::fflush(f_) != 0) fail();
+  }
+
+ private:
+  void fail() {
+    failed_ = true;
+    fmt::print(stderr, "spiral: --hop-log {}: cannot write ({}); the hop log stops here, the search goes on\n", path_,
+               std::strerror(errno));
+  }
+  std::string path_;
+  std::FILE* f_ = nullptr;
+  bool failed_ = false;
+};
+
 }  // namespace
 
 int run_search(const SearchArgs& args) {
@@ -226,6 +287,28 @@ int run_search(const SearchArgs& args) {
   if (args.minutes) cfg.search.minutes = *args.minutes;
   if (args.hops) cfg.search.max_hops = *args.hops;
   if (args.seed) cfg.search.seed = static_cast<std::uint64_t>(*args.seed);
+  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
+  std::string shard_note;
+  if (!args.shard.empty()) {
+    // --shard i/N: the i-th of N equal parts of the departure window, seed + i - 1
+    // (mt19937_64 streams of adjacent seeds are unrelated), for a scheduler's job array
+    // whose archives `spiral archive merge` joins.
+    long i = 0, n = 0;
+    char slash = 0;
+    std::string rest;
+    std::istringstream is(args.shard);
+    if (!(is >> i >> slash >> n) || slash != '/' || (is >> rest) || n < 1 || n > 1000000 || i < 1 || i > n)
+      throw ToolBadInput(fmt::format("--shard = {}: expected i/N with 1 <= i <= N (e.g. 2/8)", args.shard));
+    const sp::Epoch lo = cfg.window.departure_min, hi = cfg.window.departure_max;
+    const double days = hi.days_since(lo);
+    cfg.window.departure_min = lo.plus_days(days * static_cast<double>(i - 1) / static_cast<double>(n));
+    cfg.window.departure_max = i == n ? hi : lo.plus_days(days * static_cast<double>(i) / static_cast<double>(n));
+    const std::uint64_t seed = cfg.search.seed;
+    cfg.search.seed = seed + static_cast<std::uint64_t>(i - 1);
+    shard_note = fmt::format("shard {}/{}: departures {} to {}, seed {} (run seed {})", i, n,
+                             iso_date(cfg.window.departure_min), iso_date(cfg.window.departure_max), cfg.search.seed,
+                             seed);
+  }
   const std::string archive_path = args.archive.empty() ? cfg.search.archive : args.archive;
 
   const sp::VariableTimeSpec spec = sp::make_variable_time_spec(cfg);
@@ -330,7 +413,7 @@ int run_search(const SearchArgs& args) {
   info.config_text = cfg.text;
   info.seed = cfg.search.seed;
   info.program_version = kProgramVersion;
-  info.notes = notes;
+  info.notes = shard_note.empty() ? notes : notes.empty() ? shard_note : notes + "; " + shard_note;
   std::int64_t run_id = 0;
   if (!persist([&] { run_id = archive.begin_run(info); }, retry_limit))
     throw ToolArchiveUnwritable(fmt::format("archive {}: still busy or full after {} minute(s) (search.archive_retry_minutes)",
@@ -346,6 +429,7 @@ int run_search(const SearchArgs& args) {
                              cfg.search.seed, mo.max_hops, cfg.search.minutes, cfg.search.distribution,
                              mo.step_scale[0], mo.step_scale[1], mo.rho_time_hop, mo.time_hop_period));
     if (!notes.empty()) console.line("  " + notes);
+    if (!shard_note.empty()) console.line("  " + shard_note);
   }
 
   ar::SolutionQueue::Options qo;
@@ -370,6 +454,8 @@ int run_search(const SearchArgs& args) {
     snapshot();
   };
 
+  HopLog hop_log;
+  if (!args.hop_log.empty()) hop_log.open(args.hop_log);
   se::ArchiveSink sink(queue, {run_id, cfg.search.distribution, [] { return stop_signalled(); }, snapshot});
 
   mo.stop_requested = [&] { return stop_signalled() || queue.gave_up(); };
@@ -384,10 +470,48 @@ int run_search(const SearchArgs& args) {
     }
     if (!e.result.error.empty())
       fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
+    // The hop log's line, once the archive has the result (its id) or refused it.
+    auto log_hop = [&](const std::shared_ptr<const ar::Ticket>& ticket) {
+      if (args.hop_log.empty()) return;
+      const auto* res = se::payload_of(e.result);
+      const bool feasible = res && res->feasible;
+      auto dates = [&](const Eigen::VectorXd& w) {
+        json d;
+        d["w_days"] = {w[0], w[1]};
+        d["departure"] = iso_epoch(spec.reference.plus_days(w[0]));
+        d["arrival"] = iso_epoch(spec.reference.plus_days(w[1]));
+        return d;
+      };
+      json line;
+      line["time_s"] = std::chrono::duration<double>(Clock::now() - pr.start).count();
+      line["rank"] = 0;
+      line["hop"] = e.hop;
+      line["restart"] = e.restart;
+      line["time_hopped"] = e.time_hopped;
+      line["start"] = dates(e.start.x);
+      json r = dates(e.result.x);
+      r["iterations"] = e.result.iterations;
+      r["seconds"] = e.result.seconds;
+      r["constraint_norm"] = std::isfinite(e.result.constraint_norm) ? json(e.result.constraint_norm) : json();
+      r["final_mass_kg"] = feasible ? json(res->final_mass_kg) : json();
+      r["tof_days"] = feasible ? json(res->tof_days) : json();
+      if (!e.result.error.empty()) r["error"] = e.result.error;
+      line["result"] = std::move(r);
+      line["feasible"] = feasible;
+      line["accepted"] = e.accepted;
+      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
+      {
+        std::lock_guard lk(pr.m);
+        const bool better = feasible && (!pr.have_best || res->final_mass_kg > pr.best_mass);
+        line["best_kg"] = better ? json(res->final_mass_kg) : pr.have_best ? json(pr.best_mass) : json();
+      }
+      hop_log.write(line);
+    };
     const auto ticket = sink.accept(e, std::chrono::duration<double>(Clock::now() - pr.start).count());
-    if (!ticket) return;
+    if (!ticket) return log_hop(nullptr);
     const auto* out = se::payload_of(e.result);
     flush();
+    log_hop(ticket);
     bool improved = false;
     {
       std::lock_guard lk(pr.m);

@@ -6,6 +6,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace spiral::tool {
 
@@ -31,6 +32,10 @@ struct SearchArgs {
   std::string archive;  // "" = from the config
   bool resume = false;
   bool quiet = false;
+  // --hop-log FILE: one JSON object per line for every hop (appended; "" = none).
+  std::string hop_log;
+  // --shard i/N: the i-th of N equal parts of the departure window, seed + i - 1.
+  std::string shard;
 };
 // Exit status: 0 finished with a feasible solution, 1 finished without one,
 // 2 bad input, 3 internal error (also: kMaxSolverErrors solves threw),
@@ -40,7 +45,8 @@ struct SearchArgs {
 int run_search(const SearchArgs& args);
 
 struct ArchiveArgs {
-  std::string action;  // best | list | show | export
+  std::string action;  // best | list | show | export | merge
+  std::vector<std::string> sources;  // merge: the archives to merge (into `output`)
   std::string archive = "spiral.db";
   std::int64_t id = 0;
   std::string output;  // export: "" = stdout
