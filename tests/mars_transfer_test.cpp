@@ -10,6 +10,7 @@
 #include <spiral/dynamics/rk8.hpp>
 #include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
+#include <spiral/kinds/manyrev/state_table.hpp>
 
 #include <cmath>
 
@@ -174,6 +175,34 @@ TEST_CASE("A short backward Mars transfer converges, spends propellant and verif
   CHECK(back.backward);
   CHECK(back.sun_time_mirrored);
   CHECK(back.target_free == cfg.spec.target_free);
+
+  // `spiral export`'s table (kinds/manyrev/state_table.hpp): in increasing time, each
+  // row a state of the solution, each control on the row that starts its stage in time;
+  // the OEM rotation takes Mars' pole (z of the frame) to the IAU pole in the ICRF.
+  for (const int per_stage : {1, 2}) {
+    const StateTable t = manyrev_state_table(j, "short.json", per_stage, 1e-11);
+    const auto& tr = j["trajectory"];
+    const std::size_t N = tr["throttle"].size();
+    REQUIRE(t.rows.size() == per_stage * N + 1);
+    CHECK(t.center == "MARS");
+    CHECK(t.oem_frame == "ICRF");
+    for (std::size_t i = 0; i + 1 < t.rows.size(); ++i) CHECK(t.rows[i + 1].t.days_since(t.rows[i].t) > 0.0);
+    // The last row in time is the solution's first (backward: t falls along the stages).
+    const auto r0 = tr["r_km"][0].get<std::array<double, 3>>();
+    CHECK((t.rows.back().r_km - Eigen::Vector3d(r0[0], r0[1], r0[2])).norm() < 1e-6);
+    CHECK(std::isnan(t.rows.back().throttle));
+    // The first row in time starts (in time) the last stage.
+    CHECK(t.rows.front().stage == static_cast<int>(N) - 1);
+    CHECK(t.rows.front().throttle == tr["throttle"][N - 1].get<double>());
+    const auto rN = tr["r_km"][N].get<std::array<double, 3>>();
+    CHECK((t.rows.front().r_km - Eigen::Vector3d(rN[0], rN[1], rN[2])).norm() < (per_stage == 1 ? 1e-6 : 1.0));
+  }
+  const StateTable t = manyrev_state_table(j, "short.json", 1, 1e-11);
+  const double T = back.epoch.days_since_j2000() / 36525.0, d2r = M_PI / 180.0;
+  const double a0 = (317.68143 - 0.1061 * T) * d2r, d0 = (52.88650 - 0.0609 * T) * d2r;
+  const Eigen::Vector3d pole(std::cos(d0) * std::cos(a0), std::cos(d0) * std::sin(a0), std::sin(d0));
+  CHECK((t.to_oem * Eigen::Vector3d::UnitZ() - pole).norm() < 1e-12);
+  CHECK((t.to_oem.transpose() * t.to_oem - Eigen::Matrix3d::Identity()).norm() < 1e-14);
 }
 
 // The maximum eclipse duration end to end (sec. 6.2.6 in miniature): five revolutions in

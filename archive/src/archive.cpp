@@ -821,6 +821,35 @@ std::int64_t Archive::begin_run(const RunInfo& info) {
   return id;
 }
 
+std::int64_t Archive::import_run(const RunInfo& info) {
+  auto& m = impl();
+  m.require_writable();
+  std::int64_t id = 0;
+  m.write([&] {
+    Statement st(m.db.get(),
+                 "INSERT INTO runs (config_text, seed, program_version, started_at, ended_at, status, hostname, pid, "
+                 "notes) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                 m.label("import_run"));
+    Use u(st);
+    u->bind_text(1, info.config_text);
+    u->bind_int(2, std::bit_cast<std::int64_t>(info.seed));
+    u->bind_text(3, info.program_version);
+    u->bind_text(4, info.started_at.empty() ? utc_now_iso() : info.started_at);
+    if (info.ended_at)
+      u->bind_text(5, *info.ended_at);
+    else
+      u->bind_null(5);
+    const RunStatus status = info.status == RunStatus::running ? RunStatus::interrupted : info.status;
+    u->bind_text(6, std::string(to_string(status)));
+    u->bind_text(7, info.hostname.empty() ? m.hostname : info.hostname);
+    u->bind_int(8, info.pid);
+    u->bind_text(9, info.notes);
+    u->run();
+    id = sqlite3_last_insert_rowid(m.db.get());
+  });
+  return id;
+}
+
 void Archive::end_run(std::int64_t run_id, RunStatus status) {
   auto& m = impl();
   if (status == RunStatus::running)

@@ -10,6 +10,9 @@ opened read-only. Writes:
   PREFIX_progress.png  best final mass so far against wall time (or hop index)
                        for each run, a point at each improvement; improvements
                        found by a synodic-period hop are starred
+  PREFIX_porkchop.png  every archived optimum at its departure and arrival dates,
+                       coloured by final mass, the best starred (a porkchop plot
+                       of what the search found)
   PREFIX_optima.png    every archived locally optimal (verified feasible)
                        solution as a point of final mass against departure date,
                        coloured by time of flight; each run's sequence of
@@ -217,6 +220,46 @@ def plot_optima(runs, sols, plt):
     return fig
 
 
+def plot_porkchop(runs, sols, plt):
+    import matplotlib.dates as mdates
+    x = mdates.date2num([jd_to_datetime(s["t0_jd"]) for s in sols])
+    y = mdates.date2num([jd_to_datetime(s["tf_jd"]) for s in sols])
+    m = np.array([s["final_mass_kg"] for s in sols])
+    order = np.argsort(m)  # the heaviest drawn last, on top
+    fig, ax = plt.subplots(figsize=(7.6, 6.4))
+    sc = ax.scatter(x[order], y[order], c=m[order], cmap="viridis", s=22, edgecolors="none", zorder=3)
+    cb = fig.colorbar(sc, ax=ax)
+    cb.set_label("final mass (kg)")
+    # Lines of constant time of flight, every 100 days, as a porkchop plot has them.
+    lo, hi = min(x.min(), y.min()), max(x.max(), y.max())
+    tofs = [s["tof_days"] for s in sols]
+    x0, x1, y0, y1 = x.min() - 10, x.max() + 10, y.min() - 10, y.max() + 10
+    for tof in range(int(min(tofs) // 100 * 100), int(max(tofs)) + 101, 100):
+        ax.plot([lo - 20, hi + 20], [lo - 20 + tof, hi + 20 + tof], "-", color="0.8", lw=0.6, zorder=1)
+        # Labelled where the line leaves the plot at the top, or else at the right.
+        if x0 <= y1 - tof <= x1:
+            ax.annotate("%d d" % tof, (y1 - tof, y1), xytext=(2, -9), textcoords="offset points", fontsize=7,
+                        color="0.5")
+        elif y0 <= x1 + tof <= y1:
+            ax.annotate("%d d" % tof, (x1, x1 + tof), xytext=(-22, 2), textcoords="offset points", fontsize=7,
+                        color="0.5")
+    best = max(sols, key=lambda s: s["final_mass_kg"])
+    ax.plot(mdates.date2num(jd_to_datetime(best["t0_jd"])), mdates.date2num(jd_to_datetime(best["tf_jd"])), "*",
+            ms=16, color="gold", mec="black", zorder=5, label="best %.2f kg" % best["final_mass_kg"])
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(mdates.AutoDateLocator())
+        axis.set_major_formatter(mdates.ConciseDateFormatter(axis.get_major_locator()))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_xlabel("departure (TDB)")
+    ax.set_ylabel("arrival (TDB)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.legend(fontsize=8, loc="upper left", framealpha=0.85)
+    ax.set_title("Archived optima by departure and arrival: %d from %d run(s)" % (len(sols), len(runs)), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Plots Spiral search progress from an archive (thesis Fig. 3.2).")
     ap.add_argument("archive", nargs="?", default="spiral.db", help="SQLite archive (default spiral.db)")
@@ -247,7 +290,8 @@ def main(argv=None):
     outs = []
     try:
         for kind, make in (("progress", lambda: plot_progress(runs, sols, plt, args.x)),
-                           ("optima", lambda: plot_optima(runs, sols, plt))):
+                           ("optima", lambda: plot_optima(runs, sols, plt)),
+                           ("porkchop", lambda: plot_porkchop(runs, sols, plt))):
             fig = make()
             out = "%s_%s.png" % (prefix, kind)
             fig.savefig(out, dpi=args.dpi)

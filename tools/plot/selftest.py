@@ -282,11 +282,11 @@ def main():
                                                for k in ("trajectory", "thrust")])
     pre = os.path.join(d, "search")
     c.expect_pngs("plot_search.py", [db, "--best"], [pre + "_%s.png" % k
-                                                     for k in ("progress", "optima", "best_trajectory",
-                                                               "best_thrust")])
+                                                     for k in ("progress", "optima", "porkchop",
+                                                               "best_trajectory", "best_thrust")])
     pre = os.path.join(d, "search_run2")
     c.expect_pngs("plot_search.py", [db, "-o", pre, "--run", "2", "--x", "hop"],
-                  [pre + "_%s.png" % k for k in ("progress", "optima")])
+                  [pre + "_%s.png" % k for k in ("progress", "optima", "porkchop")])
 
     missing = os.path.join(d, "no_such_file.json")
     for script in ("plot_manyrev.py", "plot_rendezvous.py"):

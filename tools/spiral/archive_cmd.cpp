@@ -4,6 +4,7 @@
 #include "search.hpp"
 
 #include <spiral/archive/archive.hpp>
+#include <spiral/archive/merge.hpp>
 #include <spiral/astro/ephemeris.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
 
@@ -53,7 +54,31 @@ ar::Filter make_filter(const ArchiveArgs& a) {
 
 }  // namespace
 
+// `spiral archive merge`: every source checked read-only first (archive/merge.hpp).
+int run_merge(const ArchiveArgs& a) {
+  std::vector<std::filesystem::path> sources;
+  for (const auto& s : a.sources) {
+    std::error_code ec;
+    if (!std::filesystem::exists(s, ec)) throw ToolBadInput(fmt::format("archive merge: {}: no such file", s));
+    if (std::filesystem::path(s) == std::filesystem::path(a.output) ||
+        (std::filesystem::exists(a.output, ec) && std::filesystem::equivalent(s, a.output, ec)))
+      throw ToolBadInput(fmt::format("--output = {}: is also a source", a.output));
+    sources.emplace_back(s);
+  }
+  const auto report = ar::merge_archives(sources, a.output);
+  std::size_t copied = 0;
+  for (const auto& r : report) {
+    fmt::print("{}: {} run(s) copied, {} already there; {} solution(s) copied, {} already there\n", r.path.string(),
+               r.runs_copied, r.runs_present, r.solutions_copied, r.solutions_present);
+    copied += r.solutions_copied;
+  }
+  const ar::Archive out = ar::Archive::open(a.output, ar::OpenMode::read_only);
+  fmt::print("{}: {} run(s), {} solution(s) ({} new)\n", a.output, out.runs().size(), out.count(), copied);
+  return 0;
+}
+
 int run_archive(const ArchiveArgs& a) {
+  if (a.action == "merge") return run_merge(a);
   std::error_code ec;
   if (!std::filesystem::exists(a.archive, ec))
     throw ToolBadInput(fmt::format("--archive = {}: no such file", a.archive));

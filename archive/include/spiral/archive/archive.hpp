@@ -196,6 +196,11 @@ class Archive {
 
   // Runs. begin_run ignores info.id, info.pid, info.status and info.ended_at.
   std::int64_t begin_run(const RunInfo& info);
+  // A run copied from another archive (merge.hpp): every field of `info` but its id is
+  // stored as given (pid, status, ended_at included), and it is not one of this
+  // object's open runs. A 'running' run is stored as 'interrupted': in the copy nothing
+  // runs it. Returns the new id.
+  std::int64_t import_run(const RunInfo& info);
   void end_run(std::int64_t run_id, RunStatus status);  // status must not be 'running'
   [[nodiscard]] std::optional<RunInfo> get_run(std::int64_t run_id) const;
   [[nodiscard]] std::vector<RunInfo> runs() const;
