@@ -18,6 +18,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include <spiral/dynamics/crtbp.hpp>
 #include <spiral/dynamics/heliocentric.hpp>
 #include <spiral/dynamics/rk8.hpp>
 #include <spiral/astro/units.hpp>
@@ -198,6 +199,48 @@ TEST_CASE("HeliocentricThrust: A and H against finite differences of rhs", "[dyn
     // h = 1e-4: truncation ~1e-8 x |f''''| ~ 1e-7, rounding ~1e-16/1e-8 = 1e-8.
     CHECK(scaled_error_tensor(H, Hfd) < 2e-6);
     // Structure the hot loop relies on: r' = v and m' = -uT/c have zero Hessians.
+    CHECK(H[0].isZero(0.0));
+    CHECK(H[6].isZero(0.0));
+  }
+}
+
+TEST_CASE("CrtbpThrust: A and H against finite differences of rhs", "[dynamics][crtbp]") {
+  // Table 2.1's Earth-Moon system; 2000 kg, 1.5 N, Isp 1950 s (Table 7.5).
+  const CrtbpThrust model = CrtbpThrust::from_si(EarthMoonTable21::units(2000.0), EarthMoonTable21::mu, 1.5, 1950.0);
+  std::mt19937 rng(20180702);
+  std::uniform_real_distribution<double> U(-1.0, 1.0), R(0.05, 0.4), M(0.9, 1.0), T(0.05, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    // 19,000-150,000 km from the Moon, any direction, synodic speeds up to ~0.5.
+    Eigen::Vector3d d(U(rng), U(rng), 0.5 * U(rng));
+    d = R(rng) * d.normalized();
+    // The RSW frame's derivatives grow as 1/|r2 x v|: velocities within 17 deg of the
+    // radius (rectilinear motion, which no transfer approaches) are drawn again.
+    Eigen::Vector3d v;
+    do v = Eigen::Vector3d(0.5 * U(rng), 0.5 * U(rng), 0.2 * U(rng));
+    while (d.cross(v).norm() < 0.3 * d.norm() * v.norm());
+    Z<CrtbpThrust> z;
+    z << 1.0 - model.mu + d.x(), d.y(), d.z(), v, M(rng), T(rng), 3.0 * U(rng), 1.5 * U(rng);
+    typename ModelTypes<CrtbpThrust>::State f;
+    typename ModelTypes<CrtbpThrust>::Jacobian A, Afd;
+    typename ModelTypes<CrtbpThrust>::Tensor H, Hfd;
+    evaluate_derivatives(model, typename ModelTypes<CrtbpThrust>::State(z.head<7>()),
+                         typename ModelTypes<CrtbpThrust>::Inputs(z.tail<3>()), 0.0, f, A, H);
+    // Second differences at h and h/2, Richardson-extrapolated to O(h^4): near the Moon
+    // the fourth derivatives of 1/r2^3 are large (at r2 = 0.077 the plain difference with
+    // h = 1e-4 missed one entry by 1.4e-3, converging as h^2 to the exact value).
+    typename ModelTypes<CrtbpThrust>::Jacobian Ah;
+    typename ModelTypes<CrtbpThrust>::Tensor Hh;
+    const auto g = [&](const Z<CrtbpThrust>& q) { return rhs_of(model, q, 0.0); };
+    central_differences<7, 10>(g, z, 1e-7, 1e-4, Afd, Hfd);
+    central_differences<7, 10>(g, z, 1e-7, 5e-5, Ah, Hh);
+    for (int i = 0; i < 7; ++i) Hfd[i] = (4.0 * Hh[i] - Hfd[i]) / 3.0;
+    INFO("trial " << trial << ", r2 = " << d.norm());
+    CHECK(scaled_error(f, rhs_of(model, z, 0.0)) < 1e-15);
+    // Near the Moon mu/r2^3 reaches 0.012/0.05^3 ~ 100, and each derivative adds a
+    // factor 1/r2 ~ 20: A with h = 1e-7 (measured worst 6e-9 of |A| over these trials);
+    // H as above (measured worst 1.2e-6).
+    CHECK(scaled_error(A, Afd) < 1e-7);
+    CHECK(scaled_error_tensor(H, Hfd) < 2e-5);
     CHECK(H[0].isZero(0.0));
     CHECK(H[6].isZero(0.0));
   }
