@@ -156,3 +156,24 @@ TEST_CASE("CRTBP: the orbits of Tables 7.1, 7.3 and 7.5 are periodic with Table 
     CHECK(residual[1] > 100.0 * residual[0]);
   }
 }
+
+TEST_CASE("CRTBP, Cartesian controls: the mass leak and the Jacobi rate", "[crtbp]") {
+  const auto m = CrtbpCartesianThrust::from_si(EarthMoonTable21::units(2000.0), EarthMoonTable21::mu, 1.5, 1950.0,
+                                               1e-8);
+  std::array<double, 7> x{1.16, 0.0, -0.122697, 0.0, -0.207128, 0.0, 1.0}, f, f0;
+  // A coast: no acceleration, and the leak's mass flow T sqrt(eps_T) / c.
+  m.rhs(x, {0.0, 0.0, 0.0}, 0.0, f0);
+  CHECK(f0[6] == Approx(-m.thrust / m.exhaust_velocity * 1e-4).epsilon(1e-14));
+  // A burn: a = T u / m, and dC/dt = -2 v . a.
+  m.rhs(x, {0.3, -0.4, 0.5}, 0.0, f);
+  const Eigen::Vector3d a(f[3] - f0[3], f[4] - f0[4], f[5] - f0[5]);
+  CHECK((a - m.thrust * Eigen::Vector3d(0.3, -0.4, 0.5)).norm() < 1e-15);
+  CHECK(f[6] == Approx(-m.thrust / m.exhaust_velocity * std::sqrt(0.5 + 1e-8)).epsilon(1e-14));
+  State s0, sp, sm;
+  for (int i = 0; i < 7; ++i) s0[i] = x[static_cast<std::size_t>(i)];
+  const ModelTypes<CrtbpCartesianThrust>::Inputs u(0.3, -0.4, 0.5);
+  rk87_adaptive(m, s0, u, 0.0, 1e-4, kRtol, kRtol * 1e-2, sp);
+  rk87_adaptive(m, s0, u, 0.0, -1e-4, kRtol, kRtol * 1e-2, sm);
+  const Eigen::Vector3d v(x[3], x[4], x[5]);
+  CHECK((m.jacobi(sp) - m.jacobi(sm)) / 2e-4 == Approx(-2.0 * v.dot(a)).epsilon(1e-6));
+}

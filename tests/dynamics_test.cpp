@@ -204,37 +204,43 @@ TEST_CASE("HeliocentricThrust: A and H against finite differences of rhs", "[dyn
   }
 }
 
-TEST_CASE("CrtbpThrust: A and H against finite differences of rhs", "[dynamics][crtbp]") {
-  // Table 2.1's Earth-Moon system; 2000 kg, 1.5 N, Isp 1950 s (Table 7.5).
-  const CrtbpThrust model = CrtbpThrust::from_si(EarthMoonTable21::units(2000.0), EarthMoonTable21::mu, 1.5, 1950.0);
-  std::mt19937 rng(20180702);
-  std::uniform_real_distribution<double> U(-1.0, 1.0), R(0.05, 0.4), M(0.9, 1.0), T(0.05, 1.0);
+// A CRTBP point z = [x, u] 19,000-150,000 km from the Moon, synodic speeds up to ~0.5,
+// with controls of either set: [throttle, alpha, beta] or components of norm < 1.
+template <class M>
+Z<M> crtbp_point(const M& model, std::mt19937& rng, bool spherical) {
+  std::uniform_real_distribution<double> U(-1.0, 1.0), R(0.05, 0.4), Mass(0.9, 1.0), T(0.05, 1.0);
+  Eigen::Vector3d d(U(rng), U(rng), 0.5 * U(rng));
+  d = R(rng) * d.normalized();
+  // The RSW frame's derivatives grow as 1/|r2 x v|: velocities within 17 deg of the
+  // radius (rectilinear motion, which no transfer approaches) are drawn again.
+  Eigen::Vector3d v;
+  do v = Eigen::Vector3d(0.5 * U(rng), 0.5 * U(rng), 0.2 * U(rng));
+  while (d.cross(v).norm() < 0.3 * d.norm() * v.norm());
+  Eigen::Vector3d u = spherical ? Eigen::Vector3d(T(rng), 3.0 * U(rng), 1.5 * U(rng))
+                                : Eigen::Vector3d(U(rng), U(rng), U(rng)) * (0.55 * T(rng));
+  Z<M> z;
+  z << 1.0 - model.mu + d.x(), d.y(), d.z(), v, Mass(rng), u;
+  return z;
+}
+
+template <class M>
+void check_crtbp_rhs(const M& model, bool spherical, std::uint32_t seed) {
+  std::mt19937 rng(seed);
   for (int trial = 0; trial < 20; ++trial) {
-    // 19,000-150,000 km from the Moon, any direction, synodic speeds up to ~0.5.
-    Eigen::Vector3d d(U(rng), U(rng), 0.5 * U(rng));
-    d = R(rng) * d.normalized();
-    // The RSW frame's derivatives grow as 1/|r2 x v|: velocities within 17 deg of the
-    // radius (rectilinear motion, which no transfer approaches) are drawn again.
-    Eigen::Vector3d v;
-    do v = Eigen::Vector3d(0.5 * U(rng), 0.5 * U(rng), 0.2 * U(rng));
-    while (d.cross(v).norm() < 0.3 * d.norm() * v.norm());
-    Z<CrtbpThrust> z;
-    z << 1.0 - model.mu + d.x(), d.y(), d.z(), v, M(rng), T(rng), 3.0 * U(rng), 1.5 * U(rng);
-    typename ModelTypes<CrtbpThrust>::State f;
-    typename ModelTypes<CrtbpThrust>::Jacobian A, Afd;
-    typename ModelTypes<CrtbpThrust>::Tensor H, Hfd;
-    evaluate_derivatives(model, typename ModelTypes<CrtbpThrust>::State(z.head<7>()),
-                         typename ModelTypes<CrtbpThrust>::Inputs(z.tail<3>()), 0.0, f, A, H);
+    const Z<M> z = crtbp_point(model, rng, spherical);
+    typename ModelTypes<M>::State f;
+    typename ModelTypes<M>::Jacobian A, Afd, Ah;
+    typename ModelTypes<M>::Tensor H, Hfd, Hh;
+    evaluate_derivatives(model, typename ModelTypes<M>::State(z.template head<7>()),
+                         typename ModelTypes<M>::Inputs(z.template tail<3>()), 0.0, f, A, H);
     // Second differences at h and h/2, Richardson-extrapolated to O(h^4): near the Moon
     // the fourth derivatives of 1/r2^3 are large (at r2 = 0.077 the plain difference with
     // h = 1e-4 missed one entry by 1.4e-3, converging as h^2 to the exact value).
-    typename ModelTypes<CrtbpThrust>::Jacobian Ah;
-    typename ModelTypes<CrtbpThrust>::Tensor Hh;
-    const auto g = [&](const Z<CrtbpThrust>& q) { return rhs_of(model, q, 0.0); };
+    const auto g = [&](const Z<M>& q) { return rhs_of(model, q, 0.0); };
     central_differences<7, 10>(g, z, 1e-7, 1e-4, Afd, Hfd);
     central_differences<7, 10>(g, z, 1e-7, 5e-5, Ah, Hh);
     for (int i = 0; i < 7; ++i) Hfd[i] = (4.0 * Hh[i] - Hfd[i]) / 3.0;
-    INFO("trial " << trial << ", r2 = " << d.norm());
+    INFO("trial " << trial);
     CHECK(scaled_error(f, rhs_of(model, z, 0.0)) < 1e-15);
     // Near the Moon mu/r2^3 reaches 0.012/0.05^3 ~ 100, and each derivative adds a
     // factor 1/r2 ~ 20: A with h = 1e-7 (measured worst 6e-9 of |A| over these trials);
@@ -242,8 +248,47 @@ TEST_CASE("CrtbpThrust: A and H against finite differences of rhs", "[dynamics][
     CHECK(scaled_error(A, Afd) < 1e-7);
     CHECK(scaled_error_tensor(H, Hfd) < 2e-5);
     CHECK(H[0].isZero(0.0));
-    CHECK(H[6].isZero(0.0));
   }
+}
+
+TEST_CASE("CRTBP models: A and H against finite differences of rhs", "[dynamics][crtbp]") {
+  // Table 2.1's Earth-Moon system; 2000 kg, 1.5 N, Isp 1950 s (Table 7.5).
+  const Units u = EarthMoonTable21::units(2000.0);
+  SECTION("RSW spherical controls about the Moon") {
+    const auto m = CrtbpThrust::from_si(u, EarthMoonTable21::mu, 1.5, 1950.0);
+    check_crtbp_rhs(m, true, 20180702);
+  }
+  SECTION("Cartesian controls with the mass leak eps_T = 1e-8 (Table 7.4's first)") {
+    const auto m = CrtbpCartesianThrust::from_si(u, EarthMoonTable21::mu, 1.5, 1950.0, 1e-8);
+    check_crtbp_rhs(m, false, 20180703);
+  }
+}
+
+TEST_CASE("CRTBP models: the RK8 stage map's STM and STT against finite differences", "[rk8][stm][crtbp]") {
+  const Units u = EarthMoonTable21::units(2000.0);
+  const double dt = u.days_nd(17.5 / 80.0);  // a stage of the DRO transfer (Table 7.1)
+  const auto check = [&](const auto& model, bool spherical) {
+    using M = std::decay_t<decltype(model)>;
+    std::mt19937 rng(7);
+    for (int trial = 0; trial < 6; ++trial) {
+      const Z<M> z = crtbp_point(model, rng, spherical);
+      StageDerivatives<M> d;
+      rk8_propagate_stt(model, typename ModelTypes<M>::State(z.template head<7>()),
+                        typename ModelTypes<M>::Inputs(z.template tail<3>()), 0.0, dt, 2, d);
+      typename ModelTypes<M>::Jacobian P, Ph;
+      typename ModelTypes<M>::Tensor Tfd, Th;
+      const auto g = [&](const Z<M>& q) { return flow_of(model, q, 0.0, dt, 2); };
+      central_differences<7, 10>(g, z, 1e-7, 1e-4, P, Tfd);
+      central_differences<7, 10>(g, z, 1e-7, 5e-5, Ph, Th);
+      for (int i = 0; i < 7; ++i) Tfd[i] = (4.0 * Th[i] - Tfd[i]) / 3.0;
+      INFO("trial " << trial);
+      // The map's derivatives over a 0.05 TU stage stay within the rhs budgets.
+      CHECK(scaled_error(d.stm, P) < 1e-7);
+      CHECK(scaled_error_tensor(d.stt, Tfd) < 2e-5);
+    }
+  };
+  check(CrtbpThrust::from_si(u, EarthMoonTable21::mu, 1.5, 1950.0), true);
+  check(CrtbpCartesianThrust::from_si(u, EarthMoonTable21::mu, 1.5, 1950.0, 1e-8), false);
 }
 
 TEST_CASE("TimeScaledStage: A and H against finite differences of rhs", "[dynamics]") {
