@@ -345,22 +345,36 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
 
 const char* to_string(VerifyDomain d) { return d == VerifyDomain::anomaly ? "anomaly" : "time"; }
 
+ManyRevTrajectoryArrays read_manyrev_trajectory(const json& j, const std::string& src, int stages) {
+  const json tr = field<json>(j, "trajectory", src);
+  ManyRevTrajectoryArrays a;
+  a.t_days = field<std::vector<double>>(tr, "t_days", src);
+  a.throttle = field<std::vector<double>>(tr, "throttle", src);
+  a.alpha_rad = field<std::vector<double>>(tr, "alpha_rad", src);
+  a.beta_rad = field<std::vector<double>>(tr, "beta_rad", src);
+  a.r_km = field<std::vector<std::array<double, 3>>>(tr, "r_km", src);
+  a.v_kms = field<std::vector<std::array<double, 3>>>(tr, "v_kms", src);
+  a.mass_kg = field<std::vector<double>>(tr, "mass_kg", src);
+  const auto N = static_cast<std::size_t>(stages);
+  if (a.t_days.size() != N + 1 || a.throttle.size() != N || a.alpha_rad.size() != N || a.beta_rad.size() != N ||
+      a.r_km.size() != N + 1 || a.v_kms.size() != N + 1 || a.mass_kg.size() != N + 1)
+    throw SolutionError(src + ": trajectory arrays do not match " + std::to_string(N) + " stages");
+  return a;
+}
+
 ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& src, double rtol, VerifyDomain domain) {
   const ManyRevSpec spec = manyrev_spec_from_json(j, src);
   const ManyRevProblem p(spec);
   const auto& u = p.units();
-  const json tr = field<json>(j, "trajectory", src);
-  const auto td = field<std::vector<double>>(tr, "t_days", src);
-  const auto th = field<std::vector<double>>(tr, "throttle", src);
-  const auto al = field<std::vector<double>>(tr, "alpha_rad", src);
-  const auto be = field<std::vector<double>>(tr, "beta_rad", src);
-  const auto rk = field<std::vector<std::array<double, 3>>>(tr, "r_km", src);
-  const auto vk = field<std::vector<std::array<double, 3>>>(tr, "v_kms", src);
-  const auto mk = field<std::vector<double>>(tr, "mass_kg", src);
+  const ManyRevTrajectoryArrays a = read_manyrev_trajectory(j, src, p.stages());
+  const auto& td = a.t_days;
+  const auto& th = a.throttle;
+  const auto& al = a.alpha_rad;
+  const auto& be = a.beta_rad;
+  const auto& rk = a.r_km;
+  const auto& vk = a.v_kms;
+  const auto& mk = a.mass_kg;
   const std::size_t N = static_cast<std::size_t>(p.stages());
-  if (td.size() != N + 1 || th.size() != N || al.size() != N || be.size() != N || rk.size() != N + 1 ||
-      vk.size() != N + 1 || mk.size() != N + 1)
-    throw SolutionError(src + ": trajectory arrays do not match " + std::to_string(N) + " stages");
 
   // Start from the spec's initial orbit in Cartesian form, independent of the
   // representation the solve used.

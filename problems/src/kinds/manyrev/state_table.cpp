@@ -12,25 +12,15 @@
 namespace spiral::problems {
 
 using nlohmann::json;
-using solution_io::field;
 
 StateTable manyrev_state_table(const json& j, const std::string& src, int per_stage, double rtol) {
   if (per_stage < 1) throw std::invalid_argument("manyrev_state_table: per_stage must be at least 1");
   const ManyRevSpec spec = manyrev_spec_from_json(j, src);
   const ManyRevProblem p(spec);
   const auto& u = p.units();
-  const json tr = field<json>(j, "trajectory", src);
-  const auto td = field<std::vector<double>>(tr, "t_days", src);
-  const auto th = field<std::vector<double>>(tr, "throttle", src);
-  const auto al = field<std::vector<double>>(tr, "alpha_rad", src);
-  const auto be = field<std::vector<double>>(tr, "beta_rad", src);
-  const auto rk = field<std::vector<std::array<double, 3>>>(tr, "r_km", src);
-  const auto vk = field<std::vector<std::array<double, 3>>>(tr, "v_kms", src);
-  const auto mk = field<std::vector<double>>(tr, "mass_kg", src);
+  const ManyRevTrajectoryArrays a = read_manyrev_trajectory(j, src, p.stages());
+  const auto& [td, th, al, be, mk, rk, vk] = a;
   const auto N = static_cast<std::size_t>(p.stages());
-  if (td.size() != N + 1 || th.size() != N || al.size() != N || be.size() != N || rk.size() != N + 1 ||
-      vk.size() != N + 1 || mk.size() != N + 1)
-    throw SolutionError(src + ": trajectory arrays do not match " + std::to_string(N) + " stages");
 
   StateTable t;
   t.object_name = spec.name.empty() ? "SPACECRAFT" : spec.name;

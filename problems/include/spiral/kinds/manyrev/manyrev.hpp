@@ -299,6 +299,15 @@ struct ManyRevVerifyReport {
   double final_mass_kg = 0.0, claimed_final_mass_kg = 0.0;
   double tof_days = 0.0;           // of the re-integration (anomaly) or of the solution (time)
 };
+// The per-stage arrays of a solution file's "trajectory": N + 1 boundary values, N stage
+// controls. SolutionError naming the file when one is missing, mistyped, or of another
+// length than `stages` asks for.
+struct ManyRevTrajectoryArrays {
+  std::vector<double> t_days, throttle, alpha_rad, beta_rad, mass_kg;
+  std::vector<std::array<double, 3>> r_km, v_kms;
+};
+ManyRevTrajectoryArrays read_manyrev_trajectory(const nlohmann::json& j, const std::string& source, int stages);
+
 ManyRevVerifyReport verify_manyrev_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-11,
                                             VerifyDomain domain = VerifyDomain::anomaly);
 
