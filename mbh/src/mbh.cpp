@@ -120,14 +120,20 @@ StopReason run_steady(int K, const LocalSolve& solve, Next& next_job, Process& p
       std::lock_guard lk(m);
       ++running;
     }
-    ++in_flight;
-    arena.enqueue([&, j = std::move(j)] {  // TBB calls it as const: j is copied out below
-      LocalResult r = solve_safe(solve, j.start);  // never throws
-      std::lock_guard lk(m);  // notified under the lock: this frame may end once it is released
-      done.push_back({j, std::move(r)});
+    try {
+      arena.enqueue([&, j = std::move(j)] {  // TBB calls it as const: j is copied out below
+        LocalResult r = solve_safe(solve, j.start);  // never throws
+        std::lock_guard lk(m);  // notified under the lock: this frame may end once it is released
+        done.push_back({j, std::move(r)});
+        --running;
+        cv.notify_one();
+      });
+    } catch (...) {  // not started (std::bad_alloc): nothing to wait for
+      std::lock_guard lk(m);
       --running;
-      cv.notify_one();
-    });
+      throw;
+    }
+    ++in_flight;
   };
 
   StopReason reason = StopReason::None;
