@@ -367,13 +367,7 @@ ManyRevVerifyReport verify_manyrev_solution(const json& j, const std::string& sr
   const ManyRevProblem p(spec);
   const auto& u = p.units();
   const ManyRevTrajectoryArrays a = read_manyrev_trajectory(j, src, p.stages());
-  const auto& td = a.t_days;
-  const auto& th = a.throttle;
-  const auto& al = a.alpha_rad;
-  const auto& be = a.beta_rad;
-  const auto& rk = a.r_km;
-  const auto& vk = a.v_kms;
-  const auto& mk = a.mass_kg;
+  const auto& [td, th, al, be, mk, rk, vk] = a;
   const std::size_t N = static_cast<std::size_t>(p.stages());
 
   // Start from the spec's initial orbit in Cartesian form, independent of the

@@ -25,15 +25,14 @@ StateTable manyrev_state_table(const json& j, const std::string& src, int per_st
   StateTable t;
   t.object_name = spec.name.empty() ? "SPACECRAFT" : spec.name;
   t.source = src;
+  t.frame = solution_io::field<std::string>(j, "frame", src);  // as manyrev_solution_to_json wrote it
   t.oem_frame = "ICRF";
   if (spec.central_body == "mars") {
     t.center = "MARS";
-    t.frame = "Mars-centred, Mars equator (IAU pole), x at the ascending node of the J2000 ecliptic";
     t.to_oem = icrf_from_ecliptic_j2000() * mars_equatorial_from_ecliptic(spec.epoch).transpose();
     t.oem_frame_note = "States rotated from the solution's Mars equator frame (IAU pole at the epoch) to ICRF axes";
   } else {
     t.center = "EARTH";
-    t.frame = "geocentric, Earth equator (ICRF axes)";
   }
   auto set_control = [&](StateRow& row, std::size_t k) {
     if (k >= N) return;

@@ -27,7 +27,7 @@ StateTable rendezvous_state_table(const json& j, const std::string& src, int per
   t.object_name = s.departure_body + "-" + s.arrival_body;
   t.source = src;
   t.center = "SUN";
-  t.frame = "heliocentric, ecliptic and mean equinox of J2000";
+  t.frame = field<std::string>(j, "frame", src);  // as solution_to_json wrote it
   t.oem_frame = "ICRF";
   t.to_oem = icrf_from_ecliptic_j2000();
   t.oem_frame_note = "States rotated from the J2000 ecliptic of the solution (JPL's, obliquity 84381.448 arcsec) to ICRF axes";
