@@ -63,7 +63,7 @@ TEST_CASE("spiral solve refuses bad configs with exit code 2 and writes nothing"
       {"portfolio disabled with entries", cfg + "\n[portfolio]\nenabled = false\n[portfolio.stiff]\npenalty = 100.0\n",
        "portfolio.enabled"},
       {"unknown problem kind", replace(cfg, "kind = \"rendezvous\"", "kind = \"flyby\""),
-       "problem.kind = \"flyby\": unknown problem kind (known: rendezvous, manyrev)"},
+       "problem.kind = \"flyby\": unknown problem kind (known: rendezvous, manyrev, crtbp)"},
       {"a search config", replace(cfg, "kind = \"rendezvous\"", "kind = \"search\""),
        "problem.kind = \"search\": a search config: run it with `spiral search`"},
       {"a base that does not exist", "extends = \"no_such_base.toml\"\n" , "extends = \"no_such_base.toml\": cannot read"},

@@ -8,6 +8,7 @@
 #include "test_files.hpp"
 
 #include <spiral/ddp/solver.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/kinds/rendezvous/search_config.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
@@ -378,6 +379,10 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
       CHECK(c.solver.validate().empty());
     } else if (kind == "search") {
       CHECK_NOTHROW(problems::load_search_config(path));
+    } else if (kind == "crtbp") {
+      const auto c = problems::parse_crtbp_config(problems::load_config_document(path));
+      CHECK_NOTHROW(problems::CrtbpTransferProblem(c.spec));
+      CHECK(c.solver.validate().empty());
     } else {
       CHECK(kind == "rendezvous");
       CHECK_NOTHROW(problems::load_rendezvous_config(path));

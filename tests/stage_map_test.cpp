@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "spiral/kinds/crtbp/crtbp.hpp"
 #include "spiral/kinds/manyrev/manyrev.hpp"
 #include "spiral/kinds/rendezvous/config.hpp"
 #include "spiral/kinds/rendezvous/rendezvous.hpp"
@@ -65,6 +66,16 @@ std::vector<Case> every_stage_map() {
     c.x << 0.99, 0.05, 0.0, -0.05, 1.0, 0.01, 0.97;
     c.u << 0.7, -0.3, 0.2;
     c.w << t0, t0 + 3.5;
+    cases.push_back(c);
+  }
+  {
+    // The Earth-Moon CRTBP with RSW thrust about the Moon (thesis ch. 7), at the halo
+    // transfer's departure with a thrusting control.
+    const auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_halo_l2_l1.toml")));
+    auto p = std::make_shared<const CrtbpTransferProblem>(cfg.spec);
+    Case c{"crtbp: CrtbpThrust (RSW about the Moon)", p, VectorXd(7), VectorXd(3), VectorXd(0), 3};
+    c.x << p->departure_nd(), 0.97;
+    c.u << 0.6, 0.4, -0.3;
     cases.push_back(c);
   }
   for (const auto& [an, a] : {std::pair{"true", geo::Anomaly::true_anomaly}, std::pair{"eccentric", geo::Anomaly::eccentric},
@@ -118,7 +129,7 @@ double scaled(const MatrixXd& a, const MatrixXd& b) {
 
 TEST_CASE("every stage map: STM and STT are the derivatives of the discrete transition", "[phase][stm]") {
   const auto cases = every_stage_map();
-  REQUIRE(cases.size() == 11);
+  REQUIRE(cases.size() == 12);
   std::mt19937 rng(20181);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (const Case& c : cases) {

@@ -1,9 +1,11 @@
 // The registry of problem kinds (kinds.hpp).
 #include "kinds.hpp"
 
+#include "crtbp_cmd.hpp"
 #include "manyrev_cmd.hpp"
 #include "rendezvous_cmd.hpp"
 
+#include <spiral/kinds/crtbp/solution.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/kinds/manyrev/state_table.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
@@ -18,6 +20,8 @@ const std::vector<ProblemKind>& problem_kinds() {
       {"manyrev", "many-revolution geocentric transfer (thesis ch. 4)", run_solve_manyrev,
        1e-11,  // as in the thesis (Fig. 4.5)
        problems::is_manyrev_solution, run_verify_manyrev, problems::manyrev_state_table},
+      {"crtbp", "Earth-Moon circular restricted three-body transfer (thesis ch. 7)", run_solve_crtbp, 1e-12,
+       problems::is_crtbp_solution, run_verify_crtbp, problems::crtbp_state_table},
   };
   return kinds;
 }

@@ -151,7 +151,7 @@ int main(int argc, char** argv) {
   double max_km = sp::kVerifyMaxPositionKm, max_mms = sp::kVerifyMaxVelocityMms, max_psi = 1e-7;
   verify->add_option("solution", verify_path, "JSON solution")->required();
   verify->add_option("--rtol", rtol, "Relative tolerance (default 1e-12; 1e-11 for many-revolution solutions)");
-  verify->add_option("--max-psi", max_psi, "Many-revolution solutions: feasibility limit on the true ||psi|| (default 1e-7)");
+  verify->add_option("--max-psi", max_psi, "Many-revolution and CRTBP solutions: feasibility limit on the true ||psi|| (default 1e-7)");
   verify->add_option("--max-position-km", max_km, "Feasibility limit on the position miss (default 10 km)");
   verify->add_option("--max-velocity-mms", max_mms, "Feasibility limit on the velocity miss (default 1 mm/s)");
 

@@ -1,0 +1,136 @@
+// Low-thrust transfers in the Earth-Moon circular restricted three-body problem (thesis
+// ch. 7, sec. 7.3): one phase from a state on a periodic orbit to a state on another, in
+// a fixed time of flight, maximizing the final mass,
+//   phi = -m_f,   psi = x_f - x_t,   Sigma = I                        (eq. 7.4)
+// with the synodic-frame dynamics of eq. 2.31-2.33 (dynamics/crtbp.hpp), RSW spherical
+// thrust about the Moon (eq. 2.10-2.11), N equal-time stages of fixed-step RK8 (sec. 7.3),
+// and optional minimum distances to the Earth and the Moon as stage penalties
+// L_k = c max(0, g_k)^2, g_{1,k} = r_1,min - r_1,k, g_{2,k} = r_2,min - r_2,k (eq. 7.1, 6.2).
+//
+// The boundary states are points of their orbits: the orbit's initial condition
+// propagated ballistically by a phase (days, either sign), the target phase tau of eq.
+// 7.2 held fixed. Lengths are in R, times in 1/omega, masses in m_0 (Table 2.1 by
+// default; [system] may give other constants).
+#pragma once
+
+#include <spiral/astro/units.hpp>
+#include <spiral/ddp/options.hpp>
+#include <spiral/dynamics/crtbp.hpp>
+#include <spiral/io/config.hpp>
+#include <spiral/phase/integrated_phase.hpp>
+#include <spiral/phase/stage_terms.hpp>
+
+#include <Eigen/Core>
+
+#include <string>
+
+namespace spiral::problems {
+
+using CrtbpVec6 = Eigen::Matrix<double, 6, 1>;
+
+// Everything needed to rebuild the problem without the config.
+struct CrtbpSpec {
+  std::string name;
+  // The system (Table 2.1): mass ratio, distance between the primaries, 1/omega.
+  double mu = EarthMoonTable21::mu;
+  double length_km = EarthMoonTable21::length_km;
+  double time_s = EarthMoonTable21::time_s;
+  double mass_kg = 2000.0;
+  double thrust_n = 0.25;
+  double isp_s = 1950.0;
+  double tof_days = 0.0;
+  int stages = 80;
+  int steps_per_stage = 1;
+  // Initial conditions of the departure and target orbits (nondimensional, synodic)
+  // and the ballistic phase by which each is propagated to the boundary state.
+  CrtbpVec6 departure_orbit = CrtbpVec6::Zero();
+  double departure_phase_days = 0.0;
+  CrtbpVec6 arrival_orbit = CrtbpVec6::Zero();
+  double arrival_phase_days = 0.0;
+  // Eq. 7.1: minimum distances (km; 0 = none) and the penalty weight c of eq. 6.2.
+  double earth_distance_min_km = 0.0;
+  double moon_distance_min_km = 0.0;
+  double distance_penalty = 1000.0;
+};
+
+// Ballistic propagation in the CRTBP by `days` (either sign), adaptive RK8(7) at rtol
+// 1e-13: the boundary states of a spec. std::runtime_error if the integration fails.
+CrtbpVec6 crtbp_propagate_ballistic(const CrtbpSpec& spec, const CrtbpVec6& x0, double days);
+
+// The minimum-distance penalty of eq. 7.1 about one primary at (x_c, 0, 0): L = c g^2
+// for g = r_min - |r - r_c| > 0, else 0 (eq. 6.2). Lengths nondimensional.
+inline constexpr int kCrtbpNx = 7, kCrtbpNu = 3;
+class DistancePenaltyTerm final : public ScalarStageTerm<DistancePenaltyTerm, kCrtbpNx, kCrtbpNu> {
+ public:
+  DistancePenaltyTerm(std::string name, double center_x, double r_min, double weight)
+      : name_(std::move(name)), cx_(center_x), r_min_(r_min), c_(weight) {}
+  [[nodiscard]] std::string name() const override { return name_; }
+  [[nodiscard]] bool active() const override { return r_min_ > 0.0 && c_ > 0.0; }
+  template <class T>
+  T value(const StageAt&, const std::array<T, kCrtbpNx>& x, const std::array<T, kCrtbpNu>&) const {
+    using std::sqrt;
+    const T dx = x[0] - cx_;
+    const T r = sqrt(dx * dx + x[1] * x[1] + x[2] * x[2]);
+    const T g = r_min_ - r;
+    if (detail::value_of(g) <= 0.0) return T(0.0);
+    return c_ * (g * g);
+  }
+
+ private:
+  std::string name_;
+  double cx_, r_min_, c_;
+};
+
+// The [solver] defaults of the kind: the thesis' tolerances for ch. 7 (||psi|| < 1e-7,
+// ER < 1e-8, sec. 7.3), the trust-region scaling of eq. 7.7, D = diag(1, 1/pi, 1/pi)
+// on [throttle, alpha, beta] (the throttle is the thrust normalized by its maximum),
+// Delta_0 = 0.01 and model_error_floor = 0.1 (crtbp.cpp says why).
+ddp::Options crtbp_default_solver_options();
+
+struct CrtbpConfig {
+  std::string source, text;
+  CrtbpSpec spec;
+  int max_steps_per_stage = 8;  // re-solve with doubled steps until it re-integrates
+  InitialGuessConfig initial_guess;
+  ddp::Options solver = crtbp_default_solver_options();
+};
+
+// [problem] kind = "crtbp", name; [system] mu, length_km, time_s (optional, Table 2.1);
+// [spacecraft]; [transfer] tof_days, stages, steps_per_stage, max_steps_per_stage;
+// [departure] and [arrival] state (6 numbers) and phase_days; [path]
+// earth_distance_min_km, moon_distance_min_km, weight; [initial_guess]; [solver].
+CrtbpConfig parse_crtbp_config(const ConfigDocument& doc);
+
+class CrtbpTransferProblem final : public IntegratedPhase {
+ public:
+  static constexpr int nx = kCrtbpNx, nu = kCrtbpNu, nc = 6;
+  using StageCostT = StageCost<kCrtbpNx, kCrtbpNu>;
+
+  explicit CrtbpTransferProblem(const CrtbpSpec& spec);
+
+  [[nodiscard]] const CrtbpSpec& spec() const { return spec_; }
+  [[nodiscard]] const Units& units() const { return units_; }
+  [[nodiscard]] const CrtbpThrust& model() const { return model_; }
+  [[nodiscard]] double stage_duration_nd() const { return stage_spacing(); }
+  [[nodiscard]] const CrtbpVec6& departure_nd() const { return x0_; }
+  [[nodiscard]] const CrtbpVec6& target_nd() const { return xt_; }
+  [[nodiscard]] const StageCostT& path_cost() const { return cost_; }
+
+  int num_phases() const override { return 1; }
+  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, spec_.stages}; }
+  void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
+  [[nodiscard]] bool has_stage_cost(int) const override { return cost_.active(); }
+  void stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
+                  ddp::ScalarExpansion& out, bool derivs) const override;
+  void phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
+  void phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
+
+ private:
+  CrtbpSpec spec_;
+  Units units_;
+  CrtbpThrust model_;
+  CrtbpVec6 x0_, xt_;
+  StageCostT cost_;
+};
+
+}  // namespace spiral::problems

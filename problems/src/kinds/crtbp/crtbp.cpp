@@ -1,0 +1,185 @@
+// The CRTBP transfer problem and its config schema (kinds/crtbp/crtbp.hpp).
+#include <spiral/kinds/crtbp/crtbp.hpp>
+
+#include <spiral/dynamics/rk8.hpp>
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+
+namespace spiral::problems {
+
+CrtbpVec6 crtbp_propagate_ballistic(const CrtbpSpec& spec, const CrtbpVec6& x0, double days) {
+  if (days == 0.0) return x0;
+  CrtbpThrust m;
+  m.mu = spec.mu;  // thrust 0: ballistic, the mass constant
+  Eigen::Matrix<double, 7, 1> x, x1;
+  x << x0, 1.0;
+  const Eigen::Vector3d p(0.0, 0.0, 0.0);
+  rk87_adaptive(m, x, p, 0.0, days * kDay_s / spec.time_s, 1e-13, 1e-15, x1);
+  return x1.head<6>();
+}
+
+// Two settings differ from the solver's defaults (the Earth-Mars ones), chosen on
+// tools/bench/crtbp_settings.sh: 13 transfers (every single-phase one of sec. 7.3 up to
+// 87.5 days from its thesis first iterate, and variants in phase, time of flight and
+// thrust), each solved with the 8 combinations of D (eq. 7.7 or the identity), Delta_0
+// (0.1 or 0.01) and model_error_floor (1 or 0.1). This one converged on 9 (all six of
+// the thesis, each at the best mass any combination found, or within 0.3 g of it); no
+// combination converged on more, and Delta_0 = 0.1 with floor 1 on 5. With Delta_0 = 0.1
+// the first steps from a ballistic halo iterate (||psi|| 0.6) leave the region where
+// the model holds and the solve stalls at the minimum radius; the lower floor judges a
+// step by |ER| rather than by the sum of the predicted changes, which the multiplier
+// steps inflate while ||psi|| is large. (CHANGELOG.md has the table.)
+ddp::Options crtbp_default_solver_options() {
+  ddp::Options o;
+  o.feasibility_tolerance = 1e-7;  // sec. 7.3
+  o.optimality_tolerance = 1e-8;
+  o.control_scaling = {1.0, 1.0 / std::numbers::pi, 1.0 / std::numbers::pi};  // eq. 7.7
+  o.trust_region_initial = 0.01;
+  o.model_error_floor = 0.1;
+  return o;
+}
+
+namespace {
+Units crtbp_units(const CrtbpSpec& s) {
+  Units u;
+  u.du_km = s.length_km;
+  u.tu_s = s.time_s;
+  u.mu_kg = s.mass_kg;
+  u.gm_km3_s2 = u.gm_unit();
+  return u;
+}
+}  // namespace
+
+CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
+  if (!(spec.mu > 0.0 && spec.mu < 0.5) || !(spec.length_km > 0) || !(spec.time_s > 0))
+    throw std::invalid_argument("CrtbpTransferProblem: mu in (0, 0.5), length and time units positive");
+  if (!(spec.mass_kg > 0) || !(spec.thrust_n > 0) || !(spec.isp_s > 0) || !(spec.tof_days > 0) || spec.stages < 1 ||
+      spec.steps_per_stage < 1)
+    throw std::invalid_argument("CrtbpTransferProblem: mass, thrust, Isp, time of flight and stages must be positive");
+  if (!(spec.earth_distance_min_km >= 0) || !(spec.moon_distance_min_km >= 0) || !(spec.distance_penalty >= 0))
+    throw std::invalid_argument("CrtbpTransferProblem: minimum distances and their weight must not be negative");
+  model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
+  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage),
+             units_.days_nd(spec.tof_days) / spec.stages);
+  x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
+  xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
+  // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
+  cost_.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units_.length_nd(spec.earth_distance_min_km),
+                                 spec.distance_penalty);
+  cost_.add<DistancePenaltyTerm>("moon_distance_min", 1.0 - spec.mu, units_.length_nd(spec.moon_distance_min_km),
+                                 spec.distance_penalty);
+}
+
+void CrtbpTransferProblem::initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool) const {
+  out.resize(nx, static_cast<int>(w.size()));
+  out.value.head(6) = x0_;
+  out.value[6] = 1.0;  // m_0 = 1 MU
+}
+
+void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
+                                      const ddp::VectorXd&, ddp::ScalarExpansion& out, bool derivs) const {
+  std::array<double, nx> xs;
+  std::array<double, nu> us;
+  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
+  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
+  cost_.evaluate({k, stage_start(k), stage_length(k)}, xs, us, out, derivs);
+}
+
+void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
+  out.resize(static_cast<int>(y.size()));
+  out.value = -y[6];  // eq. 7.4a
+  if (derivs) out.grad[6] = -1.0;
+}
+
+void CrtbpTransferProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out,
+                                             bool derivs) const {
+  out.resize(nc, static_cast<int>(y.size()));
+  out.value = y.head(6) - xt_;  // eq. 7.4b
+  if (derivs) out.jac.leftCols(6).setIdentity();
+}
+
+// ---------------------------------------------------------------------------------------
+// The schema. Each [table] has its reader, called in turn by parse_crtbp_config.
+namespace {
+
+void read_system(const ConfigReader& s, CrtbpSpec& spec) {
+  spec.mu = s.number_or("mu", spec.mu, Bounds{0.0, 0.5, true, true});
+  spec.length_km = s.number_or("length_km", spec.length_km, Bounds::positive());
+  spec.time_s = s.number_or("time_s", spec.time_s, Bounds::positive());
+  s.reject_unknown();
+}
+
+void read_transfer(const ConfigReader& t, CrtbpConfig& c) {
+  CrtbpSpec& s = c.spec;
+  s.tof_days = t.number("tof_days", Bounds::positive());
+  s.stages = t.integer("stages", Bounds::at_least(1));
+  s.steps_per_stage = t.integer_or("steps_per_stage", s.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
+  c.max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(c.max_steps_per_stage, s.steps_per_stage),
+                                       Bounds::closed(1, kMaxStepsPerStage));
+  if (c.max_steps_per_stage < s.steps_per_stage)
+    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
+  t.reject_unknown();
+}
+
+// A boundary: a point of a periodic orbit, its initial condition [x, y, z, vx, vy, vz]
+// (nondimensional, synodic) propagated ballistically by phase_days.
+void read_boundary(const ConfigReader& b, CrtbpVec6& orbit, double& phase_days) {
+  const std::vector<double> v = b.numbers("state", 6);
+  for (int i = 0; i < 6; ++i) orbit[i] = v[static_cast<std::size_t>(i)];
+  if (orbit.head<3>().norm() == 0.0) b.fail("state", "the position must not be the barycentre");
+  phase_days = b.number_or("phase_days", 0.0, Bounds::closed(-1000.0, 1000.0));
+  b.reject_unknown();
+}
+
+void read_path(const ConfigReader& p, CrtbpSpec& s) {
+  s.earth_distance_min_km = p.number_or("earth_distance_min_km", 0.0, Bounds::non_negative());
+  s.moon_distance_min_km = p.number_or("moon_distance_min_km", 0.0, Bounds::non_negative());
+  s.distance_penalty = p.number_or("weight", s.distance_penalty, Bounds::positive());
+  if (s.earth_distance_min_km >= s.length_km) p.fail("earth_distance_min_km", "must be below the Earth-Moon distance");
+  if (s.moon_distance_min_km >= s.length_km) p.fail("moon_distance_min_km", "must be below the Earth-Moon distance");
+  p.reject_unknown();
+}
+
+}  // namespace
+
+CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
+  CrtbpConfig c;
+  c.source = doc.source;
+  c.text = doc.provenance_text;
+  const ConfigReader root(doc);
+  const ConfigReader problem = root.table("problem");
+  problem.one_of("kind", {"crtbp"});
+  c.spec.name = problem.optional_string("name").value_or("");
+  problem.reject_unknown();
+  if (auto s = root.optional_table("system")) read_system(*s, c.spec);
+  SpacecraftConfig sc;
+  read_spacecraft(root.table("spacecraft"), sc);
+  c.spec.mass_kg = sc.mass_kg;
+  c.spec.thrust_n = sc.thrust_n;
+  c.spec.isp_s = sc.isp_s;
+  read_transfer(root.table("transfer"), c);
+  read_boundary(root.table("departure"), c.spec.departure_orbit, c.spec.departure_phase_days);
+  read_boundary(root.table("arrival"), c.spec.arrival_orbit, c.spec.arrival_phase_days);
+  if (auto p = root.optional_table("path")) read_path(*p, c.spec);
+  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
+  if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, crtbp_default_solver_options());
+  if (root.contains("eclipse"))
+    root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");
+  root.reject_unknown();
+  // The boundary states must exist: a phase that runs into a primary is refused here.
+  for (auto [orbit, phase, key] : {std::tuple{&c.spec.departure_orbit, c.spec.departure_phase_days, "departure"},
+                                   std::tuple{&c.spec.arrival_orbit, c.spec.arrival_phase_days, "arrival"}}) {
+    try {
+      (void)crtbp_propagate_ballistic(c.spec, *orbit, phase);
+    } catch (const std::runtime_error& e) {
+      root.table(key).fail("phase_days", std::string("the orbit cannot be propagated that far: ") + e.what());
+    }
+  }
+  return c;
+}
+
+}  // namespace spiral::problems

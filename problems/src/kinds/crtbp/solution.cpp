@@ -1,0 +1,222 @@
+// CRTBP solution files and their verification (kinds/crtbp/solution.hpp).
+#include <spiral/kinds/crtbp/solution.hpp>
+
+#include <spiral/dynamics/rk8.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace spiral::problems {
+
+using nlohmann::json;
+using solution_io::field;
+
+namespace {
+json vec(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  json a = json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+CrtbpVec6 state6(const json& j, const char* key, const std::string& src) {
+  const auto v = field<std::vector<double>>(j, key, src);
+  if (v.size() != 6) throw SolutionError(src + ": field '" + std::string(key) + "' must have 6 entries");
+  CrtbpVec6 s;
+  for (int i = 0; i < 6; ++i) {
+    if (!std::isfinite(v[static_cast<std::size_t>(i)])) throw SolutionError(src + ": non-finite entry in '" + key + "'");
+    s[i] = v[static_cast<std::size_t>(i)];
+  }
+  return s;
+}
+double distance(const Eigen::Ref<const Eigen::VectorXd>& x, double cx) {
+  return std::sqrt((x[0] - cx) * (x[0] - cx) + x[1] * x[1] + x[2] * x[2]);
+}
+}  // namespace
+
+json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,
+                            const std::string& config_text) {
+  const CrtbpSpec& s = p.spec();
+  const Units& u = p.units();
+  json j;
+  j["format"] = "spiral-crtbp-solution";
+  j["format_version"] = 1;
+  j["problem"] = {{"kind", "crtbp"}, {"name", s.name}};
+  j["frame"] = "Earth-Moon synodic frame (thesis sec. 2.3): barycentric, x from the Earth to the Moon, z along the "
+               "frame's angular velocity; nondimensional (lengths in R, times in 1/omega)";
+  j["units"] = {{"state", "nondimensional"}, {"mass", "kg"}, {"thrust", "N"}, {"isp", "s"}, {"angles", "rad"},
+                {"time", "days since departure"}};
+  j["constants"] = {{"mu", s.mu}, {"length_km", s.length_km}, {"time_s", s.time_s}, {"g0_m_s2", kG0_m_s2},
+                    {"day_s", kDay_s}};
+  j["spacecraft"] = {{"mass_kg", s.mass_kg}, {"thrust_n", s.thrust_n}, {"isp_s", s.isp_s}};
+  j["control_model"] = "throttle u in [0,1], yaw alpha and pitch beta in the RSW frame about the Moon (thesis eq. "
+                       "2.10-2.11, R along the Moon-spacecraft line, W along r2 x v), constant over each stage";
+  j["departure"] = {{"orbit_state", vec(s.departure_orbit)}, {"phase_days", s.departure_phase_days},
+                    {"state", vec(p.departure_nd())}};
+  j["arrival"] = {{"orbit_state", vec(s.arrival_orbit)}, {"phase_days", s.arrival_phase_days},
+                  {"target_state", vec(p.target_nd())}};
+  j["path"] = {{"earth_distance_min_km", s.earth_distance_min_km}, {"moon_distance_min_km", s.moon_distance_min_km},
+               {"weight", s.distance_penalty}};
+  j["tof_days"] = s.tof_days;
+  j["stages"] = s.stages;
+  j["steps_per_stage"] = s.steps_per_stage;
+  const int N = s.stages;
+  const double h_days = s.tof_days / N;
+  json st = json::array();
+  double min_e = std::numeric_limits<double>::infinity(), min_m = min_e;
+  for (int k = 0; k <= N; ++k) {
+    json row = {{"k", k}, {"t_days", k * h_days}, {"x", vec(t.x.col(k).head(6))}, {"mass_kg", u.mass_kg(t.x(6, k))}};
+    if (k < N) {
+      row["throttle"] = t.u(0, k);
+      row["yaw_rad"] = t.u(1, k);
+      row["pitch_rad"] = t.u(2, k);
+    }
+    min_e = std::min(min_e, distance(t.x.col(k), -s.mu));
+    min_m = std::min(min_m, distance(t.x.col(k), 1.0 - s.mu));
+    st.push_back(row);
+  }
+  j["trajectory"] = st;
+  j["final_mass_kg"] = u.mass_kg(t.x(6, N));
+  j["propellant_kg"] = s.mass_kg - u.mass_kg(t.x(6, N));
+  const CrtbpVec6 psi = t.x.col(N).head(6) - p.target_nd();
+  j["constraint_norm"] = psi.norm();
+  j["miss_position_km"] = u.length_km(psi.head(3).norm());
+  j["miss_velocity_kms"] = u.speed_km_s(psi.tail(3).norm());
+  j["min_earth_distance_km"] = u.length_km(min_e);  // at the stage points
+  j["min_moon_distance_km"] = u.length_km(min_m);
+  j["multipliers"] = vec(t.lambda);
+  j["summary"] = summary_to_json(sum);
+  j["config"] = config_text;
+  return j;
+}
+
+bool is_crtbp_solution(const json& j) {
+  return j.is_object() && j.contains("format") && j["format"] == "spiral-crtbp-solution";
+}
+
+CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
+  if (!is_crtbp_solution(j))
+    throw SolutionError(src + ": not a CRTBP solution file (field 'format' must be \"spiral-crtbp-solution\")");
+  CrtbpSpec s;
+  const json c = field<json>(j, "constants", src);
+  s.mu = field<double>(c, "mu", src);
+  s.length_km = field<double>(c, "length_km", src);
+  s.time_s = field<double>(c, "time_s", src);
+  const json sc = field<json>(j, "spacecraft", src);
+  s.mass_kg = field<double>(sc, "mass_kg", src);
+  s.thrust_n = field<double>(sc, "thrust_n", src);
+  s.isp_s = field<double>(sc, "isp_s", src);
+  const json dep = field<json>(j, "departure", src), arr = field<json>(j, "arrival", src);
+  s.departure_orbit = state6(dep, "orbit_state", src);
+  s.departure_phase_days = field<double>(dep, "phase_days", src);
+  s.arrival_orbit = state6(arr, "orbit_state", src);
+  s.arrival_phase_days = field<double>(arr, "phase_days", src);
+  if (j.contains("path")) {
+    const json pa = field<json>(j, "path", src);
+    s.earth_distance_min_km = field<double>(pa, "earth_distance_min_km", src);
+    s.moon_distance_min_km = field<double>(pa, "moon_distance_min_km", src);
+    s.distance_penalty = field<double>(pa, "weight", src);
+  }
+  s.tof_days = field<double>(j, "tof_days", src);
+  s.stages = field<int>(j, "stages", src);
+  s.steps_per_stage = field<int>(j, "steps_per_stage", src);
+  s.name = field<json>(j, "problem", src).value("name", "");
+  if (!(s.mu > 0 && s.mu < 0.5) || !(s.length_km > 0) || !(s.time_s > 0))
+    throw SolutionError(src + ": 'constants' must have mu in (0, 0.5) and positive length_km and time_s");
+  if (!(s.mass_kg > 0) || !(s.thrust_n > 0) || !(s.isp_s > 0) || !(s.tof_days > 0) || s.stages < 1 ||
+      s.steps_per_stage < 1)
+    throw SolutionError(src + ": spacecraft, tof_days, stages and steps_per_stage must be positive");
+  if (!(s.earth_distance_min_km >= 0) || !(s.moon_distance_min_km >= 0) || !(s.distance_penalty >= 0))
+    throw SolutionError(src + ": 'path' distances and weight must not be negative");
+  return s;
+}
+
+ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src, const CrtbpTransferProblem& p) {
+  if (!is_crtbp_solution(j))
+    throw SolutionError(src + ": not a CRTBP solution file (field 'format' must be \"spiral-crtbp-solution\")");
+  const json tr = field<json>(j, "trajectory", src);
+  if (!tr.is_array() || tr.size() < 2) throw SolutionError(src + ": 'trajectory' must be an array of stages");
+  const int n_src = static_cast<int>(tr.size()) - 1;
+  Eigen::MatrixXd usrc(3, n_src);
+  for (int k = 0; k < n_src; ++k) {
+    const json& row = tr[static_cast<std::size_t>(k)];
+    usrc(0, k) = field<double>(row, "throttle", src);
+    usrc(1, k) = field<double>(row, "yaw_rad", src);
+    usrc(2, k) = field<double>(row, "pitch_rad", src);
+  }
+  if (!usrc.allFinite()) throw SolutionError(src + ": non-finite control in 'trajectory'");
+  const int N = p.spec().stages;
+  ddp::PhaseTrajectory t;
+  t.u.resize(3, N);
+  for (int k = 0; k < N; ++k) {
+    const int ks = std::min(n_src - 1, static_cast<int>(std::floor((k + 0.5) * n_src / N)));
+    t.u.col(k) = usrc.col(ks);
+  }
+  t.u.row(0) = t.u.row(0).cwiseMax(0.0).cwiseMin(1.0);
+  t.w.resize(0);
+  t.lambda = Eigen::VectorXd::Zero(6);
+  if (j.contains("multipliers")) {
+    const auto l = field<std::vector<double>>(j, "multipliers", src);
+    if (l.size() == 6 && std::all_of(l.begin(), l.end(), [](double v) { return std::isfinite(v); }))
+      for (int i = 0; i < 6; ++i) t.lambda[i] = l[static_cast<std::size_t>(i)];
+  }
+  return t;
+}
+
+CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, double rtol) {
+  const CrtbpSpec s = crtbp_spec_from_json(j, src);
+  const json& tr = field<json>(j, "trajectory", src);
+  if (!tr.is_array() || tr.size() != static_cast<std::size_t>(s.stages) + 1)
+    throw SolutionError(src + ": 'trajectory' has " + std::to_string(tr.is_array() ? tr.size() : 0) +
+                        " entries; 'stages' = " + std::to_string(s.stages) + " needs stages + 1");
+  const CrtbpTransferProblem p(s);
+  const ddp::PhaseTrajectory g = crtbp_guess_from_json(j, src, p);
+  CrtbpVerifyReport r;
+  r.rtol = rtol;
+  r.claimed_final_mass_kg = j.value("final_mass_kg", 0.0);
+  r.claimed_psi_norm = j.value("constraint_norm", 0.0);
+  Eigen::Matrix<double, 7, 1> x;
+  x << p.departure_nd(), 1.0;
+  double min_e = distance(x, -s.mu), min_m = distance(x, 1.0 - s.mu);
+  const double h = p.stage_duration_nd();
+  const Units& un = p.units();
+  for (int k = 0; k < s.stages; ++k) {
+    const Eigen::Vector3d uk = g.u.col(k);
+    // Sub-stages so that the closest approaches are seen between the stage points.
+    constexpr int kSub = 8;
+    for (int q = 0; q < kSub; ++q) {
+      Eigen::Matrix<double, 7, 1> x1;
+      AdaptiveStats st;
+      const double t0 = (k + q / double(kSub)) * h, t1 = (k + (q + 1) / double(kSub)) * h;
+      try {
+        rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
+      } catch (const std::runtime_error& e) {
+        r.steps += st.accepted;
+        r.integration_error = "stage " + std::to_string(k) + " of " + std::to_string(s.stages) + ": " + e.what();
+        r.psi_norm = r.position_miss_km = r.velocity_miss_kms = std::numeric_limits<double>::infinity();
+        r.final_mass_kg = un.mass_kg(x[6]);
+        return r;
+      }
+      r.steps += st.accepted;
+      x = x1;
+      min_e = std::min(min_e, distance(x, -s.mu));
+      min_m = std::min(min_m, distance(x, 1.0 - s.mu));
+    }
+  }
+  const CrtbpVec6 psi = x.head<6>() - p.target_nd();
+  r.psi_norm = psi.norm();
+  r.position_miss_km = un.length_km(psi.head<3>().norm());
+  r.velocity_miss_kms = un.speed_km_s(psi.tail<3>().norm());
+  r.final_mass_kg = un.mass_kg(x[6]);
+  r.min_earth_distance_km = un.length_km(min_e);
+  r.min_moon_distance_km = un.length_km(min_m);
+  return r;
+}
+
+StateTable crtbp_state_table(const json& j, const std::string& src, int, double) {
+  (void)crtbp_spec_from_json(j, src);
+  throw SolutionError(src + ": a CRTBP solution cannot be exported yet: its states are in the rotating synodic frame "
+                            "and it has no epochs, which OEM and the CSV's epoch columns need (its JSON 'trajectory' "
+                            "has the states and controls)");
+}
+
+}  // namespace spiral::problems

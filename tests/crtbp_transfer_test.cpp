@@ -1,0 +1,199 @@
+// The CRTBP problem kind (kinds/crtbp, thesis sec. 7.3): the distance penalty of eq. 7.1
+// against central differences and zero when inactive (its stage map is in
+// tests/stage_map_test.cpp's every_stage_map), the DRO and halo transfers of Tables 7.1 and 7.5 from their
+// ballistic first iterates, verified by re-integration, and the refusals of bad input.
+#include <catch2/catch.hpp>
+
+#include "spiral_cli.hpp"
+#include "test_files.hpp"
+
+#include <spiral/ddp/solver.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/solution.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <unistd.h>
+
+using namespace spiral::problems;
+namespace fs = std::filesystem;
+
+namespace {
+
+CrtbpConfig parse(const std::string& text, const std::string& source = "test.toml") {
+  return parse_crtbp_config(parse_config_document(text, source));
+}
+CrtbpConfig shipped(const std::string& name) {
+  return parse_crtbp_config(load_config_document(spiral_test::config_path(name)));
+}
+
+struct Solved {
+  spiral::ddp::Summary summary;
+  nlohmann::json solution;
+};
+Solved solve(const CrtbpConfig& cfg) {
+  const CrtbpTransferProblem p(cfg.spec);
+  spiral::ddp::PhaseTrajectory g;
+  g.u.setZero(3, cfg.spec.stages);  // ballistic, as the thesis starts both cases
+  g.w.resize(0);
+  g.lambda.setZero(6);
+  spiral::ddp::Trajectory t{g};
+  spiral::ddp::Solver solver(p, cfg.solver);
+  Solved s;
+  s.summary = solver.solve(t, nullptr);
+  s.solution = crtbp_solution_to_json(p, t[0], s.summary, cfg.text);
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("the minimum-distance penalty of eq. 7.1 matches central differences and is zero outside", "[crtbp]") {
+  const double mu = EarthMoonTable21::mu;
+  const DistancePenaltyTerm moon("moon", 1.0 - mu, 0.08, 1000.0);
+  const StageAt at{0, 0.0, 0.1};
+  const std::array<double, 3> u{0.3, 0.2, -0.1};
+  const auto value = [&](const std::array<double, 7>& x) {
+    spiral::ddp::ScalarExpansion e;
+    e.resize(10);
+    moon.add(at, x, u, e, false);
+    return e.value;
+  };
+  // 0.05 DU from the Moon (inside 0.08) and 0.1 DU (outside).
+  const std::array<double, 7> inside{1.0 - mu + 0.03, 0.04, 0.0, 0.1, 0.2, 0.0, 0.9};
+  const std::array<double, 7> outside{1.0 - mu + 0.06, 0.08, 0.0, 0.1, 0.2, 0.0, 0.9};
+  CHECK(value(inside) == Approx(1000.0 * (0.08 - 0.05) * (0.08 - 0.05)).epsilon(1e-12));
+  spiral::ddp::ScalarExpansion e;
+  e.resize(10);
+  moon.add(at, outside, u, e, true);
+  CHECK(e.value == 0.0);
+  CHECK(e.grad.norm() == 0.0);
+  CHECK(e.hess.norm() == 0.0);
+  CHECK_FALSE(DistancePenaltyTerm("off", 1.0 - mu, 0.0, 1000.0).active());
+
+  e.resize(10);
+  moon.add(at, inside, u, e, true);
+  // Central differences of the value (step 1e-6: truncation ~1e-12 relative, rounding
+  // ~1e-10 on a value of 0.9) and of the analytic gradient for the Hessian.
+  const double h = 1e-6;
+  for (int a = 0; a < 7; ++a) {
+    auto xp = inside, xm = inside;
+    xp[static_cast<std::size_t>(a)] += h;
+    xm[static_cast<std::size_t>(a)] -= h;
+    INFO("component " << a);
+    CHECK(e.grad[a] == Approx((value(xp) - value(xm)) / (2 * h)).margin(1e-6));
+    spiral::ddp::ScalarExpansion ep, em;
+    ep.resize(10);
+    em.resize(10);
+    moon.add(at, xp, u, ep, true);
+    moon.add(at, xm, u, em, true);
+    for (int b = 0; b < 10; ++b) CHECK(e.hess(b, a) == Approx((ep.grad[b] - em.grad[b]) / (2 * h)).margin(1e-5));
+  }
+  for (int a = 7; a < 10; ++a) CHECK(e.grad[a] == 0.0);  // no control dependence
+}
+
+TEST_CASE("the boundary states are the orbits' points after their phases", "[crtbp]") {
+  // The DRO of 13.4 days returns to its initial condition after its period (Table 7.1;
+  // tests/crtbp_test.cpp finds 13.39 days): a phase of one period leaves the state
+  // unchanged to the six digits of the tabled initial condition.
+  CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
+  const CrtbpVec6 x0 = cfg.spec.departure_orbit;
+  const double period_days = 13.39;
+  const CrtbpVec6 after = crtbp_propagate_ballistic(cfg.spec, x0, period_days);
+  CHECK((after - x0).head<3>().norm() < 2e-3);  // the period to 0.005 day: 5.6e-4 DU of motion at 0.49 DU/TU
+  const CrtbpVec6 back = crtbp_propagate_ballistic(cfg.spec, crtbp_propagate_ballistic(cfg.spec, x0, 3.0), -3.0);
+  CHECK((back - x0).norm() < 1e-10);
+}
+
+TEST_CASE("DRO to DRO (Table 7.1) from a ballistic first iterate reaches the thesis' mass and verifies",
+          "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
+  const Solved s = solve(cfg);
+  REQUIRE(s.summary.converged());
+  // Issue 13's target: the thesis' 1991.54 kg within 0.1 kg.
+  CHECK(s.solution["final_mass_kg"].get<double>() == Approx(1991.54).margin(0.1));
+  const CrtbpVerifyReport r = verify_crtbp_solution(s.solution, "dro.json", 1e-12);
+  REQUIRE(r.integration_error.empty());
+  CHECK(r.psi_norm <= 1e-7);  // the thesis' feasibility tolerance (sec. 7.3)
+  CHECK(r.final_mass_kg == Approx(s.solution["final_mass_kg"].get<double>()).epsilon(1e-9));
+}
+
+TEST_CASE("halo L2 to L1 (Table 7.5) from a ballistic first iterate reaches the thesis' mass and flyby",
+          "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_halo_l2_l1.toml");
+  const Solved s = solve(cfg);
+  REQUIRE(s.summary.converged());
+  // Issue 13's target: 1964.25 kg within 0.3 kg; the thesis' closest approach, 18,808 km,
+  // within 200 km (the stage points sample the flyby every 0.1 day).
+  CHECK(s.solution["final_mass_kg"].get<double>() == Approx(1964.25).margin(0.3));
+  const CrtbpVerifyReport r = verify_crtbp_solution(s.solution, "halo.json", 1e-12);
+  REQUIRE(r.integration_error.empty());
+  CHECK(r.psi_norm <= 1e-7);
+  CHECK(r.min_moon_distance_km == Approx(18808.0).margin(200.0));
+
+  // The same with the Moon kept at 25,000 km (Table 7.6): the flyby moves out to the
+  // bound, within what the quadratic penalty lets through (the thesis: 24,985 km).
+  CrtbpConfig c25 = shipped("crtbp_halo_l2_l1_moon_25000.toml");
+  const Solved s25 = solve(c25);
+  REQUIRE(s25.summary.converged());
+  const CrtbpVerifyReport r25 = verify_crtbp_solution(s25.solution, "halo25.json", 1e-12);
+  CHECK(r25.psi_norm <= 1e-7);
+  CHECK(r25.min_moon_distance_km > 24900.0);
+  CHECK(r25.min_moon_distance_km < 25100.0);
+  CHECK(s25.solution["final_mass_kg"].get<double>() < s.solution["final_mass_kg"].get<double>());
+}
+
+TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]") {
+  const std::string base = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro.toml"));
+  using spiral_test::replace;
+  const auto refused = [&](const std::string& text, const std::string& mention) {
+    spiral_test::check_refused([](const std::string& t, const std::string& s) { return parse(t, s); }, text, mention);
+  };
+  refused(base + "\n[path]\nmoon_distance_min_km = -100.0\n", "path.moon_distance_min_km");
+  refused(base + "\n[path]\nearth_distance_min_km = 500000.0\n", "path.earth_distance_min_km");
+  refused(base + "\n[path]\nweight = 0.0\n", "path.weight");
+  refused(replace(base, "stages = 80", "stages = 0"), "transfer.stages");
+  refused(replace(base, "state = [1.171359, 0.0, 0.0, 0.0, -0.489458, 0.0]", "state = [1.171359, 0.0, 0.0]"),
+          "departure.state");
+  refused(replace(base, "[arrival]\n", "[arrival]\nphase = 2.0\n"), "arrival.phase");
+  refused(replace(base, "kind = \"crtbp\"", "kind = \"crtbp\"\n[system]\nmu = 0.7"), "system.mu");
+  refused(base + "\n[eclipse]\nsharpness = 100.0\n", "eclipse");
+  const CrtbpConfig ok = parse(base);
+  CHECK(ok.spec.stages == 80);
+  CHECK(ok.solver.control_scaling.size() == 3);  // eq. 7.7 by default
+}
+
+TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // A shortened DRO transfer (40 stages) keeps this under a second.
+  {
+    std::ofstream os(dir / "dro.toml");
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml") << "\"\n[transfer]\nstages = 40\n";
+  }
+  const auto s = spiral_test::run_spiral("solve dro.toml -o dro.json", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  CHECK_THAT(s.out, Catch::Contains("final mass 199"));
+  const auto v = spiral_test::run_spiral("verify dro.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE"));
+  // A negative minimum distance: exit 2, naming the key and the value, nothing written.
+  {
+    std::ofstream os(dir / "bad.toml");
+    os << "extends = \"dro.toml\"\n[path]\nmoon_distance_min_km = -5.0\n";
+  }
+  const auto b = spiral_test::run_spiral("solve bad.toml -o bad.json", dir);
+  CHECK(b.code == 2);
+  CHECK_THAT(b.err, Catch::Contains("path.moon_distance_min_km") && Catch::Contains("-5"));
+  CHECK_FALSE(fs::exists(dir / "bad.json"));
+  // Export is refused with the reason (exit 2).
+  const auto e = spiral_test::run_spiral("export dro.json --format csv -o dro.csv", dir);
+  CHECK(e.code == 2);
+  CHECK_THAT(e.err, Catch::Contains("synodic"));
+  fs::remove_all(dir);
+}

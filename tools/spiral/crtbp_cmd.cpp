@@ -1,0 +1,141 @@
+// `spiral solve` for CRTBP configs (see crtbp_cmd.hpp): a DDP solve from the first
+// iterate and, while the converged solution does not re-integrate (adaptive RK8(7) at
+// rtol 1e-12 to the solve's ||psi|| tolerance, kCrtbpSolveMaxPsi), a solve from it with
+// twice the RK8 steps per stage, up to transfer.max_steps_per_stage.
+#include "crtbp_cmd.hpp"
+
+#include "search.hpp"
+
+#include <spiral/ddp/solver.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/solution.hpp>
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+
+namespace sp = spiral::problems;
+namespace dd = spiral::ddp;
+
+namespace spiral::tool {
+
+namespace {
+// The re-integration gate of a solve: the thesis' feasibility tolerance (sec. 7.3),
+// also `spiral verify`'s default --max-psi.
+constexpr double kCrtbpSolveMaxPsi = 1e-7;
+}  // namespace
+
+int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
+  sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
+  if (args.stages) {
+    if (*args.stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *args.stages));
+    cfg.spec.stages = *args.stages;
+  }
+  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
+  if (!std::filesystem::is_directory(out_dir))
+    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
+
+  auto problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
+  sp::require_solver_memory(*problem, 1, args.stages ? "--stages" : "transfer.stages", std::to_string(cfg.spec.stages));
+  const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
+  dd::PhaseTrajectory guess;
+  if (!gfile.empty()) {
+    guess = sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, *problem);
+  } else {
+    guess.u.resize(3, cfg.spec.stages);
+    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
+    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
+    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
+    guess.w.resize(0);
+    guess.lambda.setZero(6);
+  }
+  const sp::CrtbpSpec& s0 = problem->spec();
+  if (!args.quiet) {
+    fmt::print("Spiral solve: {}\n", describe_config(doc));
+    fmt::print("  {}: Earth-Moon CRTBP (mu {}), {:.4f} days, {} stages x {} RK8 steps\n",
+               s0.name.empty() ? "CRTBP transfer" : s0.name, s0.mu, s0.tof_days, s0.stages, s0.steps_per_stage);
+    fmt::print("  {:.1f} kg, {:.4g} N, Isp {:.0f} s; departure phase {:+.4f} d, target phase {:+.4f} d\n", s0.mass_kg,
+               s0.thrust_n, s0.isp_s, s0.departure_phase_days, s0.arrival_phase_days);
+    if (problem->path_cost().active())
+      fmt::print("  minimum distances (eq. 7.1): Earth {:.0f} km, Moon {:.0f} km, weight {}\n",
+                 s0.earth_distance_min_km, s0.moon_distance_min_km, s0.distance_penalty);
+    if (gfile.empty())
+      fmt::print("  first iterate: throttle {}, yaw {} deg, pitch {} deg on every stage\n", cfg.initial_guess.throttle,
+                 cfg.initial_guess.yaw_deg, cfg.initial_guess.pitch_deg);
+    else
+      fmt::print("  first iterate: {}\n", gfile);
+  }
+  std::fflush(stdout);
+
+  dd::TablePrinter printer(std::cout);
+  dd::Summary sum;
+  nlohmann::json j;
+  sp::CrtbpVerifyReport vr;
+  bool verified = false;
+  int iterations = 0;
+  double seconds = 0.0;
+  for (;;) {
+    dd::Trajectory traj{guess};
+    dd::Solver solver(*problem, cfg.solver);
+    sum = solver.solve(traj, args.quiet ? nullptr : &printer);
+    iterations += sum.iterations;
+    seconds += sum.total_seconds;
+    sum.iterations = iterations;
+    sum.total_seconds = seconds;
+    j = sp::crtbp_solution_to_json(*problem, traj[0], sum, cfg.text);
+    if (!sum.converged()) break;
+    vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
+    verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
+    const int steps = problem->spec().steps_per_stage;
+    if (verified || 2 * steps > cfg.max_steps_per_stage) break;
+    fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
+               "solution with {} (transfer.max_steps_per_stage = {})\n",
+               vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
+    cfg.spec.steps_per_stage = 2 * steps;
+    problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
+    guess = traj[0];
+  }
+  sp::write_json_file(args.output_path, j);
+  fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), closest to "
+             "the Moon {:.0f} km, to the Earth {:.0f} km (stage points), {} iterations, {:.3f} s -> {}\n",
+             j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), sum.constraint_norm,
+             j["miss_position_km"].get<double>(), j["miss_velocity_kms"].get<double>(),
+             j["min_moon_distance_km"].get<double>(), j["min_earth_distance_km"].get<double>(), sum.iterations,
+             sum.total_seconds, args.output_path);
+  if (!sum.converged()) {
+    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    return 1;
+  }
+  if (!verified)
+    fmt::print(stderr,
+               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) ends at ||psi|| {:.3e} "
+               "(limit {:.0e}){}; raise transfer.max_steps_per_stage (now {}) or the stages, then solve again\n",
+               vr.psi_norm, kCrtbpSolveMaxPsi, vr.integration_error.empty() ? "" : " (" + vr.integration_error + ")",
+               cfg.max_steps_per_stage);
+  return 0;
+}
+
+int run_verify_crtbp(const nlohmann::json& j, const std::string& path, const VerifyArgs& args) {
+  const sp::CrtbpVerifyReport r = sp::verify_crtbp_solution(j, path, args.rtol);
+  fmt::print("verify {}: adaptive RK8(7) in the CRTBP at rtol {:.0e}, {} steps\n", path, r.rtol, r.steps);
+  if (!r.integration_error.empty()) {
+    fmt::print("  the integration failed at {}\n  NOT FEASIBLE\n", r.integration_error);
+    return 1;
+  }
+  fmt::print("  terminal miss: ||psi|| {:.3e} (solution file {:.3e}), position {:.4f} km, velocity {:.4f} mm/s\n",
+             r.psi_norm, r.claimed_psi_norm, r.position_miss_km, r.velocity_miss_kms * 1e6);
+  fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg); closest to the Moon {:.1f} km, to the Earth {:.1f} km\n",
+             r.final_mass_kg, r.claimed_final_mass_kg, r.min_moon_distance_km, r.min_earth_distance_km);
+  const bool ok = r.psi_norm <= args.max_psi && r.position_miss_km < args.max_position_km &&
+                  r.velocity_miss_kms * 1e6 < args.max_velocity_mms;
+  fmt::print("  {} (limits ||psi|| <= {:.1e}, {} km, {} mm/s)\n", ok ? "FEASIBLE" : "NOT FEASIBLE", args.max_psi,
+             args.max_position_km, args.max_velocity_mms);
+  return ok ? 0 : 1;
+}
+
+}  // namespace spiral::tool
