@@ -6,7 +6,8 @@
 Writes a synthetic many-revolution solution (format spiral-manyrev-solution),
 a synthetic rendezvous solution (spiral-solution) and a synthetic search archive
 (SQLite, schema version 1) into a temporary directory (or DIR with --keep),
-runs plot_manyrev.py, plot_rendezvous.py and plot_search.py on them with the Agg
+runs plot_manyrev.py, plot_rendezvous.py, plot_crtbp.py (on a synthetic CRTBP
+solution) and plot_search.py on them with the Agg
 backend, and checks that every PNG exists, is non-empty and is a PNG. Also
 checks exit status 2 for a missing file, malformed JSON, a file of the other
 format and a file that is not an archive. Prints one line per check; exit
@@ -219,6 +220,27 @@ class Checker:
                                                                  p.stderr.strip().splitlines()[-1:] or ""))
 
 
+def crtbp_solution(stages=60):
+    """A loop about the Moon in the synodic frame with thrust on the first and last
+    quarter. Not a solution of any dynamics."""
+    mu = 0.012004715741012
+    rows = []
+    for k in range(stages + 1):
+        a = 2 * math.pi * k / stages
+        x = [1.0 - mu + 0.2 * math.cos(a), -0.3 * math.sin(a), 0.01 * math.sin(a),
+             -0.2 * math.sin(a), -0.3 * math.cos(a), 0.01 * math.cos(a)]
+        row = {"k": k, "t_days": 17.5 * k / stages, "x": x, "mass_kg": 2000.0 - 0.1 * k}
+        if k < stages:
+            on = k < stages // 4 or k >= 3 * stages // 4
+            row.update({"throttle": 1.0 if on else 0.0, "yaw_rad": 0.3, "pitch_rad": 0.1})
+        rows.append(row)
+    return {"format": "spiral-crtbp-solution", "format_version": 1, "problem": {"kind": "crtbp", "name": "synthetic"},
+            "constants": {"mu": mu, "length_km": 384747.962856037, "time_s": 375727.551633535},
+            "spacecraft": {"mass_kg": 2000.0, "thrust_n": 0.25, "isp_s": 1950.0},
+            "path": {"earth_distance_min_km": 0.0, "moon_distance_min_km": 70000.0, "weight": 1000.0},
+            "trajectory": rows, "final_mass_kg": rows[-1]["mass_kg"]}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--keep", metavar="DIR", help="write the inputs and PNGs to DIR and keep them")
@@ -264,6 +286,9 @@ def main():
         json.dump(rz_sol, f, indent=1)
     with open(bad, "w") as f:
         f.write('{"format": "spiral-manyrev-solution", "trajectory": [1, 2,')
+    cr = os.path.join(d, "crtbp.json")
+    with open(cr, "w") as f:
+        json.dump(crtbp_solution(), f)
     if os.path.exists(db):
         os.remove(db)
     write_archive(db, json.dumps(rz_sol))
@@ -280,6 +305,7 @@ def main():
                   [pre + "_%s.png" % k for k in ("projection", "elements", "thrust")])
     c.expect_pngs("plot_rendezvous.py", [rz], [os.path.join(d, "rendezvous_%s.png" % k)
                                                for k in ("trajectory", "thrust")])
+    c.expect_pngs("plot_crtbp.py", [cr], [os.path.join(d, "crtbp_%s.png" % k) for k in ("trajectory", "moon", "thrust")])
     pre = os.path.join(d, "search")
     c.expect_pngs("plot_search.py", [db, "--best"], [pre + "_%s.png" % k
                                                      for k in ("progress", "optima", "porkchop",
@@ -289,11 +315,12 @@ def main():
                   [pre + "_%s.png" % k for k in ("progress", "optima", "porkchop")])
 
     missing = os.path.join(d, "no_such_file.json")
-    for script in ("plot_manyrev.py", "plot_rendezvous.py"):
+    for script in ("plot_manyrev.py", "plot_rendezvous.py", "plot_crtbp.py"):
         c.expect_error(script, [missing], "on a missing file")
         c.expect_error(script, [bad], "on malformed JSON")
     c.expect_error("plot_manyrev.py", [rz], "on a rendezvous solution")
     c.expect_error("plot_rendezvous.py", [mr], "on a many-revolution solution")
+    c.expect_error("plot_crtbp.py", [rz], "on a rendezvous solution")
     c.expect_error("plot_search.py", [os.path.join(d, "no_such.db")], "on a missing archive")
     c.expect_error("plot_search.py", [rz], "on a JSON file")
     c.expect_error("plot_search.py", [db, "--run", "99"], "on an unknown run")
