@@ -1,0 +1,75 @@
+#!/usr/bin/env bash
+# Thesis chapter 7, the single-phase CRTBP transfers Spiral reproduces, each beside the
+# thesis' value, one solve at a time on one thread (OMP_NUM_THREADS=1):
+#   tools/bench/reproduce_ch7.sh [BUILD_DIR] [OUT_DIR]
+# 1. DRO to DRO, 17.5 d, 80 stages, 0.25 N, ballistic first iterate (Table 7.1): 1991.54 kg.
+# 2. Multi-revolution DROs (Table 7.2): 35 d / 0.15 N 1993.25 kg, 87.5 d / 0.05 N
+#    1993.18 kg, 175 d / 0.02 N 1993.04 kg, from 10 % and 50 % transverse throttle.
+# 3. Halo L2 to L1, 12.7 d, 120 stages, 1.5 N, ballistic (Table 7.5): 1964.25 kg, closest
+#    to the Moon 18,808 km; then r_2,min = 20,000, 25,000, 30,000 (c = 1000) and 35,000 km
+#    (c = 100), each from the preceding solution as in the thesis (Table 7.6): 1964.87,
+#    1962.31, 1956.59, 1923.28 kg; closest 19,996, 24,985, 29,976, 33,733 km. The
+#    four constrained cases are also solved from the ballistic iterate.
+# Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
+# otherwise idle machine: it prints wall times. About a minute on 2 cores.
+set -u
+here="$(cd "$(dirname "$0")/../.." && pwd)"
+build="${1:-$here/build/release}"
+out="${2:-/tmp/spiral-ch7}"
+mkdir -p "$out"
+export OMP_NUM_THREADS=1
+source "$here/tools/bench/_reproduce.sh"
+c="$here/configs"
+run dro "$c/crtbp_dro_dro.toml"
+run dro_35d "$c/crtbp_dro_dro_35d.toml"
+run dro_87p5d "$c/crtbp_dro_dro_87p5d.toml"
+run dro_175d "$c/crtbp_dro_dro_175d.toml"
+run halo "$c/crtbp_halo_l2_l1.toml"
+run halo_20000_cold "$c/crtbp_halo_l2_l1_moon_20000.toml"
+run halo_25000_cold "$c/crtbp_halo_l2_l1_moon_25000.toml"
+run halo_20000 "$c/crtbp_halo_l2_l1_moon_20000.toml" "$out/halo.json"
+run halo_25000 "$c/crtbp_halo_l2_l1_moon_25000.toml" "$out/halo_20000.json"
+for r in 30000 35000; do
+  w=1000.0; [ $r = 35000 ] && w=100.0
+  printf 'extends = "%s/crtbp_halo_l2_l1.toml"\n[problem]\nname = "Halo L2 to L1, Moon at %s km or more"\n[path]\nmoon_distance_min_km = %s.0\nweight = %s\n' \
+    "$c" $r $r $w > "$out/halo_$r.toml"
+done
+run halo_30000_cold "$out/halo_30000.toml"
+run halo_35000_cold "$out/halo_35000.toml"
+run halo_30000 "$out/halo_30000.toml" "$out/halo_25000.json"
+run halo_35000 "$out/halo_35000.toml" "$out/halo_30000.json"
+python3 - "$out" <<'PY'
+import json, re, sys
+out = sys.argv[1]
+def sol(n): return json.load(open("%s/%s.json" % (out, n)))
+def wall(n): return float(open("%s/%s.wall" % (out, n)).read())
+def verify(n):
+    t = open("%s/%s.verify" % (out, n)).read()
+    psi = re.search(r"\|\|psi\|\| ([0-9.e+-]+)", t)
+    moon = re.search(r"closest to the Moon ([0-9.]+) km", t)
+    return ("FEASIBLE" if "  FEASIBLE" in t else "NOT FEASIBLE"), (psi.group(1) if psi else "?"), (float(moon.group(1)) if moon else float("nan"))
+rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
+        ("dro_35d", "DRO 35 d, 0.15 N (Table 7.2)", 1993.25, None),
+        ("dro_87p5d", "DRO 87.5 d, 0.05 N (Table 7.2)", 1993.18, None),
+        ("dro_175d", "DRO 175 d, 0.02 N (Table 7.2)", 1993.04, None),
+        ("halo", "Halo L2-L1, free (Table 7.5)", 1964.25, 18808),
+        ("halo_20000_cold", "  r2 >= 20,000 km, ballistic start", 1964.87, 19996),
+        ("halo_25000_cold", "  r2 >= 25,000 km, ballistic start", 1962.31, 24985),
+        ("halo_30000_cold", "  r2 >= 30,000 km, ballistic start", 1956.59, 29976),
+        ("halo_35000_cold", "  r2 >= 35,000 km (c 100), ballistic", 1923.28, 33733),
+        ("halo_20000", "  r2 >= 20,000 km, from free (7.6)", 1964.87, 19996),
+        ("halo_25000", "  r2 >= 25,000 km, from 20,000", 1962.31, 24985),
+        ("halo_30000", "  r2 >= 30,000 km, from 25,000", 1956.59, 29976),
+        ("halo_35000", "  r2 >= 35,000 km (c 100), from 30,000", 1923.28, 33733)]
+print("%-40s %11s %9s %7s %8s %10s %10s  %s" % ("case", "m_f (kg)", "thesis", "iter", "wall s", "min r2 km", "thesis", "spiral verify (||psi||)"))
+for n, label, tm, tr in rows:
+    try:
+        j = sol(n)
+    except Exception as e:
+        print("%-40s %s" % (label, "no solution (%s)" % e)); continue
+    ok, psi, moon = verify(n)
+    conv = j["summary"]["termination"]
+    print("%-40s %11.4f %9.2f %7d %8.2f %10.0f %10s  %s (%s)%s" % (label, j["final_mass_kg"], tm, j["summary"]["iterations"], wall(n),
+          moon, "" if tr is None else "{:,}".format(tr), ok, psi, "" if conv == "converged" else "  [" + conv + "]"))
+PY
+echo "(solutions, logs and verify reports in $out)"
