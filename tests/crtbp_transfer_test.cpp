@@ -108,6 +108,38 @@ TEST_CASE("the boundary states are the orbits' points after their phases", "[crt
   CHECK((back - x0).norm() < 1e-10);
 }
 
+TEST_CASE("the moving target's constraint has exact first and second derivatives in tau (eq. 7.2-7.3)", "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_dro_dro_free_time.toml");
+  const CrtbpTransferProblem p(cfg.spec);
+  REQUIRE(p.dims(0).nw == 2);
+  spiral::ddp::VectorXd y(9);
+  y << p.departure_nd(), 0.99, 4.1, 0.3;  // [x_N, t_f, tau]: tau 1.3 days from the config's 0
+  spiral::ddp::VectorExpansion e;
+  p.phase_constraints(0, y, e, true);
+  // Central differences in tau with step 1e-4 TU: truncation ~ h^2 |d3 x_t/dtau3| ~ 1e-8,
+  // the adaptive flow's error (rtol 1e-13) over 2h ~ 1e-9.
+  const double h = 1e-4;
+  spiral::ddp::VectorXd yp = y, ym = y;
+  yp[8] += h;
+  ym[8] -= h;
+  spiral::ddp::VectorExpansion ep, em;
+  p.phase_constraints(0, yp, ep, true);
+  p.phase_constraints(0, ym, em, true);
+  const spiral::ddp::VectorXd d1 = (ep.value - em.value) / (2 * h);
+  CHECK((d1 - e.jac.col(8)).norm() < 1e-7 * std::max(1.0, d1.norm()));
+  for (int i = 0; i < 6; ++i) {
+    INFO("component " << i);
+    CHECK(e.hess[static_cast<std::size_t>(i)](8, 8) == Approx((ep.jac(i, 8) - em.jac(i, 8)) / (2 * h)).margin(1e-6));
+    CHECK(e.jac(i, i) == 1.0);
+    CHECK(e.jac(i, 7) == 0.0);  // t_f enters through the stages, not psi
+  }
+  // At the config's phase the target is the orbit's point there.
+  spiral::ddp::VectorXd y0 = y;
+  y0[8] = 0.0;
+  p.phase_constraints(0, y0, e, false);
+  CHECK((e.value - (y0.head(6) - p.target_nd())).norm() < 1e-15);
+}
+
 TEST_CASE("DRO to DRO (Table 7.1) from a ballistic first iterate reaches the thesis' mass and verifies",
           "[crtbp]") {
   const CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
@@ -146,6 +178,30 @@ TEST_CASE("halo L2 to L1 (Table 7.5) from a ballistic first iterate reaches the 
   CHECK(s25.solution["final_mass_kg"].get<double>() < s.solution["final_mass_kg"].get<double>());
 }
 
+TEST_CASE("DRO to DRO with free t_f and tau (sec. 7.3.1) gains on the fixed-time transfer and verifies", "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_dro_dro_free_time.toml");
+  const CrtbpTransferProblem p(cfg.spec);
+  spiral::ddp::PhaseTrajectory g;
+  g.u.setZero(3, cfg.spec.stages);
+  g.w = p.initial_parameters();
+  g.lambda.setZero(6);
+  spiral::ddp::Trajectory t{g};
+  spiral::ddp::Solver solver(p, cfg.solver);
+  const auto sum = solver.solve(t, nullptr);
+  REQUIRE(sum.converged());
+  const CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
+  const auto j = crtbp_solution_to_json(fixed, t[0], sum, cfg.text);
+  // The thesis found 1992.78 kg at t_f 17.6 d, tau -0.45 d; this solve goes on along the
+  // valley where the transfer ends with a coast on the target DRO (t_f - tau stays near
+  // the thesis' 18.05 d) to 1992.91 kg at 19.0 d: at least the thesis' mass.
+  CHECK(j["final_mass_kg"].get<double>() > 1992.78 - 0.01);
+  const double tf = j["tof_days"].get<double>(), tau = j["arrival"]["phase_days"].get<double>();
+  CHECK(tf - tau == Approx(18.05).margin(0.2));
+  const CrtbpVerifyReport r = verify_crtbp_solution(j, "free.json", 1e-12);
+  REQUIRE(r.integration_error.empty());
+  CHECK(r.psi_norm <= 1e-7);
+}
+
 TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]") {
   const std::string base = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro.toml"));
   using spiral_test::replace;
@@ -161,6 +217,11 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(replace(base, "[arrival]\n", "[arrival]\nphase = 2.0\n"), "arrival.phase");
   refused(replace(base, "kind = \"crtbp\"", "kind = \"crtbp\"\n[system]\nmu = 0.7"), "system.mu");
   refused(base + "\n[eclipse]\nsharpness = 100.0\n", "eclipse");
+  refused(replace(base, "[transfer]\n", "[transfer]\ntof_max_days = 30.0\n"), "transfer.tof_max_days");
+  refused(replace(base, "[transfer]\n", "[transfer]\nfree_tof = true\ntof_min_days = 20.0\n"), "transfer.tof_min_days");
+  refused(replace(base, "[arrival]\n", "[arrival]\nphase_min_days = -3.0\n"), "arrival.phase_min_days");
+  refused(replace(base, "[arrival]\n", "[arrival]\nfree_phase = true\nphase_max_days = -1.0\n"), "arrival.phase_max_days");
+  refused(replace(base, "[departure]\n", "[departure]\nfree_phase = true\n"), "departure.free_phase");
   const CrtbpConfig ok = parse(base);
   CHECK(ok.spec.stages == 80);
   CHECK(ok.solver.control_scaling.size() == 3);  // eq. 7.7 by default

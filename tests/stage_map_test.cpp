@@ -78,6 +78,16 @@ std::vector<Case> every_stage_map() {
     c.u << 0.6, 0.4, -0.3;
     cases.push_back(c);
   }
+  {
+    // The same with the time variables of sec. 7.2, w = [t_f, tau]: the stages scaled
+    // by t_f / N (tau does not enter them).
+    auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_dro_dro_free_time.toml")));
+    auto p = std::make_shared<const CrtbpTransferProblem>(cfg.spec);
+    Case c{"crtbp: CrtbpTimeVariables<CrtbpThrust, t_f, tau>", p, VectorXd(7), VectorXd(3), p->initial_parameters(), 5};
+    c.x << p->departure_nd(), 0.98;
+    c.u << 0.8, -0.5, 0.2;
+    cases.push_back(c);
+  }
   for (const auto& [an, a] : {std::pair{"true", geo::Anomaly::true_anomaly}, std::pair{"eccentric", geo::Anomaly::eccentric},
                               std::pair{"mean", geo::Anomaly::mean}}) {
     cases.push_back(manyrev_case(std::string("manyrev: MeeSundman, J2 + Moon, ") + an + " anomaly",
@@ -129,7 +139,7 @@ double scaled(const MatrixXd& a, const MatrixXd& b) {
 
 TEST_CASE("every stage map: STM and STT are the derivatives of the discrete transition", "[phase][stm]") {
   const auto cases = every_stage_map();
-  REQUIRE(cases.size() == 12);
+  REQUIRE(cases.size() == 13);
   std::mt19937 rng(20181);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (const Case& c : cases) {

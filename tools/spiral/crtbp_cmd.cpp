@@ -51,16 +51,20 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     guess.u.row(0).setConstant(cfg.initial_guess.throttle);
     guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
     guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
-    guess.w.resize(0);
     guess.lambda.setZero(6);
   }
-  const sp::CrtbpSpec& s0 = problem->spec();
+  guess.w = problem->initial_parameters();  // w = [t_f, tau] at the config's values
+  const sp::CrtbpSpec s0 = problem->spec();  // a copy: the problem is rebuilt below
   if (!args.quiet) {
     fmt::print("Spiral solve: {}\n", describe_config(doc));
     fmt::print("  {}: Earth-Moon CRTBP (mu {}), {:.4f} days, {} stages x {} RK8 steps\n",
                s0.name.empty() ? "CRTBP transfer" : s0.name, s0.mu, s0.tof_days, s0.stages, s0.steps_per_stage);
     fmt::print("  {:.1f} kg, {:.4g} N, Isp {:.0f} s; departure phase {:+.4f} d, target phase {:+.4f} d\n", s0.mass_kg,
                s0.thrust_n, s0.isp_s, s0.departure_phase_days, s0.arrival_phase_days);
+    if (s0.free_tof)
+      fmt::print("  time of flight free in [{:.4f}, {:.4f}] days (sec. 7.2)\n", s0.tof_min_days, s0.tof_max_days);
+    if (s0.free_phase)
+      fmt::print("  moving target: phase free in [{:+.4f}, {:+.4f}] days (eq. 7.2)\n", s0.phase_min_days, s0.phase_max_days);
     if (problem->path_cost().active())
       fmt::print("  minimum distances (eq. 7.1): Earth {:.0f} km, Moon {:.0f} km, weight {}\n",
                  s0.earth_distance_min_km, s0.moon_distance_min_km, s0.distance_penalty);
@@ -87,7 +91,10 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     seconds += sum.total_seconds;
     sum.iterations = iterations;
     sum.total_seconds = seconds;
-    j = sp::crtbp_solution_to_json(*problem, traj[0], sum, cfg.text);
+    // The solution file is the fixed-time problem at the t_f and tau found (for verify).
+    const sp::CrtbpTransferProblem fixed(problem->fixed_spec(traj[0].w));
+    j = sp::crtbp_solution_to_json(fixed, traj[0], sum, cfg.text);
+    j["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
     if (!sum.converged()) break;
     vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
     verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
@@ -101,6 +108,10 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     guess = traj[0];
   }
   sp::write_json_file(args.output_path, j);
+  if (s0.free_tof || s0.free_phase)
+    fmt::print("time of flight {:.4f} days, target phase {:+.4f} days ({:+.4f} from the config's)\n",
+               j["tof_days"].get<double>(), j["arrival"]["phase_days"].get<double>(),
+               j["arrival"]["phase_days"].get<double>() - s0.arrival_phase_days);
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), ||psi|| {:.3e} (miss {:.3f} km, {:.3e} km/s), closest to "
              "the Moon {:.0f} km, to the Earth {:.0f} km (stage points), {} iterations, {:.3f} s -> {}\n",
              j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), sum.constraint_norm,

@@ -1,6 +1,7 @@
 // The CRTBP transfer problem and its config schema (kinds/crtbp/crtbp.hpp).
 #include <spiral/kinds/crtbp/crtbp.hpp>
 
+#include <spiral/dynamics/dual2.hpp>
 #include <spiral/dynamics/rk8.hpp>
 
 #include <cmath>
@@ -62,9 +63,23 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
     throw std::invalid_argument("CrtbpTransferProblem: mass, thrust, Isp, time of flight and stages must be positive");
   if (!(spec.earth_distance_min_km >= 0) || !(spec.moon_distance_min_km >= 0) || !(spec.distance_penalty >= 0))
     throw std::invalid_argument("CrtbpTransferProblem: minimum distances and their weight must not be negative");
+  if (spec.free_tof && !(spec.tof_min_days > 0 && spec.tof_min_days <= spec.tof_days && spec.tof_days <= spec.tof_max_days))
+    throw std::invalid_argument("CrtbpTransferProblem: a free t_f needs 0 < tof_min_days <= tof_days <= tof_max_days");
+  if (spec.free_phase &&
+      !(spec.phase_min_days <= spec.arrival_phase_days && spec.arrival_phase_days <= spec.phase_max_days))
+    throw std::invalid_argument("CrtbpTransferProblem: a free phase needs phase_min_days <= phase_days <= phase_max_days");
   model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
-  set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage),
-             units_.days_nd(spec.tof_days) / spec.stages);
+  nw_ = spec.time_variables();
+  // The model with the time variables as inputs, chosen once (eq. 3.48-3.49 for t_f).
+  const auto with_time = [&]<bool kTf, bool kTau>() {
+    CrtbpTimeVariables<CrtbpThrust, kTf, kTau> m{model_, spec.stages};
+    return make_stage_map<RswSphericalControls>(m, spec.steps_per_stage);
+  };
+  const double dtau = spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages;
+  if (spec.free_tof && spec.free_phase) set_stages(with_time.template operator()<true, true>(), dtau);
+  else if (spec.free_tof) set_stages(with_time.template operator()<true, false>(), dtau);
+  else if (spec.free_phase) set_stages(with_time.template operator()<false, true>(), dtau);
+  else set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage), dtau);
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
   xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
   // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
@@ -80,13 +95,87 @@ void CrtbpTransferProblem::initial_state(int, const ddp::VectorXd& w, ddp::Vecto
   out.value[6] = 1.0;  // m_0 = 1 MU
 }
 
+ddp::VectorXd CrtbpTransferProblem::initial_parameters() const {
+  ddp::VectorXd w(nw_);
+  int i = 0;
+  if (spec_.free_tof) w[i++] = units_.days_nd(spec_.tof_days);
+  if (spec_.free_phase) w[i++] = units_.days_nd(spec_.arrival_phase_days);
+  return w;
+}
+
+CrtbpSpec CrtbpTransferProblem::fixed_spec(const ddp::VectorXd& w) const {
+  CrtbpSpec s = spec_;
+  int i = 0;
+  if (spec_.free_tof) s.tof_days = units_.time_days(w[i++]);
+  if (spec_.free_phase) s.arrival_phase_days = units_.time_days(w[i++]);
+  s.free_tof = s.free_phase = false;
+  return s;
+}
+
+void CrtbpTransferProblem::parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const {
+  int i = 0;
+  if (spec_.free_tof) {
+    lo[i] = units_.days_nd(spec_.tof_min_days);
+    hi[i++] = units_.days_nd(spec_.tof_max_days);
+  }
+  if (spec_.free_phase) {
+    lo[i] = units_.days_nd(spec_.phase_min_days);
+    hi[i++] = units_.days_nd(spec_.phase_max_days);
+  }
+}
+
+void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const {
+  // From the target at the spec's phase, so that the flow covers only the phase change.
+  const double dt = tau_nd - units_.days_nd(spec_.arrival_phase_days);
+  if (dt == 0.0) {
+    xt = xt_;
+  } else {
+    CrtbpThrust m;
+    m.mu = spec_.mu;
+    Eigen::Matrix<double, 7, 1> x, x1;
+    x << xt_, 1.0;
+    rk87_adaptive(m, x, Eigen::Vector3d::Zero(), 0.0, dt, 1e-13, 1e-15, x1);
+    xt = x1.head<6>();
+  }
+  // x_t' = f(x_t); x_t'' = (df/dx) f, the derivative of f along f by a one-seed jet.
+  using D = ad::Dual2<1>;
+  std::array<double, 7> xa{};
+  for (int i = 0; i < 6; ++i) xa[static_cast<std::size_t>(i)] = xt[i];
+  xa[6] = 1.0;
+  std::array<double, 3> a;
+  crtbp_ballistic(xa, spec_.mu, a);
+  dxt << xt.tail<3>(), a[0], a[1], a[2];
+  std::array<D, 7> xd;
+  for (int i = 0; i < 7; ++i) {
+    xd[static_cast<std::size_t>(i)] = D(xa[static_cast<std::size_t>(i)]);
+    if (i < 6) xd[static_cast<std::size_t>(i)].g[0] = dxt[i];
+  }
+  std::array<D, 3> ad;
+  crtbp_ballistic(xd, spec_.mu, ad);
+  ddxt << a[0], a[1], a[2], ad[0].g[0], ad[1].g[0], ad[2].g[0];
+}
+
 void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                       const ddp::VectorXd&, ddp::ScalarExpansion& out, bool derivs) const {
   std::array<double, nx> xs;
   std::array<double, nu> us;
   for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
   for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
-  cost_.evaluate({k, stage_start(k), stage_length(k)}, xs, us, out, derivs);
+  const StageAt at{k, stage_start(k), stage_length(k)};
+  if (nw_ == 0) {
+    cost_.evaluate(at, xs, us, out, derivs);
+    return;
+  }
+  // The terms are over [x, u]; with time variables z = [x, u, w] and they do not depend
+  // on w. One scratch expansion per thread, sized once (no allocation per stage).
+  thread_local ddp::ScalarExpansion xu;
+  cost_.evaluate(at, xs, us, xu, derivs);
+  out.resize(nx + nu + nw_);
+  out.value = xu.value;
+  if (derivs) {
+    out.grad.head(nx + nu) = xu.grad;
+    out.hess.topLeftCorner(nx + nu, nx + nu) = xu.hess;
+  }
 }
 
 void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
@@ -98,8 +187,21 @@ void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::Sca
 void CrtbpTransferProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out,
                                              bool derivs) const {
   out.resize(nc, static_cast<int>(y.size()));
-  out.value = y.head(6) - xt_;  // eq. 7.4b
-  if (derivs) out.jac.leftCols(6).setIdentity();
+  if (!spec_.free_phase) {
+    out.value = y.head(6) - xt_;  // eq. 7.4b
+    if (derivs) out.jac.leftCols(6).setIdentity();
+    return;
+  }
+  // y = [x_N (7), w]; tau is w's last entry. Eq. 7.2 with its tau-derivatives (eq. 7.3).
+  const int it = nx + nw_ - 1;
+  CrtbpVec6 xt, dxt, ddxt;
+  target_at(y[it], xt, dxt, ddxt);
+  out.value = y.head(6) - xt;
+  if (derivs) {
+    out.jac.leftCols(6).setIdentity();
+    out.jac.col(it) = -dxt;
+    for (int i = 0; i < 6; ++i) out.hess[static_cast<std::size_t>(i)](it, it) = -ddxt[i];
+  }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -122,6 +224,15 @@ void read_transfer(const ConfigReader& t, CrtbpConfig& c) {
                                        Bounds::closed(1, kMaxStepsPerStage));
   if (c.max_steps_per_stage < s.steps_per_stage)
     t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
+  // A free time of flight (sec. 7.2) within [tof_min_days, tof_max_days], by default
+  // half and twice tof_days.
+  s.free_tof = t.boolean_or("free_tof", false);
+  for (const char* key : {"tof_min_days", "tof_max_days"})
+    if (!s.free_tof && t.contains(key)) t.fail(key, "only with transfer.free_tof = true");
+  s.tof_min_days = t.number_or("tof_min_days", 0.5 * s.tof_days, Bounds::positive());
+  s.tof_max_days = t.number_or("tof_max_days", 2.0 * s.tof_days, Bounds::positive());
+  if (s.free_tof && s.tof_min_days > s.tof_days) t.fail("tof_min_days", "must be at most transfer.tof_days");
+  if (s.free_tof && s.tof_max_days < s.tof_days) t.fail("tof_max_days", "must be at least transfer.tof_days");
   t.reject_unknown();
 }
 
@@ -132,7 +243,18 @@ void read_boundary(const ConfigReader& b, CrtbpVec6& orbit, double& phase_days) 
   for (int i = 0; i < 6; ++i) orbit[i] = v[static_cast<std::size_t>(i)];
   if (orbit.head<3>().norm() == 0.0) b.fail("state", "the position must not be the barycentre");
   phase_days = b.number_or("phase_days", 0.0, Bounds::closed(-1000.0, 1000.0));
-  b.reject_unknown();
+}
+
+// The moving target (sec. 7.2): the phase free within [phase_min_days, phase_max_days],
+// by default phase_days -+ the time of flight.
+void read_moving_target(const ConfigReader& a, CrtbpSpec& s) {
+  s.free_phase = a.boolean_or("free_phase", false);
+  for (const char* key : {"phase_min_days", "phase_max_days"})
+    if (!s.free_phase && a.contains(key)) a.fail(key, "only with arrival.free_phase = true");
+  s.phase_min_days = a.number_or("phase_min_days", s.arrival_phase_days - s.tof_days, Bounds::closed(-1000.0, 1000.0));
+  s.phase_max_days = a.number_or("phase_max_days", s.arrival_phase_days + s.tof_days, Bounds::closed(-1000.0, 1000.0));
+  if (s.free_phase && s.phase_min_days > s.arrival_phase_days) a.fail("phase_min_days", "must be at most arrival.phase_days");
+  if (s.free_phase && s.phase_max_days < s.arrival_phase_days) a.fail("phase_max_days", "must be at least arrival.phase_days");
 }
 
 void read_path(const ConfigReader& p, CrtbpSpec& s) {
@@ -162,8 +284,12 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
   c.spec.thrust_n = sc.thrust_n;
   c.spec.isp_s = sc.isp_s;
   read_transfer(root.table("transfer"), c);
-  read_boundary(root.table("departure"), c.spec.departure_orbit, c.spec.departure_phase_days);
-  read_boundary(root.table("arrival"), c.spec.arrival_orbit, c.spec.arrival_phase_days);
+  const ConfigReader dep = root.table("departure"), arr = root.table("arrival");
+  read_boundary(dep, c.spec.departure_orbit, c.spec.departure_phase_days);
+  dep.reject_unknown();
+  read_boundary(arr, c.spec.arrival_orbit, c.spec.arrival_phase_days);
+  read_moving_target(arr, c.spec);
+  arr.reject_unknown();
   if (auto p = root.optional_table("path")) read_path(*p, c.spec);
   if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, crtbp_default_solver_options());

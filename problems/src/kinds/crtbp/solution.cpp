@@ -152,7 +152,7 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
     t.u.col(k) = usrc.col(ks);
   }
   t.u.row(0) = t.u.row(0).cwiseMax(0.0).cwiseMin(1.0);
-  t.w.resize(0);
+  t.w = p.initial_parameters();
   t.lambda = Eigen::VectorXd::Zero(6);
   if (j.contains("multipliers")) {
     const auto l = field<std::vector<double>>(j, "multipliers", src);

@@ -8,9 +8,16 @@
 // L_k = c max(0, g_k)^2, g_{1,k} = r_1,min - r_1,k, g_{2,k} = r_2,min - r_2,k (eq. 7.1, 6.2).
 //
 // The boundary states are points of their orbits: the orbit's initial condition
-// propagated ballistically by a phase (days, either sign), the target phase tau of eq.
-// 7.2 held fixed. Lengths are in R, times in 1/omega, masses in m_0 (Table 2.1 by
-// default; [system] may give other constants).
+// propagated ballistically by a phase (days, either sign). Lengths are in R, times in
+// 1/omega, masses in m_0 (Table 2.1 by default; [system] may give other constants).
+//
+// Time variables (sec. 7.2): with free_tof the time of flight t_f, and with free_phase
+// the target phase tau, are static parameters, w = [t_f, tau] (either alone, in that
+// order, in TU). A free t_f scales every stage, t = s t_f / N on s in [k, k + 1] (eq.
+// 3.48-3.49: its updates are spread over the stages and the STMs carry them); a free tau
+// makes the target move, psi = x_f - x_t(tau) (eq. 7.2) with x_t the ballistic flow of
+// the target orbit, and d psi/d tau = -x_t', d2 psi/d tau2 = -x_t'' exactly (the rhs
+// and its directional derivative along it at x_t(tau)).
 #pragma once
 
 #include <spiral/astro/units.hpp>
@@ -51,6 +58,37 @@ struct CrtbpSpec {
   double earth_distance_min_km = 0.0;
   double moon_distance_min_km = 0.0;
   double distance_penalty = 1000.0;
+  // Time variables (see above): bounds of t_f and of tau (days), the starting values
+  // being tof_days and arrival_phase_days.
+  bool free_tof = false;
+  double tof_min_days = 0.0, tof_max_days = 0.0;
+  bool free_phase = false;
+  double phase_min_days = 0.0, phase_max_days = 0.0;
+  [[nodiscard]] int time_variables() const { return (free_tof ? 1 : 0) + (free_phase ? 1 : 0); }
+};
+
+// A model whose inputs [p, t_f?, tau?] append the time variables to the inner model's
+// (stage map layout: the model's inputs are the controls then all of w). With a free
+// t_f the rhs is scaled by t_f / N on the mesh coordinate s; tau does not enter it.
+template <class Inner, bool kFreeTf, bool kFreeTau>
+struct CrtbpTimeVariables {
+  static_assert(Inner::autonomous, "a scaled time needs an autonomous model");
+  static constexpr int nx = Inner::nx;
+  static constexpr int np = Inner::np + (kFreeTf ? 1 : 0) + (kFreeTau ? 1 : 0);
+  static constexpr bool autonomous = true;
+  static constexpr bool generic_scalar = true;
+  Inner inner;
+  int stages = 1;
+  template <class T>
+  void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double s, std::array<T, nx>& dx) const {
+    std::array<T, Inner::np> pin;
+    for (int j = 0; j < Inner::np; ++j) pin[static_cast<std::size_t>(j)] = p[static_cast<std::size_t>(j)];
+    inner.rhs(x, pin, s, dx);
+    if constexpr (kFreeTf) {
+      const T scale = p[Inner::np] * (1.0 / stages);
+      for (int i = 0; i < nx; ++i) dx[static_cast<std::size_t>(i)] = scale * dx[static_cast<std::size_t>(i)];
+    }
+  }
 };
 
 // Ballistic propagation in the CRTBP by `days` (either sign), adaptive RK8(7) at rtol
@@ -111,13 +149,23 @@ class CrtbpTransferProblem final : public IntegratedPhase {
   [[nodiscard]] const CrtbpSpec& spec() const { return spec_; }
   [[nodiscard]] const Units& units() const { return units_; }
   [[nodiscard]] const CrtbpThrust& model() const { return model_; }
-  [[nodiscard]] double stage_duration_nd() const { return stage_spacing(); }
+  // The stage duration at the spec's t_f (a free t_f's stages are s in [k, k + 1]).
+  [[nodiscard]] double stage_duration_nd() const { return units_.days_nd(spec_.tof_days) / spec_.stages; }
   [[nodiscard]] const CrtbpVec6& departure_nd() const { return x0_; }
+  // The target at the spec's phase.
   [[nodiscard]] const CrtbpVec6& target_nd() const { return xt_; }
+  // w = [t_f, tau] (or either) at the spec's values, in TU.
+  [[nodiscard]] ddp::VectorXd initial_parameters() const;
+  // The spec with t_f and the target phase set from w (time variables off): the
+  // fixed-time problem of a solution, for its file and `spiral verify`.
+  [[nodiscard]] CrtbpSpec fixed_spec(const ddp::VectorXd& w) const;
+  // x_t(tau), its first and second time derivatives (ballistic flow of the target orbit).
+  void target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const;
   [[nodiscard]] const StageCostT& path_cost() const { return cost_; }
 
   int num_phases() const override { return 1; }
-  ddp::PhaseDims dims(int) const override { return {nx, nu, 0, nc, spec_.stages}; }
+  ddp::PhaseDims dims(int) const override { return {nx, nu, nw_, nc, spec_.stages}; }
+  void parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
   void initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool derivs) const override;
   [[nodiscard]] bool has_stage_cost(int) const override { return cost_.active(); }
   void stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u, const ddp::VectorXd& w,
@@ -130,6 +178,7 @@ class CrtbpTransferProblem final : public IntegratedPhase {
   Units units_;
   CrtbpThrust model_;
   CrtbpVec6 x0_, xt_;
+  int nw_ = 0;
   StageCostT cost_;
 };
 
