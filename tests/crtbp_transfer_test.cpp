@@ -4,11 +4,13 @@
 // ballistic first iterates, verified by re-integration, and the refusals of bad input.
 #include <catch2/catch.hpp>
 
+#include "problem_fd.hpp"
 #include "spiral_cli.hpp"
 #include "test_files.hpp"
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/multi_phase.hpp>
 #include <spiral/kinds/crtbp/solution.hpp>
 
 #include <nlohmann/json.hpp>
@@ -202,6 +204,75 @@ TEST_CASE("DRO to DRO with free t_f and tau (sec. 7.3.1) gains on the fixed-time
   CHECK(r.psi_norm <= 1e-7);
 }
 
+TEST_CASE("a two-phase CRTBP problem: its stages' STMs, initial functions and links are exact", "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_halo_l2_l1_two_phase.toml");
+  const CrtbpMultiPhaseProblem p(cfg.spec);
+  REQUIRE(p.num_phases() == 2);
+  const auto t = p.first_iterate();
+  // Phase 0: w_0 = [dt_0]; phase 1: w_1 = [dt_1, tau, x_1,0 (7)] (eq. 7.9).
+  CHECK(p.dims(0).nw == 1);
+  CHECK(p.dims(1).nw == 9);
+  CHECK(p.dims(0).nc == 7);
+  CHECK(p.dims(1).nc == 6);
+  spiral::ddp::VectorXd x(7), u(3);
+  x << p.departure_nd(), 0.98;
+  u << 0.7, 0.3, -0.4;
+  spiral_test::TransitionFdTolerances tol;
+  tol.stm = 1e-7;
+  tol.stt = 1e-5;
+  spiral_test::check_transition_fd(p, 0, 4, x, u, t[0].w, tol);
+  x.head(6) = p.target_nd();
+  // Phase 1's map is padded: the 7 trailing parameters (its initial state) have zero columns.
+  spiral_test::check_transition_fd(p, 1, 4, x, u, t[1].w, tol);
+  // Gamma_1(w_1) = w_1's state (eq. 7.5) with its Jacobian.
+  spiral::ddp::VectorExpansion g;
+  p.initial_state(1, t[1].w, g, true);
+  CHECK((g.value - t[1].w.tail(7)).norm() == 0.0);
+  CHECK((g.jac.rightCols(7) - Eigen::MatrixXd::Identity(7, 7)).norm() == 0.0);
+  CHECK(g.jac.leftCols(2).norm() == 0.0);
+  // psi_0 = x_{0,N} - x_{1,0} over y = [x_{0,N}, w_0, x_{1,0}, w_1] (eq. 7.6d).
+  spiral::ddp::VectorXd y(7 + 1 + 7 + 9);
+  y.setLinSpaced(0.1, 2.4);
+  spiral::ddp::VectorExpansion c;
+  p.phase_constraints(0, y, c, true);
+  CHECK((c.value - (y.head(7) - y.segment(8, 7))).norm() < 1e-15);
+  CHECK((c.jac.leftCols(7) - Eigen::MatrixXd::Identity(7, 7)).norm() == 0.0);
+  CHECK((c.jac.middleCols(8, 7) + Eigen::MatrixXd::Identity(7, 7)).norm() == 0.0);
+  CHECK(c.jac.col(7).norm() == 0.0);
+  // The later phase's initial mass is bounded by m_0.
+  spiral::ddp::VectorXd lo(9), hi(9);
+  p.parameter_bounds(1, lo, hi);
+  CHECK(hi[8] == 1.0);
+  CHECK(lo[8] > 0.0);
+}
+
+TEST_CASE("the two-phase DRO transfer (sec. 7.3.3) converges from its discontinuous first iterate and verifies",
+          "[crtbp]") {
+  const CrtbpConfig cfg = shipped("crtbp_dro_dro_two_phase.toml");
+  const CrtbpMultiPhaseProblem p(cfg.spec);
+  spiral::ddp::Trajectory t = p.first_iterate();
+  // The first iterate: phase 2 starts on the target state, far from phase 1's end.
+  spiral::ddp::forward_simulate(p, t);
+  REQUIRE((t[0].x.col(40) - t[1].x.col(0)).norm() > 0.1);
+  spiral::ddp::Solver solver(p, cfg.solver);
+  const auto sum = solver.solve(t, nullptr);
+  REQUIRE(sum.converged());
+  const auto j = crtbp_solution_to_json(p, t, sum, cfg.text);
+  // Issue 13's target: the single-phase 1991.54 kg within 0.1 kg.
+  CHECK(j["final_mass_kg"].get<double>() == Approx(1991.54).margin(0.1));
+  const CrtbpVerifyReport r = verify_crtbp_solution(j, "two.json", 1e-12);
+  REQUIRE(r.integration_error.empty());
+  CHECK(r.psi_norm <= 1e-7);
+  CHECK(r.continuity_norm <= 1e-7);
+  CHECK(r.continuity_norm > 0.0);  // the phases are integrated apart
+  // The solution restarts the same problem exactly where it ended.
+  const auto again = crtbp_guess_from_json(j, "two.json", p);
+  for (int i = 0; i < 2; ++i) {
+    CHECK((again[static_cast<std::size_t>(i)].u - t[static_cast<std::size_t>(i)].u).norm() == 0.0);
+    CHECK((again[static_cast<std::size_t>(i)].w - t[static_cast<std::size_t>(i)].w).norm() == 0.0);
+  }
+}
+
 TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]") {
   const std::string base = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro.toml"));
   using spiral_test::replace;
@@ -222,6 +293,16 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(replace(base, "[arrival]\n", "[arrival]\nphase_min_days = -3.0\n"), "arrival.phase_min_days");
   refused(replace(base, "[arrival]\n", "[arrival]\nfree_phase = true\nphase_max_days = -1.0\n"), "arrival.phase_max_days");
   refused(replace(base, "[departure]\n", "[departure]\nfree_phase = true\n"), "departure.free_phase");
+  // Multi-phase: a phase with zero stages, a missing [phase_N], per-transfer keys with
+  // phases, a stray [phase_3], an initial state for the first phase.
+  const std::string two = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro_two_phase.toml"));
+  refused(replace(two, "[phase_2]\ntof_days = 8.75\nstages = 40", "[phase_2]\ntof_days = 8.75\nstages = 0"),
+          "phase_2.stages");
+  refused(replace(two, "phases = 2", "phases = 3"), "[phase_3]");
+  refused(replace(two, "phases = 2", "phases = 2\nstages = 80"), "transfer.stages");
+  refused(two + "\n[phase_3]\ntof_days = 1.0\nstages = 4\n", "phase_3");
+  refused(replace(two, "[phase_1]\n", "[phase_1]\ninitial_state = \"target\"\n"), "phase_1.initial_state");
+  refused(replace(two, "initial_state = \"target\"", "initial_state = \"previous\""), "phase_2.initial_state");
   const CrtbpConfig ok = parse(base);
   CHECK(ok.spec.stages == 80);
   CHECK(ok.solver.control_scaling.size() == 3);  // eq. 7.7 by default

@@ -9,6 +9,7 @@
 #include <spiral/ddp/solver.hpp>
 #include <spiral/io/memory.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/multi_phase.hpp>
 #include <spiral/kinds/crtbp/solution.hpp>
 
 #include <fmt/core.h>
@@ -30,8 +31,95 @@ namespace {
 constexpr double kCrtbpSolveMaxPsi = 1e-7;
 }  // namespace
 
+namespace {
+
+// The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
+int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
+  if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
+  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
+  if (!std::filesystem::is_directory(out_dir))
+    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
+  auto problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+  sp::require_solver_memory(*problem, 1, "transfer.phases", std::to_string(cfg.spec.phases.size()));
+  const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
+  dd::Trajectory traj = gfile.empty() ? problem->first_iterate()
+                                      : sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, *problem);
+  const sp::CrtbpSpec s0 = cfg.spec;
+  if (!args.quiet) {
+    fmt::print("Spiral solve: {}\n", describe_config(doc));
+    fmt::print("  {}: Earth-Moon CRTBP (mu {}), {} phases, {:.4f} days, {} stages x {} RK8 steps\n",
+               s0.name.empty() ? "CRTBP transfer" : s0.name, s0.mu, s0.phases.size(), s0.tof_days, s0.stages,
+               s0.steps_per_stage);
+    for (std::size_t i = 0; i < s0.phases.size(); ++i) {
+      const auto& p = s0.phases[i];
+      fmt::print("  phase {}: {:.4f} days{}, {} stages, first iterate throttle {}{}\n", i + 1, p.tof_days,
+                 p.free_tof ? fmt::format(" (free in [{:.4f}, {:.4f}])", p.tof_min_days, p.tof_max_days) : "",
+                 p.stages, p.throttle, i == 0 ? "" : (p.guess_at_target ? ", starting on the target state" : ", starting on the given state"));
+    }
+    if (s0.free_phase)
+      fmt::print("  moving target: phase free in [{:+.4f}, {:+.4f}] days (eq. 7.2)\n", s0.phase_min_days, s0.phase_max_days);
+    if (problem->path_cost().active())
+      fmt::print("  minimum distances (eq. 7.1): Earth {:.0f} km, Moon {:.0f} km, weight {}\n",
+                 s0.earth_distance_min_km, s0.moon_distance_min_km, s0.distance_penalty);
+    if (!gfile.empty()) fmt::print("  first iterate: {}\n", gfile);
+  }
+  std::fflush(stdout);
+  dd::TablePrinter printer(std::cout);
+  dd::Summary sum;
+  nlohmann::json j;
+  sp::CrtbpVerifyReport vr;
+  bool verified = false;
+  int iterations = 0;
+  double seconds = 0.0;
+  for (;;) {
+    dd::Solver solver(*problem, cfg.solver);
+    sum = solver.solve(traj, args.quiet ? nullptr : &printer);
+    iterations += sum.iterations;
+    seconds += sum.total_seconds;
+    sum.iterations = iterations;
+    sum.total_seconds = seconds;
+    j = sp::crtbp_solution_to_json(*problem, traj, sum, cfg.text);
+    j["time_variables"] = {{"free_phase", s0.free_phase}};
+    if (!sum.converged()) break;
+    vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
+    verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
+    const int steps = problem->spec().steps_per_stage;
+    if (verified || 2 * steps > cfg.max_steps_per_stage) break;
+    fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
+               "solution with {} (transfer.max_steps_per_stage = {})\n",
+               vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
+    cfg.spec.steps_per_stage = 2 * steps;
+    problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+  }
+  sp::write_json_file(args.output_path, j);
+  std::string phases;
+  for (const auto& ph : j["phases"])
+    phases += fmt::format("{}{:.4f}", phases.empty() ? "" : " + ", ph["tof_days"].get<double>());
+  fmt::print("phases {} = {:.4f} days, target phase {:+.4f} days\n", phases, j["tof_days"].get<double>(),
+             j["arrival"]["phase_days"].get<double>());
+  fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), ||psi|| {:.3e} (target miss {:.3f} km, {:.3e} km/s), "
+             "closest to the Moon {:.0f} km (stage points), {} iterations, {:.3f} s -> {}\n",
+             j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), sum.constraint_norm,
+             j["miss_position_km"].get<double>(), j["miss_velocity_kms"].get<double>(),
+             j["min_moon_distance_km"].get<double>(), sum.iterations, sum.total_seconds, args.output_path);
+  if (!sum.converged()) {
+    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    return 1;
+  }
+  if (!verified)
+    fmt::print(stderr,
+               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) through all phases ends at "
+               "||psi|| {:.3e} (limit {:.0e}){}; raise transfer.max_steps_per_stage (now {}), then solve again\n",
+               vr.psi_norm, kCrtbpSolveMaxPsi, vr.integration_error.empty() ? "" : " (" + vr.integration_error + ")",
+               cfg.max_steps_per_stage);
+  return 0;
+}
+
+}  // namespace
+
 int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
+  if (!cfg.spec.phases.empty()) return solve_multi_phase(doc, std::move(cfg), args);
   if (args.stages) {
     if (*args.stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *args.stages));
     cfg.spec.stages = *args.stages;
@@ -140,6 +228,9 @@ int run_verify_crtbp(const nlohmann::json& j, const std::string& path, const Ver
   }
   fmt::print("  terminal miss: ||psi|| {:.3e} (solution file {:.3e}), position {:.4f} km, velocity {:.4f} mm/s\n",
              r.psi_norm, r.claimed_psi_norm, r.position_miss_km, r.velocity_miss_kms * 1e6);
+  if (j.contains("phases"))
+    fmt::print("  {} phases, each integrated from its own initial state: inter-phase ||psi|| {:.3e} (in ||psi||)\n",
+               j["phases"].size(), r.continuity_norm);
   fmt::print("  final mass {:.4f} kg (solution file: {:.4f} kg); closest to the Moon {:.1f} km, to the Earth {:.1f} km\n",
              r.final_mass_kg, r.claimed_final_mass_kg, r.min_moon_distance_km, r.min_earth_distance_km);
   const bool ok = r.psi_norm <= args.max_psi && r.position_miss_km < args.max_position_km &&

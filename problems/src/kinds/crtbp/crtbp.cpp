@@ -68,25 +68,45 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
   if (spec.free_phase &&
       !(spec.phase_min_days <= spec.arrival_phase_days && spec.arrival_phase_days <= spec.phase_max_days))
     throw std::invalid_argument("CrtbpTransferProblem: a free phase needs phase_min_days <= phase_days <= phase_max_days");
+  if (!spec.phases.empty()) throw std::invalid_argument("CrtbpTransferProblem: one phase (CrtbpMultiPhaseProblem for more)");
   model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
   nw_ = spec.time_variables();
-  // The model with the time variables as inputs, chosen once (eq. 3.48-3.49 for t_f).
-  const auto with_time = [&]<bool kTf, bool kTau>() {
-    CrtbpTimeVariables<CrtbpThrust, kTf, kTau> m{model_, spec.stages};
-    return make_stage_map<RswSphericalControls>(m, spec.steps_per_stage);
-  };
-  const double dtau = spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages;
-  if (spec.free_tof && spec.free_phase) set_stages(with_time.template operator()<true, true>(), dtau);
-  else if (spec.free_tof) set_stages(with_time.template operator()<true, false>(), dtau);
-  else if (spec.free_phase) set_stages(with_time.template operator()<false, true>(), dtau);
-  else set_stages(make_stage_map<RswSphericalControls>(model_, spec.steps_per_stage), dtau);
+  set_stages(make_crtbp_stage_map(model_, spec.stages, spec.steps_per_stage, spec.free_tof, spec.free_phase),
+             spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages);
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
   xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
+  add_crtbp_distance_terms(spec, units_, cost_);
+}
+
+void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
   // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
-  cost_.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units_.length_nd(spec.earth_distance_min_km),
-                                 spec.distance_penalty);
-  cost_.add<DistancePenaltyTerm>("moon_distance_min", 1.0 - spec.mu, units_.length_nd(spec.moon_distance_min_km),
-                                 spec.distance_penalty);
+  cost.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units.length_nd(spec.earth_distance_min_km),
+                                spec.distance_penalty);
+  cost.add<DistancePenaltyTerm>("moon_distance_min", 1.0 - spec.mu, units.length_nd(spec.moon_distance_min_km),
+                                spec.distance_penalty);
+}
+
+void evaluate_crtbp_stage_cost(const StageCost<kCrtbpNx, kCrtbpNu>& cost, const StageAt& at, const ddp::VectorXd& x,
+                               const ddp::VectorXd& u, int nw, ddp::ScalarExpansion& out, bool derivs) {
+  constexpr int nx = kCrtbpNx, nu = kCrtbpNu;
+  std::array<double, nx> xs;
+  std::array<double, nu> us;
+  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
+  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
+  if (nw == 0) {
+    cost.evaluate(at, xs, us, out, derivs);
+    return;
+  }
+  // The terms are over [x, u] and do not depend on w. One scratch expansion per thread,
+  // sized once (no allocation per stage).
+  thread_local ddp::ScalarExpansion xu;
+  cost.evaluate(at, xs, us, xu, derivs);
+  out.resize(nx + nu + nw);
+  out.value = xu.value;
+  if (derivs) {
+    out.grad.head(nx + nu) = xu.grad;
+    out.hess.topLeftCorner(nx + nu, nx + nu) = xu.hess;
+  }
 }
 
 void CrtbpTransferProblem::initial_state(int, const ddp::VectorXd& w, ddp::VectorExpansion& out, bool) const {
@@ -124,16 +144,17 @@ void CrtbpTransferProblem::parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, E
   }
 }
 
-void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const {
-  // From the target at the spec's phase, so that the flow covers only the phase change.
-  const double dt = tau_nd - units_.days_nd(spec_.arrival_phase_days);
+void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
+                     CrtbpVec6& ddxt) {
+  // From the target at base_tau, so that the flow covers only the phase change.
+  const double dt = tau - base_tau;
   if (dt == 0.0) {
-    xt = xt_;
+    xt = base;
   } else {
     CrtbpThrust m;
-    m.mu = spec_.mu;
+    m.mu = mu;
     Eigen::Matrix<double, 7, 1> x, x1;
-    x << xt_, 1.0;
+    x << base, 1.0;
     rk87_adaptive(m, x, Eigen::Vector3d::Zero(), 0.0, dt, 1e-13, 1e-15, x1);
     xt = x1.head<6>();
   }
@@ -143,7 +164,7 @@ void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dx
   for (int i = 0; i < 6; ++i) xa[static_cast<std::size_t>(i)] = xt[i];
   xa[6] = 1.0;
   std::array<double, 3> a;
-  crtbp_ballistic(xa, spec_.mu, a);
+  crtbp_ballistic(xa, mu, a);
   dxt << xt.tail<3>(), a[0], a[1], a[2];
   std::array<D, 7> xd;
   for (int i = 0; i < 7; ++i) {
@@ -151,31 +172,30 @@ void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dx
     if (i < 6) xd[static_cast<std::size_t>(i)].g[0] = dxt[i];
   }
   std::array<D, 3> ad;
-  crtbp_ballistic(xd, spec_.mu, ad);
+  crtbp_ballistic(xd, mu, ad);
   ddxt << a[0], a[1], a[2], ad[0].g[0], ad[1].g[0], ad[2].g[0];
+}
+
+std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpThrust& model, int stages, int steps, bool free_tof,
+                                                     bool free_phase) {
+  // The model with the time variables as inputs, chosen once (eq. 3.48-3.49 for t_f).
+  const auto with_time = [&]<bool kTf, bool kTau>() {
+    CrtbpTimeVariables<CrtbpThrust, kTf, kTau> m{model, stages};
+    return make_stage_map<RswSphericalControls>(m, steps);
+  };
+  if (free_tof && free_phase) return with_time.template operator()<true, true>();
+  if (free_tof) return with_time.template operator()<true, false>();
+  if (free_phase) return with_time.template operator()<false, true>();
+  return make_stage_map<RswSphericalControls>(model, steps);
+}
+
+void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const {
+  crtbp_target_at(spec_.mu, xt_, units_.days_nd(spec_.arrival_phase_days), tau_nd, xt, dxt, ddxt);
 }
 
 void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                       const ddp::VectorXd&, ddp::ScalarExpansion& out, bool derivs) const {
-  std::array<double, nx> xs;
-  std::array<double, nu> us;
-  for (int i = 0; i < nx; ++i) xs[static_cast<std::size_t>(i)] = x[i];
-  for (int i = 0; i < nu; ++i) us[static_cast<std::size_t>(i)] = u[i];
-  const StageAt at{k, stage_start(k), stage_length(k)};
-  if (nw_ == 0) {
-    cost_.evaluate(at, xs, us, out, derivs);
-    return;
-  }
-  // The terms are over [x, u]; with time variables z = [x, u, w] and they do not depend
-  // on w. One scratch expansion per thread, sized once (no allocation per stage).
-  thread_local ddp::ScalarExpansion xu;
-  cost_.evaluate(at, xs, us, xu, derivs);
-  out.resize(nx + nu + nw_);
-  out.value = xu.value;
-  if (derivs) {
-    out.grad.head(nx + nu) = xu.grad;
-    out.hess.topLeftCorner(nx + nu, nx + nu) = xu.hess;
-  }
+  evaluate_crtbp_stage_cost(cost_, {k, stage_start(k), stage_length(k)}, x, u, nw_, out, derivs);
 }
 
 void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
@@ -215,10 +235,56 @@ void read_system(const ConfigReader& s, CrtbpSpec& spec) {
   s.reject_unknown();
 }
 
-void read_transfer(const ConfigReader& t, CrtbpConfig& c) {
+// [phase_1] ... [phase_N] of a multi-phase transfer ([transfer] phases = N): each phase's
+// tof_days, stages, free_tof with its bounds, its first iterate's controls (throttle,
+// yaw_deg, pitch_deg) and, after the first, its initial state's first iterate
+// (initial_state = "target", the default, or six numbers; the mass starts at m_0).
+void read_phase(const ConfigReader& t, int i, CrtbpPhaseSpec& p) {
+  p.tof_days = t.number("tof_days", Bounds::positive());
+  p.stages = t.integer("stages", Bounds::at_least(1));
+  p.free_tof = t.boolean_or("free_tof", false);
+  for (const char* key : {"tof_min_days", "tof_max_days"})
+    if (!p.free_tof && t.contains(key)) t.fail(key, "only with free_tof = true");
+  p.tof_min_days = t.number_or("tof_min_days", 0.5 * p.tof_days, Bounds::positive());
+  p.tof_max_days = t.number_or("tof_max_days", 2.0 * p.tof_days, Bounds::positive());
+  if (p.free_tof && p.tof_min_days > p.tof_days) t.fail("tof_min_days", "must be at most tof_days");
+  if (p.free_tof && p.tof_max_days < p.tof_days) t.fail("tof_max_days", "must be at least tof_days");
+  p.throttle = t.number_or("throttle", 0.0, Bounds::closed(0.0, 1.0));
+  p.yaw_deg = t.number_or("yaw_deg", 0.0);
+  p.pitch_deg = t.number_or("pitch_deg", 0.0);
+  if (i == 0) {
+    if (t.contains("initial_state")) t.fail("initial_state", "the first phase starts at [departure]");
+  } else if (const toml::node* n = t.node("initial_state"); n && !n->is_string()) {
+    const std::vector<double> v = t.numbers("initial_state", 6);
+    p.guess_at_target = false;
+    for (int a = 0; a < 6; ++a) p.guess_state[a] = v[static_cast<std::size_t>(a)];
+  } else if (n) {
+    t.one_of("initial_state", {"target"});
+  }
+  t.reject_unknown();
+}
+
+void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig& c) {
   CrtbpSpec& s = c.spec;
-  s.tof_days = t.number("tof_days", Bounds::positive());
-  s.stages = t.integer("stages", Bounds::at_least(1));
+  const int phases = t.integer_or("phases", 1, Bounds::closed(1, 16));
+  if (phases > 1) {
+    for (const char* key : {"tof_days", "stages", "free_tof", "tof_min_days", "tof_max_days"})
+      if (t.contains(key)) t.fail(key, "with transfer.phases > 1 every [phase_N] sets its own");
+    s.phases.resize(static_cast<std::size_t>(phases));
+    s.tof_days = 0.0;
+    s.stages = 0;
+    for (int i = 0; i < phases; ++i) {
+      const std::string name = "phase_" + std::to_string(i + 1);
+      if (!root.contains(name)) t.fail("phases", "needs a table [" + name + "]");
+      CrtbpPhaseSpec& p = s.phases[static_cast<std::size_t>(i)];
+      read_phase(root.table(name), i, p);
+      s.tof_days += p.tof_days;
+      s.stages += p.stages;
+    }
+  } else {
+    s.tof_days = t.number("tof_days", Bounds::positive());
+    s.stages = t.integer("stages", Bounds::at_least(1));
+  }
   s.steps_per_stage = t.integer_or("steps_per_stage", s.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
   c.max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(c.max_steps_per_stage, s.steps_per_stage),
                                        Bounds::closed(1, kMaxStepsPerStage));
@@ -226,13 +292,15 @@ void read_transfer(const ConfigReader& t, CrtbpConfig& c) {
     t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
   // A free time of flight (sec. 7.2) within [tof_min_days, tof_max_days], by default
   // half and twice tof_days.
-  s.free_tof = t.boolean_or("free_tof", false);
-  for (const char* key : {"tof_min_days", "tof_max_days"})
-    if (!s.free_tof && t.contains(key)) t.fail(key, "only with transfer.free_tof = true");
-  s.tof_min_days = t.number_or("tof_min_days", 0.5 * s.tof_days, Bounds::positive());
-  s.tof_max_days = t.number_or("tof_max_days", 2.0 * s.tof_days, Bounds::positive());
-  if (s.free_tof && s.tof_min_days > s.tof_days) t.fail("tof_min_days", "must be at most transfer.tof_days");
-  if (s.free_tof && s.tof_max_days < s.tof_days) t.fail("tof_max_days", "must be at least transfer.tof_days");
+  if (phases == 1) {
+    s.free_tof = t.boolean_or("free_tof", false);
+    for (const char* key : {"tof_min_days", "tof_max_days"})
+      if (!s.free_tof && t.contains(key)) t.fail(key, "only with transfer.free_tof = true");
+    s.tof_min_days = t.number_or("tof_min_days", 0.5 * s.tof_days, Bounds::positive());
+    s.tof_max_days = t.number_or("tof_max_days", 2.0 * s.tof_days, Bounds::positive());
+    if (s.free_tof && s.tof_min_days > s.tof_days) t.fail("tof_min_days", "must be at most transfer.tof_days");
+    if (s.free_tof && s.tof_max_days < s.tof_days) t.fail("tof_max_days", "must be at least transfer.tof_days");
+  }
   t.reject_unknown();
 }
 
@@ -283,7 +351,7 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
   c.spec.mass_kg = sc.mass_kg;
   c.spec.thrust_n = sc.thrust_n;
   c.spec.isp_s = sc.isp_s;
-  read_transfer(root.table("transfer"), c);
+  read_transfer(root, root.table("transfer"), c);
   const ConfigReader dep = root.table("departure"), arr = root.table("arrival");
   read_boundary(dep, c.spec.departure_orbit, c.spec.departure_phase_days);
   dep.reject_unknown();
@@ -291,7 +359,12 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
   read_moving_target(arr, c.spec);
   arr.reject_unknown();
   if (auto p = root.optional_table("path")) read_path(*p, c.spec);
-  if (auto g = root.optional_table("initial_guess")) read_initial_guess(*g, c.initial_guess);
+  if (auto g = root.optional_table("initial_guess")) {
+    read_initial_guess(*g, c.initial_guess);
+    if (!c.spec.phases.empty())
+      for (const char* key : {"throttle", "yaw_deg", "pitch_deg"})
+        if (g->contains(key)) g->fail(key, "with transfer.phases > 1 each [phase_N] has its own first iterate");
+  }
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, crtbp_default_solver_options());
   if (root.contains("eclipse"))
     root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");

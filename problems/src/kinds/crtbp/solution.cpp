@@ -89,6 +89,56 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
   return j;
 }
 
+json crtbp_solution_to_json(const CrtbpMultiPhaseProblem& p, const ddp::Trajectory& t, const ddp::Summary& sum,
+                            const std::string& config_text) {
+  // The header of a one-phase file over the whole transfer, then the phases' rows.
+  CrtbpSpec whole = p.spec();
+  const std::vector<double> dur = p.phase_durations_days(t);
+  whole.phases.clear();
+  whole.tof_days = 0.0;
+  whole.stages = 0;
+  for (std::size_t i = 0; i < dur.size(); ++i) {
+    whole.tof_days += dur[i];
+    whole.stages += p.spec().phases[i].stages;
+  }
+  whole.arrival_phase_days = p.target_phase_days(t);
+  whole.free_tof = whole.free_phase = false;
+  const CrtbpTransferProblem head(whole);
+  ddp::PhaseTrajectory flat;
+  flat.x.resize(7, whole.stages + 1);
+  flat.u.resize(3, whole.stages);
+  int k0 = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const int n = p.spec().phases[i].stages;
+    flat.x.middleCols(k0, n) = t[i].x.leftCols(n);
+    flat.u.middleCols(k0, n) = t[i].u;
+    k0 += n;
+  }
+  flat.x.col(whole.stages) = t.back().x.col(p.spec().phases.back().stages);
+  flat.lambda = t.back().lambda;
+  json j = crtbp_solution_to_json(head, flat, sum, config_text);
+  json phases = json::array();
+  double t0 = 0.0;
+  k0 = 0;
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const int n = p.spec().phases[i].stages;
+    for (int k = 0; k <= n; ++k) j["trajectory"][static_cast<std::size_t>(k0 + k)]["t_days"] = t0 + dur[i] * k / n;
+    json ph = {{"stages", n}, {"tof_days", dur[i]}, {"first_stage", k0}, {"initial_state", vec(t[i].x.col(0))},
+               {"multipliers", vec(t[i].lambda)}};
+    if (i + 1 < t.size()) ph["continuity_norm"] = (t[i].x.col(n) - t[i + 1].x.col(0)).norm();  // ||psi_i||
+    phases.push_back(ph);
+    t0 += dur[i];
+    k0 += n;
+  }
+  j["phases"] = phases;
+  // The whole transfer's ||psi||: the target miss and every phase's continuity.
+  double c2 = std::pow(j["constraint_norm"].get<double>(), 2);
+  for (const auto& ph : phases)
+    if (ph.contains("continuity_norm")) c2 += std::pow(ph["continuity_norm"].get<double>(), 2);
+  j["constraint_norm"] = std::sqrt(c2);
+  return j;
+}
+
 bool is_crtbp_solution(const json& j) {
   return j.is_object() && j.contains("format") && j["format"] == "spiral-crtbp-solution";
 }
@@ -120,6 +170,8 @@ CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
   s.stages = field<int>(j, "stages", src);
   s.steps_per_stage = field<int>(j, "steps_per_stage", src);
   s.name = field<json>(j, "problem", src).value("name", "");
+  // A multi-phase file's header is its whole transfer (one phase of all its stages);
+  // the phases are read by crtbp_guess_from_json and the rows' times by the verifier.
   if (!(s.mu > 0 && s.mu < 0.5) || !(s.length_km > 0) || !(s.time_s > 0))
     throw SolutionError(src + ": 'constants' must have mu in (0, 0.5) and positive length_km and time_s");
   if (!(s.mass_kg > 0) || !(s.thrust_n > 0) || !(s.isp_s > 0) || !(s.tof_days > 0) || s.stages < 1 ||
@@ -162,6 +214,47 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
   return t;
 }
 
+ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, const CrtbpMultiPhaseProblem& p) {
+  if (!is_crtbp_solution(j))
+    throw SolutionError(src + ": not a CRTBP solution file (field 'format' must be \"spiral-crtbp-solution\")");
+  const auto& phases = p.spec().phases;
+  if (!j.contains("phases") || !j["phases"].is_array() || j["phases"].size() != phases.size())
+    throw SolutionError(src + ": 'phases' must list " + std::to_string(phases.size()) +
+                        " phases to start this multi-phase problem from it");
+  const json tr = field<json>(j, "trajectory", src);
+  ddp::Trajectory t = p.first_iterate();
+  for (std::size_t i = 0; i < phases.size(); ++i) {
+    const json& ph = j["phases"][i];
+    const int n = field<int>(ph, "stages", src), k0 = field<int>(ph, "first_stage", src);
+    if (n != phases[i].stages || k0 < 0 || static_cast<std::size_t>(k0 + n) >= tr.size())
+      throw SolutionError(src + ": phase " + std::to_string(i) + " has " + std::to_string(n) + " stages; the config " +
+                          std::to_string(phases[i].stages));
+    for (int k = 0; k < n; ++k) {
+      const json& row = tr[static_cast<std::size_t>(k0 + k)];
+      t[i].u(0, k) = std::clamp(field<double>(row, "throttle", src), 0.0, 1.0);
+      t[i].u(1, k) = field<double>(row, "yaw_rad", src);
+      t[i].u(2, k) = field<double>(row, "pitch_rad", src);
+    }
+    int jw = 0;
+    if (phases[i].free_tof) t[i].w[jw++] = p.units().days_nd(field<double>(ph, "tof_days", src));
+    if (i + 1 == phases.size() && p.spec().free_phase)
+      t[i].w[jw++] = p.units().days_nd(field<double>(field<json>(j, "arrival", src), "phase_days", src));
+    if (i > 0) {
+      const auto x0 = field<std::vector<double>>(ph, "initial_state", src);
+      if (x0.size() != 7) throw SolutionError(src + ": a phase's 'initial_state' has 7 entries");
+      for (int a = 0; a < 7; ++a) t[i].w[jw + a] = x0[static_cast<std::size_t>(a)];
+    }
+    if (ph.contains("multipliers")) {
+      const auto l = field<std::vector<double>>(ph, "multipliers", src);
+      if (static_cast<Eigen::Index>(l.size()) == t[i].lambda.size())
+        for (std::size_t a = 0; a < l.size(); ++a) t[i].lambda[static_cast<Eigen::Index>(a)] = l[a];
+    }
+    if (!t[i].u.allFinite() || !t[i].w.allFinite() || !t[i].lambda.allFinite())
+      throw SolutionError(src + ": non-finite control, parameter or multiplier in phase " + std::to_string(i));
+  }
+  return t;
+}
+
 CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, double rtol) {
   const CrtbpSpec s = crtbp_spec_from_json(j, src);
   const json& tr = field<json>(j, "trajectory", src);
@@ -177,16 +270,51 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
   Eigen::Matrix<double, 7, 1> x;
   x << p.departure_nd(), 1.0;
   double min_e = distance(x, -s.mu), min_m = distance(x, 1.0 - s.mu);
-  const double h = p.stage_duration_nd();
   const Units& un = p.units();
+  // The stage times from the rows (uniform for one phase; per phase for several).
+  std::vector<double> tk(static_cast<std::size_t>(s.stages) + 1);
+  for (std::size_t k = 0; k < tk.size(); ++k) {
+    tk[k] = un.days_nd(field<double>(tr[k], "t_days", src));
+    if (!std::isfinite(tk[k]) || (k > 0 && !(tk[k] > tk[k - 1])))
+      throw SolutionError(src + ": 'trajectory' row " + std::to_string(k) + ": t_days must increase");
+  }
+  if (std::abs(un.time_days(tk.back()) - s.tof_days) > 1e-9 * s.tof_days)
+    throw SolutionError(src + ": the last row's t_days is not 'tof_days'");
+  // A multi-phase solution is verified phase by phase: each from its recorded initial
+  // state, its end against the next phase's (the continuity psi_i of eq. 7.6d, mass
+  // included), the last against the target.
+  std::vector<int> starts{0};
+  std::vector<Eigen::Matrix<double, 7, 1>> initial{x};
+  if (j.contains("phases")) {
+    const json& ph = j["phases"];
+    if (!ph.is_array() || ph.empty()) throw SolutionError(src + ": 'phases' must be a non-empty array");
+    for (std::size_t i = 1; i < ph.size(); ++i) {
+      const int k0 = field<int>(ph[i], "first_stage", src);
+      const auto x0 = field<std::vector<double>>(ph[i], "initial_state", src);
+      if (k0 <= starts.back() || k0 >= s.stages || x0.size() != 7)
+        throw SolutionError(src + ": 'phases' entry " + std::to_string(i) + " has a bad first_stage or initial_state");
+      Eigen::Matrix<double, 7, 1> xi;
+      for (int a = 0; a < 7; ++a) xi[a] = x0[static_cast<std::size_t>(a)];
+      if (!xi.allFinite()) throw SolutionError(src + ": non-finite 'initial_state' in 'phases'");
+      starts.push_back(k0);
+      initial.push_back(xi);
+    }
+  }
+  double continuity2 = 0.0;
+  std::size_t seg = 0;
   for (int k = 0; k < s.stages; ++k) {
+    if (seg + 1 < starts.size() && k == starts[seg + 1]) {
+      continuity2 += (x - initial[seg + 1]).squaredNorm();
+      x = initial[++seg];
+    }
     const Eigen::Vector3d uk = g.u.col(k);
+    const double h = tk[static_cast<std::size_t>(k) + 1] - tk[static_cast<std::size_t>(k)];
     // Sub-stages so that the closest approaches are seen between the stage points.
     constexpr int kSub = 8;
     for (int q = 0; q < kSub; ++q) {
       Eigen::Matrix<double, 7, 1> x1;
       AdaptiveStats st;
-      const double t0 = (k + q / double(kSub)) * h, t1 = (k + (q + 1) / double(kSub)) * h;
+      const double t0 = tk[static_cast<std::size_t>(k)] + q * h / kSub, t1 = tk[static_cast<std::size_t>(k)] + (q + 1) * h / kSub;
       try {
         rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
       } catch (const std::runtime_error& e) {
@@ -203,7 +331,8 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
     }
   }
   const CrtbpVec6 psi = x.head<6>() - p.target_nd();
-  r.psi_norm = psi.norm();
+  r.psi_norm = std::sqrt(psi.squaredNorm() + continuity2);
+  r.continuity_norm = std::sqrt(continuity2);
   r.position_miss_km = un.length_km(psi.head<3>().norm());
   r.velocity_miss_kms = un.speed_km_s(psi.tail<3>().norm());
   r.final_mass_kg = un.mass_kg(x[6]);

@@ -29,11 +29,28 @@
 
 #include <Eigen/Core>
 
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace spiral::problems {
 
 using CrtbpVec6 = Eigen::Matrix<double, 6, 1>;
+
+// One phase of a multi-phase transfer (sec. 7.3.3-7.3.6; CrtbpSpec::phases): its time
+// of flight, free or not (its duration is then the first of its parameters), its
+// stages, and for every phase after the first the first iterate of its initial state
+// (w's last 7 entries, eq. 7.5): the target state by default (the thesis' choice), or a
+// given state, with the initial mass.
+struct CrtbpPhaseSpec {
+  double tof_days = 0.0;
+  int stages = 0;
+  bool free_tof = false;
+  double tof_min_days = 0.0, tof_max_days = 0.0;
+  bool guess_at_target = true;
+  CrtbpVec6 guess_state = CrtbpVec6::Zero();  // when !guess_at_target
+  double throttle = 0.0, yaw_deg = 0.0, pitch_deg = 0.0;  // the phase's first iterate
+};
 
 // Everything needed to rebuild the problem without the config.
 struct CrtbpSpec {
@@ -65,6 +82,10 @@ struct CrtbpSpec {
   bool free_phase = false;
   double phase_min_days = 0.0, phase_max_days = 0.0;
   [[nodiscard]] int time_variables() const { return (free_tof ? 1 : 0) + (free_phase ? 1 : 0); }
+  // Two or more: a multi-phase transfer (CrtbpMultiPhaseProblem, multi_phase.hpp), whose
+  // phases replace tof_days, stages and free_tof (tof_days is then their sum and stages
+  // theirs); empty: one phase.
+  std::vector<CrtbpPhaseSpec> phases;
 };
 
 // A model whose inputs [p, t_f?, tau?] append the time variables to the inner model's
@@ -118,6 +139,21 @@ class DistancePenaltyTerm final : public ScalarStageTerm<DistancePenaltyTerm, kC
   std::string name_;
   double cx_, r_min_, c_;
 };
+
+// The stage map of a CRTBP phase: CrtbpThrust with RSW controls, its inputs extended by
+// a free duration (stages scaled by it) and a free target phase (not in the rhs).
+std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpThrust& model, int stages, int steps, bool free_tof,
+                                                     bool free_phase);
+// x_t(tau) of the target orbit and its first and second time derivatives (eq. 7.2-7.3):
+// the ballistic flow from `base`, the target at `base_tau` (TU).
+void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
+                     CrtbpVec6& ddxt);
+
+// The penalties of eq. 7.1 of a spec, and a stage's L_k with them over z = [x, u, w]
+// (nw trailing parameters the terms do not depend on; no allocation once warm).
+void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost);
+void evaluate_crtbp_stage_cost(const StageCost<kCrtbpNx, kCrtbpNu>& cost, const StageAt& at, const ddp::VectorXd& x,
+                               const ddp::VectorXd& u, int nw, ddp::ScalarExpansion& out, bool derivs);
 
 // The [solver] defaults of the kind: the thesis' tolerances for ch. 7 (||psi|| < 1e-7,
 // ER < 1e-8, sec. 7.3), the trust-region scaling of eq. 7.7, D = diag(1, 1/pi, 1/pi)
