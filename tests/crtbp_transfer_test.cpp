@@ -273,6 +273,67 @@ TEST_CASE("the two-phase DRO transfer (sec. 7.3.3) converges from its discontinu
   }
 }
 
+TEST_CASE("the thrust-norm penalty of the Cartesian controls matches central differences and is zero inside",
+          "[crtbp]") {
+  const ThrustNormPenaltyTerm term(1000.0);
+  const StageAt at{0, 0.0, 0.1};
+  const std::array<double, 7> x{1.1, 0.1, 0.0, 0.0, -0.5, 0.0, 0.99};
+  const auto eval = [&](const std::array<double, 3>& u, bool derivs) {
+    spiral::ddp::ScalarExpansion e;
+    e.resize(10);
+    term.add(at, x, u, e, derivs);
+    return e;
+  };
+  const auto inside = eval({0.6, -0.5, 0.3}, true);
+  CHECK(inside.value == 0.0);
+  CHECK(inside.grad.norm() == 0.0);
+  const std::array<double, 3> u{0.9, -0.6, 0.4};  // |u|^2 = 1.33
+  const auto e = eval(u, true);
+  CHECK(e.value == Approx(1000.0 * 0.33 * 0.33).epsilon(1e-12));
+  const double h = 1e-6;  // central differences: truncation ~1e-9 on values ~100
+  for (int a = 0; a < 3; ++a) {
+    auto up = u, um = u;
+    up[static_cast<std::size_t>(a)] += h;
+    um[static_cast<std::size_t>(a)] -= h;
+    INFO("control " << a);
+    CHECK(e.grad[7 + a] == Approx((eval(up, false).value - eval(um, false).value) / (2 * h)).epsilon(1e-7));
+    const auto ep = eval(up, true), em = eval(um, true);
+    for (int b = 7; b < 10; ++b) CHECK(e.hess(b, 7 + a) == Approx((ep.grad[b] - em.grad[b]) / (2 * h)).margin(1e-4));
+  }
+  CHECK(e.grad.head(7).norm() == 0.0);
+}
+
+TEST_CASE("a DRO transfer with Cartesian thrust and a mass-leak continuation converges and verifies", "[crtbp]") {
+  // The 40-stage DRO transfer with the controls of eq. 2.4 and eps_T 1e-8 then 1e-12.
+  CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
+  cfg.spec.stages = 40;
+  cfg.spec.cartesian = true;
+  cfg.solver.control_scaling = {1.0};  // eq. 7.8
+  spiral::ddp::PhaseTrajectory g;
+  g.u.setZero(3, 40);
+  g.w.resize(0);
+  g.lambda.setZero(6);
+  nlohmann::json j;
+  for (const double leak : {1e-8, 1e-12}) {
+    cfg.spec.mass_leak = leak;
+    const CrtbpTransferProblem p(cfg.spec);
+    spiral::ddp::Trajectory t{g};
+    spiral::ddp::Solver solver(p, cfg.solver);
+    const auto sum = solver.solve(t, nullptr);
+    REQUIRE(sum.converged());
+    j = crtbp_solution_to_json(p, t[0], sum, cfg.text);
+    g = t[0];
+  }
+  CHECK(j["control"] == "cartesian");
+  const CrtbpVerifyReport r = verify_crtbp_solution(j, "cart.json", 1e-12);
+  REQUIRE(r.integration_error.empty());
+  CHECK(r.psi_norm <= 1e-7);
+  // The penalty lets |u| exceed 1 only slightly (measured 1.0000x).
+  CHECK(r.max_thrust_norm <= 1.01);
+  // Within 0.5 kg of the RSW transfer's 1991.53 kg on the same 40 stages (measured: 0.14 kg below).
+  CHECK(j["final_mass_kg"].get<double>() > 1991.0);
+}
+
 TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]") {
   const std::string base = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro.toml"));
   using spiral_test::replace;
@@ -293,6 +354,12 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(replace(base, "[arrival]\n", "[arrival]\nphase_min_days = -3.0\n"), "arrival.phase_min_days");
   refused(replace(base, "[arrival]\n", "[arrival]\nfree_phase = true\nphase_max_days = -1.0\n"), "arrival.phase_max_days");
   refused(replace(base, "[departure]\n", "[departure]\nfree_phase = true\n"), "departure.free_phase");
+  refused(replace(base, "[transfer]\n", "[transfer]\nmass_leak = 1e-8\n"), "transfer.mass_leak");
+  refused(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"cartesian\"\nmass_leak = [1e-8, -1e-12]\n"),
+          "transfer.mass_leak");
+  refused(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"polar\"\n"), "transfer.control");
+  refused(replace(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"cartesian\"\n"), "throttle = 0.0", "throttle = 0.5"),
+          "initial_guess.throttle");
   // Multi-phase: a phase with zero stages, a missing [phase_N], per-transfer keys with
   // phases, a stray [phase_3], an initial state for the first phase.
   const std::string two = spiral_test::read_text(spiral_test::config_path("crtbp_dro_dro_two_phase.toml"));

@@ -36,6 +36,7 @@ struct Case {
   std::shared_ptr<const IntegratedPhase> problem;
   VectorXd x, u, w;
   int stage = 0;
+  bool cartesian = false;  // the Cartesian control set (phase/cartesian_controls.hpp), else RSW
 };
 
 Case manyrev_case(const std::string& name, const std::string& config, StateRep rep, geo::Anomaly anomaly) {
@@ -76,6 +77,20 @@ std::vector<Case> every_stage_map() {
     Case c{"crtbp: CrtbpThrust (RSW about the Moon)", p, VectorXd(7), VectorXd(3), VectorXd(0), 3};
     c.x << p->departure_nd(), 0.97;
     c.u << 0.6, 0.4, -0.3;
+    cases.push_back(c);
+  }
+  {
+    // Cartesian thrust (eq. 2.4) with the mass-leak norm (eq. 2.9), at a small thrust
+    // where the leak's curvature matters.
+    auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_lyapunov_l1_l2.toml")));
+    cfg.spec.phases.clear();
+    cfg.spec.tof_days = 18.8;
+    cfg.spec.stages = 80;
+    auto p = std::make_shared<const CrtbpTransferProblem>(cfg.spec);
+    Case c{"crtbp: CrtbpCartesianThrust (eps_T 1e-8)", p, VectorXd(7), VectorXd(3), VectorXd(0), 2};
+    c.x << p->departure_nd(), 0.99;
+    c.u << 0.02, -0.01, 0.005;
+    c.cartesian = true;
     cases.push_back(c);
   }
   {
@@ -139,7 +154,7 @@ double scaled(const MatrixXd& a, const MatrixXd& b) {
 
 TEST_CASE("every stage map: STM and STT are the derivatives of the discrete transition", "[phase][stm]") {
   const auto cases = every_stage_map();
-  REQUIRE(cases.size() == 13);
+  REQUIRE(cases.size() == 14);
   std::mt19937 rng(20181);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (const Case& c : cases) {
@@ -221,11 +236,19 @@ TEST_CASE("every stage map: STM and STT are the derivatives of the discrete tran
   }
 }
 
-TEST_CASE("every stage map: bounds and coast steering of the RSW control set", "[phase]") {
+TEST_CASE("every stage map: bounds and coast steering of its control set", "[phase]") {
   for (const Case& c : every_stage_map()) {
     INFO(c.name);
     VectorXd lo(3), hi(3);
     c.problem->control_bounds(0, c.stage, lo, hi);
+    if (c.cartesian) {
+      // Each component in [-1, 1]; a coast needs no steering (the vector has its direction).
+      CHECK((lo.array() == -1.0).all());
+      CHECK((hi.array() == 1.0).all());
+      VectorXd u = VectorXd::Zero(3);
+      CHECK_FALSE(c.problem->orient_idle_controls(0, c.stage, c.x, c.w, VectorXd::Ones(7), u));
+      continue;
+    }
     CHECK(lo[0] == 0.0);
     CHECK(hi[0] == 1.0);
     CHECK(std::isinf(lo[1]));

@@ -15,7 +15,9 @@
 # 4. Two phases (sec. 7.3.3, 7.3.6): the DRO in 2 x 40 stages from a first iterate whose
 #    second phase starts on the target (1991.54 kg), and the halo in 2 x 120 stages with
 #    free durations and tau (1970.62 kg in 27.0 d), also at the thesis' durations.
-# 5. DADDy's halo case (configs/crtbp_daddy_halo.toml): DADDy 973.94 kg in 16.6 s.
+# 5. The Lyapunov heteroclinic transfer (sec. 7.3.4), two phases, Cartesian thrust with
+#    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d.
+# 6. DADDy's halo case (configs/crtbp_daddy_halo.toml): DADDy 973.94 kg in 16.6 s.
 # Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
 # otherwise idle machine: it prints wall times. About a minute on 2 cores.
 set -u
@@ -31,6 +33,7 @@ run dro_free "$c/crtbp_dro_dro_free_time.toml"
 printf 'extends = "%s/crtbp_dro_dro.toml"\n[transfer]\ntof_days = 17.6\n[arrival]\nphase_days = -0.45\n' "$c" > "$out/dro_thesis_tf_tau.toml"
 run dro_thesis_tf_tau "$out/dro_thesis_tf_tau.toml"
 run daddy_halo "$c/crtbp_daddy_halo.toml"
+run lyapunov "$c/crtbp_lyapunov_l1_l2.toml"
 run dro_two_phase "$c/crtbp_dro_dro_two_phase.toml"
 run halo_two_phase "$c/crtbp_halo_l2_l1_two_phase.toml"
 # The two-phase halo at the thesis' durations and phase (12.7 + 1.7, 12.7 - 0.1, tau 0.8), fixed.
@@ -83,6 +86,7 @@ rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
         ("dro_two_phase", "DRO two phases, 2 x 40 stages (sec. 7.3.3)", 1991.54, None),
         ("halo_two_phase", "Halo two phases, 2 x 120, free dt and tau (7.3.6)", 1970.62, None),
         ("halo_two_phase_thesis_times", "  at the thesis' 14.4 + 12.6 d, tau 0.8 d", 1970.62, None),
+        ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16 (7.3.4)", 1999.997, None),
         ("daddy_halo", "DADDy's halo (1000 kg, 0.5 N; DADDy)", 973.94, None)]
 print("%-72s %11s %9s %7s %8s %10s %10s  %s" % ("case", "m_f (kg)", "thesis", "iter", "wall s", "min r2 km", "thesis", "spiral verify (||psi||)"))
 for n, label, tm, tr in rows:

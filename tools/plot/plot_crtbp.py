@@ -4,7 +4,8 @@
     plot_crtbp.py SOLUTION.json [-o PREFIX] [--show] [--thrust-threshold U] [--dpi D]
 
 Reads a "spiral-crtbp-solution" JSON file (written by `spiral solve` for a config
-of kind "crtbp") and writes three PNG files:
+of kind "crtbp", RSW or Cartesian controls, one phase or several) and writes three
+PNG files:
 
   PREFIX_trajectory.png  x-y and x-z projections in the synodic frame centred on
                          the Moon (1000 km): thrust arcs orange with the thrust
@@ -62,19 +63,29 @@ def read_solution(path):
         t = np.array([float(r["t_days"]) for r in tr])
         x = np.array([[float(v) for v in r["x"]] for r in tr])
         u = np.array([float(r["throttle"]) for r in tr[:-1]])
-        yaw = np.array([float(r["yaw_rad"]) for r in tr[:-1]])
-        pitch = np.array([float(r["pitch_rad"]) for r in tr[:-1]])
+        cartesian = j.get("control", "rsw") == "cartesian"
+        if cartesian:  # thrust components in the synodic frame; 'throttle' is their norm
+            uvec = np.array([[float(r[k]) for k in ("ux", "uy", "uz")] for r in tr[:-1]])
+            yaw = pitch = None
+        else:
+            uvec = None
+            yaw = np.array([float(r["yaw_rad"]) for r in tr[:-1]])
+            pitch = np.array([float(r["pitch_rad"]) for r in tr[:-1]])
         tmax = float(j["spacecraft"]["thrust_n"])
         rmin = float(j.get("path", {}).get("moon_distance_min_km", 0.0))
     except (KeyError, TypeError, ValueError, IndexError) as e:
         raise InputError("%s: bad solution (%s: %s)" % (path, type(e).__name__, e))
     if x.ndim != 2 or x.shape[1] != 6 or len(tr) < 2:
         raise InputError("%s: 'trajectory' rows need 6 state entries" % path)
-    return dict(j=j, mu=mu, L=L, t=t, x=x, u=u, yaw=yaw, pitch=pitch, tmax=tmax, rmin=rmin)
+    return dict(j=j, mu=mu, L=L, t=t, x=x, u=u, yaw=yaw, pitch=pitch, uvec=uvec, tmax=tmax, rmin=rmin)
 
 
 def thrust_directions(s):
-    """Unit thrust directions of each stage in the RSW frame about the Moon (eq. 2.10)."""
+    """Unit thrust directions of each stage: Cartesian components normalized, or the RSW
+    angles about the Moon (eq. 2.10)."""
+    if s["uvec"] is not None:
+        n = np.linalg.norm(s["uvec"], axis=1)[:, None]
+        return np.where(n > 0, s["uvec"] / np.where(n > 0, n, 1.0), 0.0)
     r = s["x"][:-1, :3] - np.array([1.0 - s["mu"], 0.0, 0.0])
     v = s["x"][:-1, 3:]
     R = r / np.linalg.norm(r, axis=1)[:, None]

@@ -71,6 +71,7 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   bool verified = false;
   int iterations = 0;
   double seconds = 0.0;
+  std::size_t leak = 0;  // index into cfg.mass_leaks
   for (;;) {
     dd::Solver solver(*problem, cfg.solver);
     sum = solver.solve(traj, args.quiet ? nullptr : &printer);
@@ -84,7 +85,15 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
     vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
     verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
     const int steps = problem->spec().steps_per_stage;
-    if (verified || 2 * steps > cfg.max_steps_per_stage) break;
+    if (verified || 2 * steps > cfg.max_steps_per_stage) {
+      // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
+      if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
+      cfg.spec.mass_leak = cfg.mass_leaks[++leak];
+      fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
+                 cfg.mass_leaks[leak - 1], j["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
+      problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+      continue;
+    }
     fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
                "solution with {} (transfer.max_steps_per_stage = {})\n",
                vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
@@ -171,6 +180,7 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   bool verified = false;
   int iterations = 0;
   double seconds = 0.0;
+  std::size_t leak = 0;  // index into cfg.mass_leaks
   for (;;) {
     dd::Trajectory traj{guess};
     dd::Solver solver(*problem, cfg.solver);
@@ -187,7 +197,16 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
     verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
     const int steps = problem->spec().steps_per_stage;
-    if (verified || 2 * steps > cfg.max_steps_per_stage) break;
+    if (verified || 2 * steps > cfg.max_steps_per_stage) {
+      // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
+      if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
+      cfg.spec.mass_leak = cfg.mass_leaks[++leak];
+      fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
+                 cfg.mass_leaks[leak - 1], j["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
+      problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
+      guess = traj[0];
+      continue;
+    }
     fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
                "solution with {} (transfer.max_steps_per_stage = {})\n",
                vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);

@@ -3,6 +3,7 @@
 
 #include <spiral/dynamics/dual2.hpp>
 #include <spiral/dynamics/rk8.hpp>
+#include <spiral/phase/cartesian_controls.hpp>
 
 #include <cmath>
 #include <numbers>
@@ -71,7 +72,9 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
   if (!spec.phases.empty()) throw std::invalid_argument("CrtbpTransferProblem: one phase (CrtbpMultiPhaseProblem for more)");
   model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
   nw_ = spec.time_variables();
-  set_stages(make_crtbp_stage_map(model_, spec.stages, spec.steps_per_stage, spec.free_tof, spec.free_phase),
+  if (spec.cartesian && !(spec.mass_leak > 0.0))
+    throw std::invalid_argument("CrtbpTransferProblem: the mass leak eps_T must be positive");
+  set_stages(make_crtbp_stage_map(spec, units_, spec.stages, spec.free_tof, spec.free_phase),
              spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages);
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
   xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
@@ -79,6 +82,7 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
 }
 
 void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
+  if (spec.cartesian) cost.add<ThrustNormPenaltyTerm>(spec.thrust_norm_weight);
   // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
   cost.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units.length_nd(spec.earth_distance_min_km),
                                 spec.distance_penalty);
@@ -176,17 +180,33 @@ void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double t
   ddxt << a[0], a[1], a[2], ad[0].g[0], ad[1].g[0], ad[2].g[0];
 }
 
-std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpThrust& model, int stages, int steps, bool free_tof,
-                                                     bool free_phase) {
-  // The model with the time variables as inputs, chosen once (eq. 3.48-3.49 for t_f).
-  const auto with_time = [&]<bool kTf, bool kTau>() {
-    CrtbpTimeVariables<CrtbpThrust, kTf, kTau> m{model, stages};
-    return make_stage_map<RswSphericalControls>(m, steps);
+CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units) {
+  return CrtbpCartesianThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s, spec.mass_leak);
+}
+
+namespace {
+// The model with the time variables as inputs, chosen once (eq. 3.48-3.49 for t_f).
+template <class Controls, class Model>
+std::shared_ptr<const StageMap> with_time_variables(const Model& model, int stages, int steps, bool free_tof,
+                                                    bool free_phase) {
+  const auto with = [&]<bool kTf, bool kTau>() {
+    CrtbpTimeVariables<Model, kTf, kTau> m{model, stages};
+    return make_stage_map<Controls>(m, steps);
   };
-  if (free_tof && free_phase) return with_time.template operator()<true, true>();
-  if (free_tof) return with_time.template operator()<true, false>();
-  if (free_phase) return with_time.template operator()<false, true>();
-  return make_stage_map<RswSphericalControls>(model, steps);
+  if (free_tof && free_phase) return with.template operator()<true, true>();
+  if (free_tof) return with.template operator()<true, false>();
+  if (free_phase) return with.template operator()<false, true>();
+  return make_stage_map<Controls>(model, steps);
+}
+}  // namespace
+
+std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, const Units& units, int stages,
+                                                     bool free_tof, bool free_phase) {
+  if (spec.cartesian)
+    return with_time_variables<CartesianThrustControls>(crtbp_cartesian_model(spec, units), stages,
+                                                        spec.steps_per_stage, free_tof, free_phase);
+  return with_time_variables<RswSphericalControls>(CrtbpThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s),
+                                                   stages, spec.steps_per_stage, free_tof, free_phase);
 }
 
 void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const {
@@ -285,6 +305,16 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
     s.tof_days = t.number("tof_days", Bounds::positive());
     s.stages = t.integer("stages", Bounds::at_least(1));
   }
+  // The control set; Cartesian thrust solves once per mass leak eps_T, in the order
+  // given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
+  s.cartesian = t.one_of_or("control", "rsw", {"rsw", "cartesian"}) == "cartesian";
+  if (!s.cartesian && t.contains("mass_leak")) t.fail("mass_leak", "only with transfer.control = \"cartesian\"");
+  if (!s.cartesian && t.contains("thrust_norm_weight"))
+    t.fail("thrust_norm_weight", "only with transfer.control = \"cartesian\"");
+  if (const auto leak = t.optional_number_or_numbers("mass_leak", Bounds{0.0, 1.0, true, false})) c.mass_leaks = *leak;
+  if (c.mass_leaks.empty()) c.mass_leaks = {s.mass_leak};
+  s.mass_leak = c.mass_leaks.front();
+  s.thrust_norm_weight = t.number_or("thrust_norm_weight", s.thrust_norm_weight, Bounds::positive());
   s.steps_per_stage = t.integer_or("steps_per_stage", s.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
   c.max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(c.max_steps_per_stage, s.steps_per_stage),
                                        Bounds::closed(1, kMaxStepsPerStage));
@@ -365,7 +395,16 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
       for (const char* key : {"throttle", "yaw_deg", "pitch_deg"})
         if (g->contains(key)) g->fail(key, "with transfer.phases > 1 each [phase_N] has its own first iterate");
   }
-  if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, crtbp_default_solver_options());
+  if (c.spec.cartesian) {
+    // Eq. 7.8: the Cartesian components are scaled alike (1: they are thrust over its maximum).
+    c.solver.control_scaling = {1.0};
+    if (c.initial_guess.throttle != 0.0)
+      root.table("initial_guess").fail("throttle", "a Cartesian-thrust first iterate is a coast (or a solution file)");
+    for (std::size_t i = 0; i < c.spec.phases.size(); ++i)
+      if (c.spec.phases[i].throttle != 0.0)
+        root.table("phase_" + std::to_string(i + 1)).fail("throttle", "a Cartesian-thrust first iterate is a coast");
+  }
+  if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, c.solver);
   if (root.contains("eclipse"))
     root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");
   root.reject_unknown();

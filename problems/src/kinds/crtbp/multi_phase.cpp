@@ -23,7 +23,7 @@ CrtbpMultiPhaseProblem::CrtbpMultiPhaseProblem(const CrtbpSpec& spec) : spec_(sp
       throw std::invalid_argument("CrtbpMultiPhaseProblem: every phase needs a positive time of flight and stages");
     if (p.free_tof && !(p.tof_min_days > 0 && p.tof_min_days <= p.tof_days && p.tof_days <= p.tof_max_days))
       throw std::invalid_argument("CrtbpMultiPhaseProblem: a free duration needs 0 < min <= tof_days <= max");
-    auto map = make_crtbp_stage_map(model_, p.stages, spec.steps_per_stage, p.free_tof, i == last() && spec.free_phase);
+    auto map = make_crtbp_stage_map(spec, units_, p.stages, p.free_tof, i == last() && spec.free_phase);
     if (i > 0) map = std::make_shared<const PaddedStageMap>(map, nx);  // x_{i,0} in w_i
     stages.push_back({map, p.free_tof ? 1.0 : units_.days_nd(p.tof_days) / p.stages, p.stages});
   }

@@ -28,6 +28,24 @@ CrtbpVec6 state6(const json& j, const char* key, const std::string& src) {
   }
   return s;
 }
+// A row's control as the file's control set writes it: [throttle, yaw, pitch] or
+// [u_x, u_y, u_z] (kinds/crtbp/solution.hpp).
+Eigen::Vector3d row_control(const json& row, bool cartesian, const std::string& src) {
+  if (cartesian) return {field<double>(row, "ux", src), field<double>(row, "uy", src), field<double>(row, "uz", src)};
+  return {field<double>(row, "throttle", src), field<double>(row, "yaw_rad", src), field<double>(row, "pitch_rad", src)};
+}
+// The file's control set must be the problem's.
+void require_control(const json& j, bool cartesian, const std::string& src) {
+  const bool file_cartesian = j.value("control", std::string("rsw")) == "cartesian";
+  if (file_cartesian != cartesian)
+    throw SolutionError(src + ": its controls are " + (file_cartesian ? "Cartesian" : "RSW") + " and the problem's are " +
+                        (cartesian ? "Cartesian" : "RSW") + " (transfer.control)");
+}
+// Controls within their bounds: a throttle in [0, 1], Cartesian components in [-1, 1].
+void clamp_controls(Eigen::Ref<Eigen::MatrixXd> u, bool cartesian) {
+  if (cartesian) u = u.cwiseMax(-1.0).cwiseMin(1.0);
+  else u.row(0) = u.row(0).cwiseMax(0.0).cwiseMin(1.0);
+}
 double distance(const Eigen::Ref<const Eigen::VectorXd>& x, double cx) {
   return std::sqrt((x[0] - cx) * (x[0] - cx) + x[1] * x[1] + x[2] * x[2]);
 }
@@ -48,8 +66,17 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
   j["constants"] = {{"mu", s.mu}, {"length_km", s.length_km}, {"time_s", s.time_s}, {"g0_m_s2", kG0_m_s2},
                     {"day_s", kDay_s}};
   j["spacecraft"] = {{"mass_kg", s.mass_kg}, {"thrust_n", s.thrust_n}, {"isp_s", s.isp_s}};
-  j["control_model"] = "throttle u in [0,1], yaw alpha and pitch beta in the RSW frame about the Moon (thesis eq. "
-                       "2.10-2.11, R along the Moon-spacecraft line, W along r2 x v), constant over each stage";
+  j["control"] = s.cartesian ? "cartesian" : "rsw";
+  if (s.cartesian) {
+    j["control_model"] = "thrust components ux, uy, uz over the maximum thrust in the synodic frame (thesis eq. 2.4), "
+                         "|u| <= 1 by a stage penalty, mass flow of the mass-leak norm sqrt(u.u + eps_T) (eq. 2.9), "
+                         "constant over each stage; 'throttle' is |u|";
+    j["mass_leak"] = s.mass_leak;
+    j["thrust_norm_weight"] = s.thrust_norm_weight;
+  } else {
+    j["control_model"] = "throttle u in [0,1], yaw alpha and pitch beta in the RSW frame about the Moon (thesis eq. "
+                         "2.10-2.11, R along the Moon-spacecraft line, W along r2 x v), constant over each stage";
+  }
   j["departure"] = {{"orbit_state", vec(s.departure_orbit)}, {"phase_days", s.departure_phase_days},
                     {"state", vec(p.departure_nd())}};
   j["arrival"] = {{"orbit_state", vec(s.arrival_orbit)}, {"phase_days", s.arrival_phase_days},
@@ -66,9 +93,16 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
   for (int k = 0; k <= N; ++k) {
     json row = {{"k", k}, {"t_days", k * h_days}, {"x", vec(t.x.col(k).head(6))}, {"mass_kg", u.mass_kg(t.x(6, k))}};
     if (k < N) {
-      row["throttle"] = t.u(0, k);
-      row["yaw_rad"] = t.u(1, k);
-      row["pitch_rad"] = t.u(2, k);
+      if (s.cartesian) {
+        row["ux"] = t.u(0, k);
+        row["uy"] = t.u(1, k);
+        row["uz"] = t.u(2, k);
+        row["throttle"] = t.u.col(k).norm();
+      } else {
+        row["throttle"] = t.u(0, k);
+        row["yaw_rad"] = t.u(1, k);
+        row["pitch_rad"] = t.u(2, k);
+      }
     }
     min_e = std::min(min_e, distance(t.x.col(k), -s.mu));
     min_m = std::min(min_m, distance(t.x.col(k), 1.0 - s.mu));
@@ -170,6 +204,16 @@ CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
   s.stages = field<int>(j, "stages", src);
   s.steps_per_stage = field<int>(j, "steps_per_stage", src);
   s.name = field<json>(j, "problem", src).value("name", "");
+  const std::string control = j.value("control", std::string("rsw"));
+  if (control != "rsw" && control != "cartesian")
+    throw SolutionError(src + ": field 'control' = \"" + control + "\": expected \"rsw\" or \"cartesian\"");
+  s.cartesian = control == "cartesian";
+  if (s.cartesian) {
+    s.mass_leak = field<double>(j, "mass_leak", src);
+    s.thrust_norm_weight = field<double>(j, "thrust_norm_weight", src);
+    if (!(s.mass_leak > 0 && s.mass_leak < 1) || !(s.thrust_norm_weight > 0))
+      throw SolutionError(src + ": 'mass_leak' must be in (0, 1) and 'thrust_norm_weight' positive");
+  }
   // A multi-phase file's header is its whole transfer (one phase of all its stages);
   // the phases are read by crtbp_guess_from_json and the rows' times by the verifier.
   if (!(s.mu > 0 && s.mu < 0.5) || !(s.length_km > 0) || !(s.time_s > 0))
@@ -188,13 +232,10 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
   const json tr = field<json>(j, "trajectory", src);
   if (!tr.is_array() || tr.size() < 2) throw SolutionError(src + ": 'trajectory' must be an array of stages");
   const int n_src = static_cast<int>(tr.size()) - 1;
+  const bool cart = p.spec().cartesian;
+  require_control(j, cart, src);
   Eigen::MatrixXd usrc(3, n_src);
-  for (int k = 0; k < n_src; ++k) {
-    const json& row = tr[static_cast<std::size_t>(k)];
-    usrc(0, k) = field<double>(row, "throttle", src);
-    usrc(1, k) = field<double>(row, "yaw_rad", src);
-    usrc(2, k) = field<double>(row, "pitch_rad", src);
-  }
+  for (int k = 0; k < n_src; ++k) usrc.col(k) = row_control(tr[static_cast<std::size_t>(k)], cart, src);
   if (!usrc.allFinite()) throw SolutionError(src + ": non-finite control in 'trajectory'");
   const int N = p.spec().stages;
   ddp::PhaseTrajectory t;
@@ -203,7 +244,7 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
     const int ks = std::min(n_src - 1, static_cast<int>(std::floor((k + 0.5) * n_src / N)));
     t.u.col(k) = usrc.col(ks);
   }
-  t.u.row(0) = t.u.row(0).cwiseMax(0.0).cwiseMin(1.0);
+  clamp_controls(t.u, cart);
   t.w = p.initial_parameters();
   t.lambda = Eigen::VectorXd::Zero(6);
   if (j.contains("multipliers")) {
@@ -222,6 +263,8 @@ ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, con
     throw SolutionError(src + ": 'phases' must list " + std::to_string(phases.size()) +
                         " phases to start this multi-phase problem from it");
   const json tr = field<json>(j, "trajectory", src);
+  const bool cart = p.spec().cartesian;
+  require_control(j, cart, src);
   ddp::Trajectory t = p.first_iterate();
   for (std::size_t i = 0; i < phases.size(); ++i) {
     const json& ph = j["phases"][i];
@@ -229,12 +272,8 @@ ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, con
     if (n != phases[i].stages || k0 < 0 || static_cast<std::size_t>(k0 + n) >= tr.size())
       throw SolutionError(src + ": phase " + std::to_string(i) + " has " + std::to_string(n) + " stages; the config " +
                           std::to_string(phases[i].stages));
-    for (int k = 0; k < n; ++k) {
-      const json& row = tr[static_cast<std::size_t>(k0 + k)];
-      t[i].u(0, k) = std::clamp(field<double>(row, "throttle", src), 0.0, 1.0);
-      t[i].u(1, k) = field<double>(row, "yaw_rad", src);
-      t[i].u(2, k) = field<double>(row, "pitch_rad", src);
-    }
+    for (int k = 0; k < n; ++k) t[i].u.col(k) = row_control(tr[static_cast<std::size_t>(k0 + k)], cart, src);
+    clamp_controls(t[i].u, cart);
     int jw = 0;
     if (phases[i].free_tof) t[i].w[jw++] = p.units().days_nd(field<double>(ph, "tof_days", src));
     if (i + 1 == phases.size() && p.spec().free_phase)
@@ -302,6 +341,8 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
   }
   double continuity2 = 0.0;
   std::size_t seg = 0;
+  const CrtbpCartesianThrust cart_model = crtbp_cartesian_model(s, un);
+  if (s.cartesian) r.max_thrust_norm = g.u.colwise().norm().maxCoeff();
   for (int k = 0; k < s.stages; ++k) {
     if (seg + 1 < starts.size() && k == starts[seg + 1]) {
       continuity2 += (x - initial[seg + 1]).squaredNorm();
@@ -316,7 +357,8 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
       AdaptiveStats st;
       const double t0 = tk[static_cast<std::size_t>(k)] + q * h / kSub, t1 = tk[static_cast<std::size_t>(k)] + (q + 1) * h / kSub;
       try {
-        rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
+        if (s.cartesian) rk87_adaptive(cart_model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
+        else rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
       } catch (const std::runtime_error& e) {
         r.steps += st.accepted;
         r.integration_error = "stage " + std::to_string(k) + " of " + std::to_string(s.stages) + ": " + e.what();

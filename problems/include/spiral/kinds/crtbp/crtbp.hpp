@@ -82,6 +82,12 @@ struct CrtbpSpec {
   bool free_phase = false;
   double phase_min_days = 0.0, phase_max_days = 0.0;
   [[nodiscard]] int time_variables() const { return (free_tof ? 1 : 0) + (free_phase ? 1 : 0); }
+  // The control set: RSW spherical about the Moon (eq. 2.10-2.11), or Cartesian thrust
+  // components in the synodic frame (eq. 2.4) with the mass-leak norm of eq. 2.9 and
+  // the stage penalty c (|u|^2 - 1)^2 where |u| > 1 (c = thrust_norm_weight).
+  bool cartesian = false;
+  double mass_leak = 1e-8;  // eps_T of eq. 2.9 (Cartesian only)
+  double thrust_norm_weight = 1000.0;
   // Two or more: a multi-phase transfer (CrtbpMultiPhaseProblem, multi_phase.hpp), whose
   // phases replace tof_days, stages and free_tof (tof_days is then their sum and stages
   // theirs); empty: one phase.
@@ -140,10 +146,30 @@ class DistancePenaltyTerm final : public ScalarStageTerm<DistancePenaltyTerm, kC
   double cx_, r_min_, c_;
 };
 
-// The stage map of a CRTBP phase: CrtbpThrust with RSW controls, its inputs extended by
-// a free duration (stages scaled by it) and a free target phase (not in the rhs).
-std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpThrust& model, int stages, int steps, bool free_tof,
-                                                     bool free_phase);
+// The stage map of a CRTBP phase: the spec's model and control set (CrtbpThrust with
+// RSW controls, or CrtbpCartesianThrust with Cartesian ones), its inputs extended by a
+// free duration (stages scaled by it) and a free target phase (not in the rhs).
+std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, const Units& units, int stages,
+                                                     bool free_tof, bool free_phase);
+CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units);
+
+// |u| <= 1 of the Cartesian control set as the stage penalty L = c (u.u - 1)^2 for
+// u.u > 1 (zero inside the unit ball, with continuous first derivatives on it).
+class ThrustNormPenaltyTerm final : public ScalarStageTerm<ThrustNormPenaltyTerm, kCrtbpNx, kCrtbpNu> {
+ public:
+  explicit ThrustNormPenaltyTerm(double weight) : c_(weight) {}
+  [[nodiscard]] std::string name() const override { return "thrust_norm"; }
+  [[nodiscard]] bool active() const override { return c_ > 0.0; }
+  template <class T>
+  T value(const StageAt&, const std::array<T, kCrtbpNx>&, const std::array<T, kCrtbpNu>& u) const {
+    const T g = u[0] * u[0] + u[1] * u[1] + u[2] * u[2] - 1.0;
+    if (detail::value_of(g) <= 0.0) return T(0.0);
+    return c_ * (g * g);
+  }
+
+ private:
+  double c_;
+};
 // x_t(tau) of the target orbit and its first and second time derivatives (eq. 7.2-7.3):
 // the ballistic flow from `base`, the target at `base_tau` (TU).
 void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
@@ -165,6 +191,7 @@ struct CrtbpConfig {
   std::string source, text;
   CrtbpSpec spec;
   int max_steps_per_stage = 8;  // re-solve with doubled steps until it re-integrates
+  std::vector<double> mass_leaks;  // Cartesian thrust: eps_T of each solve in turn
   InitialGuessConfig initial_guess;
   ddp::Options solver = crtbp_default_solver_options();
 };

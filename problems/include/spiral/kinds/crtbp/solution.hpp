@@ -47,6 +47,7 @@ struct CrtbpVerifyReport {
   double claimed_psi_norm = 0.0;
   double min_earth_distance_km = 0.0;  // over the adaptive steps
   double min_moon_distance_km = 0.0;
+  double max_thrust_norm = 0.0;      // Cartesian controls: the largest |u| of the stages
   std::string integration_error;     // non-empty when the integration failed
 };
 // Re-propagates the solution's controls from its departure state with the adaptive
