@@ -9,6 +9,7 @@
 
 #include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/multi_phase.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/kinds/rendezvous/search_config.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
@@ -381,7 +382,8 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
       CHECK_NOTHROW(problems::load_search_config(path));
     } else if (kind == "crtbp") {
       const auto c = problems::parse_crtbp_config(problems::load_config_document(path));
-      CHECK_NOTHROW(problems::CrtbpTransferProblem(c.spec));
+      if (c.spec.phases.empty()) CHECK_NOTHROW(problems::CrtbpTransferProblem(c.spec));
+      else CHECK_NOTHROW(problems::CrtbpMultiPhaseProblem(c.spec));
       CHECK(c.solver.validate().empty());
     } else {
       CHECK(kind == "rendezvous");
