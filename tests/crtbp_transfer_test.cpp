@@ -254,7 +254,11 @@ TEST_CASE("the two-phase DRO transfer (sec. 7.3.3) converges from its discontinu
   // The first iterate: phase 2 starts on the target state, far from phase 1's end.
   spiral::ddp::forward_simulate(p, t);
   REQUIRE((t[0].x.col(40) - t[1].x.col(0)).norm() > 0.1);
-  spiral::ddp::Solver solver(p, cfg.solver);
+  // The kind's [solver] stalls here (the CLI test below sees its portfolio step in);
+  // the portfolio's first alternative, a penalty of 100, converges.
+  REQUIRE(!cfg.portfolio.entries.empty());
+  REQUIRE(cfg.portfolio.entries.front().name == "penalty_100");
+  spiral::ddp::Solver solver(p, cfg.portfolio.entries.front().options);
   const auto sum = solver.solve(t, nullptr);
   REQUIRE(sum.converged());
   const auto j = crtbp_solution_to_json(p, t, sum, cfg.text);
@@ -400,6 +404,22 @@ TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
   CHECK(b.code == 2);
   CHECK_THAT(b.err, Catch::Contains("path.moon_distance_min_km") && Catch::Contains("-5"));
   CHECK_FALSE(fs::exists(dir / "bad.json"));
+  // The two-phase DRO: the kind's [solver] does not converge, the portfolio's next
+  // attempt does, and the solution verifies.
+  const auto m = spiral_test::run_spiral(
+      "solve " + spiral_test::config_path("crtbp_dro_dro_two_phase.toml") + " -o two.json --quiet", dir);
+  INFO(m.out << m.err);
+  CHECK(m.code == 0);
+  CHECK_THAT(m.out, Catch::Contains("attempt 2 of 3: [portfolio] penalty_100"));
+  CHECK(spiral_test::run_spiral("verify two.json", dir).code == 0);
+  // [portfolio] concurrent is refused: the attempts run one after another.
+  {
+    std::ofstream os(dir / "conc.toml");
+    os << "extends = \"dro.toml\"\n[portfolio]\nconcurrent = 2\n";
+  }
+  const auto pc = spiral_test::run_spiral("solve conc.toml -o conc.json", dir);
+  CHECK(pc.code == 2);
+  CHECK_THAT(pc.err, Catch::Contains("portfolio.concurrent"));
   // Export is refused with the reason (exit 2).
   const auto e = spiral_test::run_spiral("export dro.json --format csv -o dro.csv", dir);
   CHECK(e.code == 2);

@@ -33,6 +33,22 @@ constexpr double kCrtbpSolveMaxPsi = 1e-7;
 
 namespace {
 
+// The attempts of a solve: [solver], then, if it does not converge and re-integrate,
+// the [portfolio] entries in turn (kinds/crtbp/crtbp.hpp, crtbp_builtin_portfolio),
+// each from the config's first iterate.
+std::vector<sp::PortfolioEntry> attempts(const sp::CrtbpConfig& cfg) {
+  std::vector<sp::PortfolioEntry> out{{"solver", cfg.solver}};
+  if (cfg.portfolio.enabled)
+    for (const auto& e : cfg.portfolio.entries) out.push_back(e);
+  return out;
+}
+
+void announce(const std::vector<sp::PortfolioEntry>& entries, std::size_t a) {
+  fmt::print("attempt {} of {}: [portfolio] {} from the first iterate (the settings before did not converge and "
+             "re-integrate)\n", a + 1, entries.size(), entries[a].name);
+  std::fflush(stdout);
+}
+
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
 int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
   if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
@@ -71,9 +87,20 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   bool verified = false;
   int iterations = 0;
   double seconds = 0.0;
+  const sp::CrtbpConfig cfg0 = cfg;
+  const dd::Trajectory first = traj;
+  const auto entries = attempts(cfg0);
+  for (std::size_t a = 0; a < entries.size(); ++a) {
+  if (a > 0) {
+    announce(entries, a);
+    cfg = cfg0;
+    problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+    traj = first;
+    verified = false;
+  }
   std::size_t leak = 0;  // index into cfg.mass_leaks
   for (;;) {
-    dd::Solver solver(*problem, cfg.solver);
+    dd::Solver solver(*problem, entries[a].options);
     sum = solver.solve(traj, args.quiet ? nullptr : &printer);
     iterations += sum.iterations;
     seconds += sum.total_seconds;
@@ -99,6 +126,8 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
                vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
     cfg.spec.steps_per_stage = 2 * steps;
     problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+  }
+  if (sum.converged() && verified) break;
   }
   sp::write_json_file(args.output_path, j);
   std::string phases;
@@ -180,10 +209,21 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   bool verified = false;
   int iterations = 0;
   double seconds = 0.0;
+  const sp::CrtbpConfig cfg0 = cfg;
+  const dd::PhaseTrajectory first = guess;
+  const auto entries = attempts(cfg0);
+  for (std::size_t a = 0; a < entries.size(); ++a) {
+  if (a > 0) {
+    announce(entries, a);
+    cfg = cfg0;
+    problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
+    guess = first;
+    verified = false;
+  }
   std::size_t leak = 0;  // index into cfg.mass_leaks
   for (;;) {
     dd::Trajectory traj{guess};
-    dd::Solver solver(*problem, cfg.solver);
+    dd::Solver solver(*problem, entries[a].options);
     sum = solver.solve(traj, args.quiet ? nullptr : &printer);
     iterations += sum.iterations;
     seconds += sum.total_seconds;
@@ -213,6 +253,8 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     cfg.spec.steps_per_stage = 2 * steps;
     problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
     guess = traj[0];
+  }
+  if (sum.converged() && verified) break;
   }
   sp::write_json_file(args.output_path, j);
   if (s0.free_tof || s0.free_phase)

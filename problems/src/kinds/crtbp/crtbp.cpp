@@ -180,6 +180,23 @@ void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double t
   ddxt << a[0], a[1], a[2], ad[0].g[0], ad[1].g[0], ad[2].g[0];
 }
 
+// Measured (CHANGELOG.md): the two-phase DRO of sec. 7.3.3 stalls with Sigma = I and
+// converges with a penalty of 100 (not 10); of the 13 single-phase transfers of
+// tools/bench/crtbp_settings.sh, the halo over 14 days converged only with
+// model_error_floor = 1. Each entry is a whole solve from the first iterate, tried only
+// when the ones before it did not converge and re-integrate, so a case the defaults
+// solve is solved exactly as without them.
+std::vector<PortfolioEntry> crtbp_builtin_portfolio(const ddp::Options& solver) {
+  std::vector<PortfolioEntry> out;
+  ddp::Options a = solver;
+  a.penalty = {100.0};
+  out.push_back({"penalty_100", a});
+  ddp::Options b = solver;
+  b.model_error_floor = 1.0;
+  out.push_back({"model_error_floor_1", b});
+  return out;
+}
+
 CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units) {
   return CrtbpCartesianThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s, spec.mass_leak);
 }
@@ -405,6 +422,11 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
         root.table("phase_" + std::to_string(i + 1)).fail("throttle", "a Cartesian-thrust first iterate is a coast");
   }
   if (auto s = root.optional_table("solver")) c.solver = read_solver_options(*s, c.solver);
+  c.portfolio.entries = crtbp_builtin_portfolio(c.solver);
+  if (auto p = root.optional_table("portfolio")) {
+    if (p->contains("concurrent")) p->fail("concurrent", "the CRTBP kind tries its attempts one after another");
+    read_portfolio(*p, c.solver, c.portfolio);
+  }
   if (root.contains("eclipse"))
     root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");
   root.reject_unknown();

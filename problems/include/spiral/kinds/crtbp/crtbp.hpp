@@ -194,7 +194,13 @@ struct CrtbpConfig {
   std::vector<double> mass_leaks;  // Cartesian thrust: eps_T of each solve in turn
   InitialGuessConfig initial_guess;
   ddp::Options solver = crtbp_default_solver_options();
+  // Tried one after another when [solver] does not converge and re-integrate; the
+  // built-in entries unless [portfolio] names its own (enabled = false: none).
+  PortfolioConfig portfolio;
 };
+
+// The built-in alternatives to `solver`, in the order tried (crtbp.cpp says why).
+std::vector<PortfolioEntry> crtbp_builtin_portfolio(const ddp::Options& solver);
 
 // [problem] kind = "crtbp", name; [system] mu, length_km, time_s (optional, Table 2.1);
 // [spacecraft]; [transfer] tof_days, stages, steps_per_stage, max_steps_per_stage;
