@@ -9,6 +9,20 @@ class InputError(Exception):
     """An unusable input file; the message is one line naming the reason."""
 
 
+def read_json(path):
+    """A JSON file, or InputError naming why it cannot be read."""
+    import json
+    if not os.path.isfile(path):
+        raise InputError("%s: no such file" % path)
+    try:
+        with open(path, "r", encoding="utf-8") as f:
+            return json.load(f)
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError("%s: cannot read: %s" % (path, e))
+    except json.JSONDecodeError as e:
+        raise InputError("%s: malformed JSON: %s" % (path, e))
+
+
 def ensure_matplotlib():
     """`#!/usr/bin/env python3` may find an interpreter without matplotlib (a
     pyenv or venv one). Falls back to the system interpreter, which has the

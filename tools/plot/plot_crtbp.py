@@ -27,7 +27,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _plot_common import InputError, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
+from _plot_common import InputError, read_json, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
 
 if __name__ == "__main__":
     _ensure_matplotlib()
@@ -43,15 +43,7 @@ COAST_COLOR = "tab:blue"
 
 
 def read_solution(path):
-    if not os.path.isfile(path):
-        raise InputError("%s: no such file" % path)
-    try:
-        with open(path, "r", encoding="utf-8") as f:
-            j = json.load(f)
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError("%s: cannot read: %s" % (path, e))
-    except json.JSONDecodeError as e:
-        raise InputError("%s: malformed JSON: %s" % (path, e))
+    j = read_json(path)
     if not isinstance(j, dict) or j.get("format") != FORMAT:
         found = j.get("format") if isinstance(j, dict) else None
         raise InputError("%s: not a CRTBP solution (field 'format' is %s, expected \"%s\")"

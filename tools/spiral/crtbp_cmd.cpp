@@ -49,6 +49,64 @@ void announce(const std::vector<sp::PortfolioEntry>& entries, std::size_t a) {
   std::fflush(stdout);
 }
 
+struct SolveResult {
+  dd::Summary summary;  // of the last solve, iterations and seconds summed over all
+  nlohmann::json solution;
+  sp::CrtbpVerifyReport verify;
+  bool verified = false;
+};
+
+// The attempts (attempts()), each from `first`: a DDP solve, then while it converged
+// and does not re-integrate a solve from it with twice the RK8 steps (up to
+// transfer.max_steps_per_stage), and with Cartesian thrust one solve per further mass
+// leak. `to_json(problem, trajectory, summary)` writes the solution file's JSON. The
+// first attempt that converges and re-integrates ends it; else the last one's result.
+template <class Problem, class ToJson>
+SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& first, const ToJson& to_json,
+                           const SolveArgs& args, dd::TablePrinter& printer) {
+  SolveResult r;
+  int iterations = 0;
+  double seconds = 0.0;
+  const auto entries = attempts(cfg0);
+  for (std::size_t a = 0; a < entries.size(); ++a) {
+    if (a > 0) announce(entries, a);
+    sp::CrtbpConfig cfg = cfg0;
+    auto problem = std::make_unique<Problem>(cfg.spec);
+    dd::Trajectory traj = first;
+    r.verified = false;
+    std::size_t leak = 0;  // index into cfg.mass_leaks
+    for (;;) {
+      dd::Solver solver(*problem, entries[a].options);
+      r.summary = solver.solve(traj, args.quiet ? nullptr : &printer);
+      iterations += r.summary.iterations;
+      seconds += r.summary.total_seconds;
+      r.summary.iterations = iterations;
+      r.summary.total_seconds = seconds;
+      r.solution = to_json(*problem, traj, r.summary);
+      if (!r.summary.converged()) break;
+      r.verify = sp::verify_crtbp_solution(r.solution, args.output_path, 1e-12);
+      r.verified = r.verify.integration_error.empty() && r.verify.psi_norm <= kCrtbpSolveMaxPsi;
+      const int steps = problem->spec().steps_per_stage;
+      if (r.verified || 2 * steps > cfg.max_steps_per_stage) {
+        // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
+        if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
+        cfg.spec.mass_leak = cfg.mass_leaks[++leak];
+        fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
+                   cfg.mass_leaks[leak - 1], r.solution["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
+        problem = std::make_unique<Problem>(cfg.spec);
+        continue;
+      }
+      fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
+                 "solution with {} (transfer.max_steps_per_stage = {})\n",
+                 r.verify.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
+      cfg.spec.steps_per_stage = 2 * steps;
+      problem = std::make_unique<Problem>(cfg.spec);
+    }
+    if (r.summary.converged() && r.verified) break;
+  }
+  return r;
+}
+
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
 int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
   if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
@@ -81,54 +139,18 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   }
   std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
-  dd::Summary sum;
-  nlohmann::json j;
-  sp::CrtbpVerifyReport vr;
-  bool verified = false;
-  int iterations = 0;
-  double seconds = 0.0;
-  const sp::CrtbpConfig cfg0 = cfg;
-  const dd::Trajectory first = traj;
-  const auto entries = attempts(cfg0);
-  for (std::size_t a = 0; a < entries.size(); ++a) {
-  if (a > 0) {
-    announce(entries, a);
-    cfg = cfg0;
-    problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
-    traj = first;
-    verified = false;
-  }
-  std::size_t leak = 0;  // index into cfg.mass_leaks
-  for (;;) {
-    dd::Solver solver(*problem, entries[a].options);
-    sum = solver.solve(traj, args.quiet ? nullptr : &printer);
-    iterations += sum.iterations;
-    seconds += sum.total_seconds;
-    sum.iterations = iterations;
-    sum.total_seconds = seconds;
-    j = sp::crtbp_solution_to_json(*problem, traj, sum, cfg.text);
-    j["time_variables"] = {{"free_phase", s0.free_phase}};
-    if (!sum.converged()) break;
-    vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
-    verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
-    const int steps = problem->spec().steps_per_stage;
-    if (verified || 2 * steps > cfg.max_steps_per_stage) {
-      // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
-      if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
-      cfg.spec.mass_leak = cfg.mass_leaks[++leak];
-      fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
-                 cfg.mass_leaks[leak - 1], j["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
-      problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
-      continue;
-    }
-    fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
-               "solution with {} (transfer.max_steps_per_stage = {})\n",
-               vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
-    cfg.spec.steps_per_stage = 2 * steps;
-    problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
-  }
-  if (sum.converged() && verified) break;
-  }
+  const SolveResult res = solve_attempts<sp::CrtbpMultiPhaseProblem>(
+      cfg, traj,
+      [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+        nlohmann::json out = sp::crtbp_solution_to_json(p, t, su, cfg.text);
+        out["time_variables"] = {{"free_phase", s0.free_phase}};
+        return out;
+      },
+      args, printer);
+  const dd::Summary& sum = res.summary;
+  const nlohmann::json& j = res.solution;
+  const sp::CrtbpVerifyReport& vr = res.verify;
+  const bool verified = res.verified;
   sp::write_json_file(args.output_path, j);
   std::string phases;
   for (const auto& ph : j["phases"])
@@ -203,59 +225,20 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   std::fflush(stdout);
 
   dd::TablePrinter printer(std::cout);
-  dd::Summary sum;
-  nlohmann::json j;
-  sp::CrtbpVerifyReport vr;
-  bool verified = false;
-  int iterations = 0;
-  double seconds = 0.0;
-  const sp::CrtbpConfig cfg0 = cfg;
-  const dd::PhaseTrajectory first = guess;
-  const auto entries = attempts(cfg0);
-  for (std::size_t a = 0; a < entries.size(); ++a) {
-  if (a > 0) {
-    announce(entries, a);
-    cfg = cfg0;
-    problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
-    guess = first;
-    verified = false;
-  }
-  std::size_t leak = 0;  // index into cfg.mass_leaks
-  for (;;) {
-    dd::Trajectory traj{guess};
-    dd::Solver solver(*problem, entries[a].options);
-    sum = solver.solve(traj, args.quiet ? nullptr : &printer);
-    iterations += sum.iterations;
-    seconds += sum.total_seconds;
-    sum.iterations = iterations;
-    sum.total_seconds = seconds;
-    // The solution file is the fixed-time problem at the t_f and tau found (for verify).
-    const sp::CrtbpTransferProblem fixed(problem->fixed_spec(traj[0].w));
-    j = sp::crtbp_solution_to_json(fixed, traj[0], sum, cfg.text);
-    j["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
-    if (!sum.converged()) break;
-    vr = sp::verify_crtbp_solution(j, args.output_path, 1e-12);
-    verified = vr.integration_error.empty() && vr.psi_norm <= kCrtbpSolveMaxPsi;
-    const int steps = problem->spec().steps_per_stage;
-    if (verified || 2 * steps > cfg.max_steps_per_stage) {
-      // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
-      if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
-      cfg.spec.mass_leak = cfg.mass_leaks[++leak];
-      fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
-                 cfg.mass_leaks[leak - 1], j["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
-      problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
-      guess = traj[0];
-      continue;
-    }
-    fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
-               "solution with {} (transfer.max_steps_per_stage = {})\n",
-               vr.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
-    cfg.spec.steps_per_stage = 2 * steps;
-    problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
-    guess = traj[0];
-  }
-  if (sum.converged() && verified) break;
-  }
+  const SolveResult res = solve_attempts<sp::CrtbpTransferProblem>(
+      cfg, dd::Trajectory{guess},
+      [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+        // The solution file is the fixed-time problem at the t_f and tau found (for verify).
+        const sp::CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
+        nlohmann::json out = sp::crtbp_solution_to_json(fixed, t[0], su, cfg.text);
+        out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
+        return out;
+      },
+      args, printer);
+  const dd::Summary& sum = res.summary;
+  const nlohmann::json& j = res.solution;
+  const sp::CrtbpVerifyReport& vr = res.verify;
+  const bool verified = res.verified;
   sp::write_json_file(args.output_path, j);
   if (s0.free_tof || s0.free_phase)
     fmt::print("time of flight {:.4f} days, target phase {:+.4f} days ({:+.4f} from the config's)\n",

@@ -1,14 +1,35 @@
 // The JSON layer of the solution files (io/json.hpp).
 #include <spiral/io/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 namespace spiral::problems {
 
 using nlohmann::json;
+
+namespace solution_io {
+nlohmann::json number_array(const Eigen::Ref<const Eigen::VectorXd>& v) {
+  nlohmann::json a = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+
+Eigen::Matrix<double, 6, 1> state6(const nlohmann::json& j, const char* key, const std::string& src) {
+  const auto v = field<std::vector<double>>(j, key, src);
+  if (v.size() != 6) throw SolutionError(src + ": field '" + std::string(key) + "' must have 6 entries");
+  Eigen::Matrix<double, 6, 1> s;
+  for (int i = 0; i < 6; ++i) {
+    if (!std::isfinite(v[static_cast<std::size_t>(i)])) throw SolutionError(src + ": non-finite entry in '" + key + "'");
+    s[i] = v[static_cast<std::size_t>(i)];
+  }
+  return s;
+}
+}  // namespace solution_io
 
 json summary_to_json(const ddp::Summary& sum) {
   return {{"termination", ddp::to_string(sum.termination)},

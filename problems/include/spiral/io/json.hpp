@@ -5,6 +5,7 @@
 #include <spiral/ddp/options.hpp>
 #include <spiral/ddp/solver.hpp>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <cstdint>
 #include <limits>
@@ -50,6 +51,11 @@ T field(const nlohmann::json& j, const char* key, const std::string& src) {
     throw SolutionError(src + ": field '" + key + "' has the wrong type (" + e.what() + ")");
   }
 }
+
+// A vector as a JSON array of numbers.
+nlohmann::json number_array(const Eigen::Ref<const Eigen::VectorXd>& v);
+// A field of six finite numbers (a state), or a SolutionError naming it.
+Eigen::Matrix<double, 6, 1> state6(const nlohmann::json& j, const char* key, const std::string& src);
 }  // namespace solution_io
 
 // The solver summary as written into every solution file ("summary").

@@ -15,23 +15,10 @@ namespace spiral::problems {
 
 using nlohmann::json;
 using solution_io::field;
+using solution_io::state6;
 
 namespace {
-json vec(const Eigen::Ref<const Eigen::VectorXd>& v) {
-  json a = json::array();
-  for (Eigen::Index i = 0; i < v.size(); ++i) a.push_back(v[i]);
-  return a;
-}
-Vec6 state6(const json& j, const char* key, const std::string& src) {
-  const auto v = field<std::vector<double>>(j, key, src);
-  if (v.size() != 6) throw SolutionError(src + ": field '" + std::string(key) + "' must have 6 entries");
-  Vec6 s;
-  for (int i = 0; i < 6; ++i) {
-    if (!std::isfinite(v[static_cast<std::size_t>(i)])) throw SolutionError(src + ": non-finite entry in '" + key + "'");
-    s[i] = v[static_cast<std::size_t>(i)];
-  }
-  return s;
-}
+json vec(const Eigen::Ref<const Eigen::VectorXd>& v) { return solution_io::number_array(v); }
 }  // namespace
 
 json solution_to_json(const RendezvousProblem& p, const ddp::PhaseTrajectory& t, const ddp::Summary& sum,
