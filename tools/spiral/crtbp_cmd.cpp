@@ -107,6 +107,23 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   return r;
 }
 
+// Exit 0 converged (a warning when it does not re-integrate), 1 not converged.
+int exit_code(const SolveResult& r, int max_steps_per_stage) {
+  const dd::Summary& sum = r.summary;
+  if (!sum.converged()) {
+    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    return 1;
+  }
+  if (!r.verified)
+    fmt::print(stderr,
+               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) (phase by phase) ends at "
+               "||psi|| {:.3e} (limit {:.0e}){}; raise transfer.max_steps_per_stage (now {}) or the stages, then "
+               "solve again\n",
+               r.verify.psi_norm, kCrtbpSolveMaxPsi,
+               r.verify.integration_error.empty() ? "" : " (" + r.verify.integration_error + ")", max_steps_per_stage);
+  return 0;
+}
+
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
 int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
   if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
@@ -149,8 +166,6 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
       args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
-  const sp::CrtbpVerifyReport& vr = res.verify;
-  const bool verified = res.verified;
   sp::write_json_file(args.output_path, j);
   std::string phases;
   for (const auto& ph : j["phases"])
@@ -162,17 +177,7 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
              j["final_mass_kg"].get<double>(), j["propellant_kg"].get<double>(), sum.constraint_norm,
              j["miss_position_km"].get<double>(), j["miss_velocity_kms"].get<double>(),
              j["min_moon_distance_km"].get<double>(), sum.iterations, sum.total_seconds, args.output_path);
-  if (!sum.converged()) {
-    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
-    return 1;
-  }
-  if (!verified)
-    fmt::print(stderr,
-               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) through all phases ends at "
-               "||psi|| {:.3e} (limit {:.0e}){}; raise transfer.max_steps_per_stage (now {}), then solve again\n",
-               vr.psi_norm, kCrtbpSolveMaxPsi, vr.integration_error.empty() ? "" : " (" + vr.integration_error + ")",
-               cfg.max_steps_per_stage);
-  return 0;
+  return exit_code(res, cfg.max_steps_per_stage);
 }
 
 }  // namespace
@@ -237,8 +242,6 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
       args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
-  const sp::CrtbpVerifyReport& vr = res.verify;
-  const bool verified = res.verified;
   sp::write_json_file(args.output_path, j);
   if (s0.free_tof || s0.free_phase)
     fmt::print("time of flight {:.4f} days, target phase {:+.4f} days ({:+.4f} from the config's)\n",
@@ -250,17 +253,7 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
              j["miss_position_km"].get<double>(), j["miss_velocity_kms"].get<double>(),
              j["min_moon_distance_km"].get<double>(), j["min_earth_distance_km"].get<double>(), sum.iterations,
              sum.total_seconds, args.output_path);
-  if (!sum.converged()) {
-    fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
-    return 1;
-  }
-  if (!verified)
-    fmt::print(stderr,
-               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) ends at ||psi|| {:.3e} "
-               "(limit {:.0e}){}; raise transfer.max_steps_per_stage (now {}) or the stages, then solve again\n",
-               vr.psi_norm, kCrtbpSolveMaxPsi, vr.integration_error.empty() ? "" : " (" + vr.integration_error + ")",
-               cfg.max_steps_per_stage);
-  return 0;
+  return exit_code(res, cfg.max_steps_per_stage);
 }
 
 int run_verify_crtbp(const nlohmann::json& j, const std::string& path, const VerifyArgs& args) {
