@@ -25,16 +25,17 @@ CrtbpVec6 crtbp_propagate_ballistic(const CrtbpSpec& spec, const CrtbpVec6& x0, 
 }
 
 // Two settings differ from the solver's defaults (the Earth-Mars ones), chosen on
-// tools/bench/crtbp_settings.sh: 13 transfers (every single-phase one of sec. 7.3 up to
-// 87.5 days from its thesis first iterate, and variants in phase, time of flight and
-// thrust), each solved with the 8 combinations of D (eq. 7.7 or the identity), Delta_0
-// (0.1 or 0.01) and model_error_floor (1 or 0.1). This one converged on 9 (all six of
-// the thesis, each at the best mass any combination found, or within 0.3 g of it); no
-// combination converged on more, and Delta_0 = 0.1 with floor 1 on 5. With Delta_0 = 0.1
-// the first steps from a ballistic halo iterate (||psi|| 0.6) leave the region where
-// the model holds and the solve stalls at the minimum radius; the lower floor judges a
-// step by |ER| rather than by the sum of the predicted changes, which the multiplier
-// steps inflate while ||psi|| is large. (CHANGELOG.md has the table.)
+// tools/bench/crtbp_settings.sh: 16 transfers (the single-phase ones of sec. 7.3 up to
+// 87.5 days from their thesis first iterates, variants in phase, time of flight and
+// thrust, and the multi-phase ones), each solved with the 8 combinations of D (eq. 7.7
+// or the identity), Delta_0 (0.1 or 0.01) and model_error_floor (1 or 0.1). This one
+// converged on 10, every single-phase thesis case at the best mass any combination
+// found; the thesis' radius with the library's floor on 6; the best, floor 1, on 11 at
+// worse masses. With Delta_0 = 0.1 the first steps from a ballistic halo iterate (||psi||
+// 0.6) leave the region where the model holds and the solve stalls at the minimum
+// radius; the lower floor judges a step by |ER| rather than by the sum of the predicted
+// changes, which the multiplier steps inflate while ||psi|| is large. The built-in
+// portfolio (crtbp_builtin_portfolio) takes the defaults to 13. (CHANGELOG.md has the table.)
 ddp::Options crtbp_default_solver_options() {
   ddp::Options o;
   o.feasibility_tolerance = 1e-7;  // sec. 7.3
