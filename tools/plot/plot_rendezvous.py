@@ -25,7 +25,7 @@ import sys
 
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _plot_common import InputError, hermite_points, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
+from _plot_common import InputError, hermite_points, read_json, ensure_matplotlib as _ensure_matplotlib  # noqa: E402
 
 
 if __name__ == "__main__":
@@ -44,18 +44,6 @@ THRUST_COLOR = "tab:orange"
 COAST_COLOR = "tab:blue"
 FORMAT = "spiral-solution"
 SUBSTEPS = 16  # cubic Hermite points per stage for a smooth curve
-
-
-def read_json(path):
-    if not os.path.isfile(path):
-        raise InputError("%s: no such file" % path)
-    try:
-        with open(path, "r", encoding="utf-8") as f:
-            return json.load(f)
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError("%s: cannot read: %s" % (path, e))
-    except json.JSONDecodeError as e:
-        raise InputError("%s: malformed JSON: %s" % (path, e))
 
 
 def parse_solution(j, src):

@@ -29,9 +29,6 @@ namespace {
 // The re-integration gate of a solve: the thesis' feasibility tolerance (sec. 7.3),
 // also `spiral verify`'s default --max-psi.
 constexpr double kCrtbpSolveMaxPsi = 1e-7;
-}  // namespace
-
-namespace {
 
 // The attempts of a solve: [solver], then, if it does not converge and re-integrate,
 // the [portfolio] entries in turn (kinds/crtbp/crtbp.hpp, crtbp_builtin_portfolio),
@@ -127,9 +124,6 @@ int exit_code(const SolveResult& r, int max_steps_per_stage) {
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
 int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
   if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
-  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
-  if (!std::filesystem::is_directory(out_dir))
-    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
   auto problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
   sp::require_solver_memory(*problem, 1, "transfer.phases", std::to_string(cfg.spec.phases.size()));
   const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
@@ -184,14 +178,14 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
 
 int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
+  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
+  if (!std::filesystem::is_directory(out_dir))
+    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
   if (!cfg.spec.phases.empty()) return solve_multi_phase(doc, std::move(cfg), args);
   if (args.stages) {
     if (*args.stages < 1) throw ToolBadInput(fmt::format("--stages = {}: must be at least 1", *args.stages));
     cfg.spec.stages = *args.stages;
   }
-  const std::filesystem::path out_dir = std::filesystem::absolute(args.output_path).parent_path();
-  if (!std::filesystem::is_directory(out_dir))
-    throw ToolBadInput(fmt::format("--output = {}: directory {} does not exist", args.output_path, out_dir.string()));
 
   auto problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
   sp::require_solver_memory(*problem, 1, args.stages ? "--stages" : "transfer.stages", std::to_string(cfg.spec.stages));

@@ -13,15 +13,21 @@
 
 namespace spiral::problems {
 
-CrtbpVec6 crtbp_propagate_ballistic(const CrtbpSpec& spec, const CrtbpVec6& x0, double days) {
-  if (days == 0.0) return x0;
+namespace {
+// The ballistic flow over dt (TU, either sign), adaptive RK8(7) at rtol 1e-13.
+CrtbpVec6 ballistic_flow(double mu, const CrtbpVec6& x0, double dt) {
+  if (dt == 0.0) return x0;
   CrtbpThrust m;
-  m.mu = spec.mu;  // thrust 0: ballistic, the mass constant
+  m.mu = mu;  // thrust 0: ballistic, the mass constant
   Eigen::Matrix<double, 7, 1> x, x1;
   x << x0, 1.0;
-  const Eigen::Vector3d p(0.0, 0.0, 0.0);
-  rk87_adaptive(m, x, p, 0.0, days * kDay_s / spec.time_s, 1e-13, 1e-15, x1);
+  rk87_adaptive(m, x, Eigen::Vector3d::Zero(), 0.0, dt, 1e-13, 1e-15, x1);
   return x1.head<6>();
+}
+}  // namespace
+
+CrtbpVec6 crtbp_propagate_ballistic(const CrtbpSpec& spec, const CrtbpVec6& x0, double days) {
+  return ballistic_flow(spec.mu, x0, days * kDay_s / spec.time_s);
 }
 
 // Two settings differ from the solver's defaults (the Earth-Mars ones), chosen on
@@ -46,7 +52,6 @@ ddp::Options crtbp_default_solver_options() {
   return o;
 }
 
-namespace {
 Units crtbp_units(const CrtbpSpec& s) {
   Units u;
   u.du_km = s.length_km;
@@ -55,26 +60,30 @@ Units crtbp_units(const CrtbpSpec& s) {
   u.gm_km3_s2 = u.gm_unit();
   return u;
 }
-}  // namespace
 
-CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
+void check_crtbp_spec(const CrtbpSpec& spec, const char* who) {
+  const auto fail = [who](const std::string& what) { throw std::invalid_argument(std::string(who) + ": " + what); };
   if (!(spec.mu > 0.0 && spec.mu < 0.5) || !(spec.length_km > 0) || !(spec.time_s > 0))
-    throw std::invalid_argument("CrtbpTransferProblem: mu in (0, 0.5), length and time units positive");
-  if (!(spec.mass_kg > 0) || !(spec.thrust_n > 0) || !(spec.isp_s > 0) || !(spec.tof_days > 0) || spec.stages < 1 ||
-      spec.steps_per_stage < 1)
-    throw std::invalid_argument("CrtbpTransferProblem: mass, thrust, Isp, time of flight and stages must be positive");
+    fail("mu in (0, 0.5), length and time units positive");
+  if (!(spec.mass_kg > 0) || !(spec.thrust_n > 0) || !(spec.isp_s > 0) || spec.steps_per_stage < 1)
+    fail("mass, thrust, Isp and steps per stage must be positive");
   if (!(spec.earth_distance_min_km >= 0) || !(spec.moon_distance_min_km >= 0) || !(spec.distance_penalty >= 0))
-    throw std::invalid_argument("CrtbpTransferProblem: minimum distances and their weight must not be negative");
-  if (spec.free_tof && !(spec.tof_min_days > 0 && spec.tof_min_days <= spec.tof_days && spec.tof_days <= spec.tof_max_days))
-    throw std::invalid_argument("CrtbpTransferProblem: a free t_f needs 0 < tof_min_days <= tof_days <= tof_max_days");
+    fail("minimum distances and their weight must not be negative");
   if (spec.free_phase &&
       !(spec.phase_min_days <= spec.arrival_phase_days && spec.arrival_phase_days <= spec.phase_max_days))
-    throw std::invalid_argument("CrtbpTransferProblem: a free phase needs phase_min_days <= phase_days <= phase_max_days");
+    fail("a free phase needs phase_min_days <= phase_days <= phase_max_days");
+  if (spec.cartesian && !(spec.mass_leak > 0.0)) fail("the mass leak eps_T must be positive");
+}
+
+CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
+  check_crtbp_spec(spec, "CrtbpTransferProblem");
+  if (!(spec.tof_days > 0) || spec.stages < 1)
+    throw std::invalid_argument("CrtbpTransferProblem: time of flight and stages must be positive");
+  if (spec.free_tof && !(spec.tof_min_days > 0 && spec.tof_min_days <= spec.tof_days && spec.tof_days <= spec.tof_max_days))
+    throw std::invalid_argument("CrtbpTransferProblem: a free t_f needs 0 < tof_min_days <= tof_days <= tof_max_days");
   if (!spec.phases.empty()) throw std::invalid_argument("CrtbpTransferProblem: one phase (CrtbpMultiPhaseProblem for more)");
   model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
   nw_ = spec.time_variables();
-  if (spec.cartesian && !(spec.mass_leak > 0.0))
-    throw std::invalid_argument("CrtbpTransferProblem: the mass leak eps_T must be positive");
   set_stages(make_crtbp_stage_map(spec, units_, spec.stages, spec.free_tof, spec.free_phase),
              spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages);
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
@@ -138,31 +147,30 @@ CrtbpSpec CrtbpTransferProblem::fixed_spec(const ddp::VectorXd& w) const {
 }
 
 void CrtbpTransferProblem::parameter_bounds(int, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const {
-  int i = 0;
-  if (spec_.free_tof) {
-    lo[i] = units_.days_nd(spec_.tof_min_days);
-    hi[i++] = units_.days_nd(spec_.tof_max_days);
-  }
-  if (spec_.free_phase) {
-    lo[i] = units_.days_nd(spec_.phase_min_days);
-    hi[i++] = units_.days_nd(spec_.phase_max_days);
-  }
+  crtbp_time_bounds(units_, spec_.free_tof, spec_.tof_min_days, spec_.tof_max_days, &spec_, lo, hi);
 }
 
-void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
-                     CrtbpVec6& ddxt) {
-  // From the target at base_tau, so that the flow covers only the phase change.
-  const double dt = tau - base_tau;
-  if (dt == 0.0) {
-    xt = base;
-  } else {
-    CrtbpThrust m;
-    m.mu = mu;
-    Eigen::Matrix<double, 7, 1> x, x1;
-    x << base, 1.0;
-    rk87_adaptive(m, x, Eigen::Vector3d::Zero(), 0.0, dt, 1e-13, 1e-15, x1);
-    xt = x1.head<6>();
+int crtbp_time_bounds(const Units& units, bool free_tof, double tof_min_days, double tof_max_days,
+                      const CrtbpSpec* free_phase_of, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) {
+  int i = 0;
+  if (free_tof) {
+    lo[i] = units.days_nd(tof_min_days);
+    hi[i++] = units.days_nd(tof_max_days);
   }
+  if (free_phase_of && free_phase_of->free_phase) {
+    lo[i] = units.days_nd(free_phase_of->phase_min_days);
+    hi[i++] = units.days_nd(free_phase_of->phase_max_days);
+  }
+  return i;
+}
+
+namespace {
+// x_t(tau) of the target orbit and its first and second time derivatives (eq. 7.2-7.3):
+// the ballistic flow from `base`, the target at `base_tau` (TU), so that the flow covers
+// only the phase change.
+void target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
+               CrtbpVec6& ddxt) {
+  xt = ballistic_flow(mu, base, tau - base_tau);
   // x_t' = f(x_t); x_t'' = (df/dx) f, the derivative of f along f by a one-seed jet.
   using D = ad::Dual2<1>;
   std::array<double, 7> xa{};
@@ -179,6 +187,25 @@ void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double t
   std::array<D, 3> ad;
   crtbp_ballistic(xd, mu, ad);
   ddxt << a[0], a[1], a[2], ad[0].g[0], ad[1].g[0], ad[2].g[0];
+}
+}  // namespace
+
+void crtbp_target_constraints(const CrtbpSpec& spec, const Units& units, const CrtbpVec6& target,
+                              const ddp::VectorXd& y, int tau_index, ddp::VectorExpansion& out, bool derivs) {
+  out.resize(6, static_cast<int>(y.size()));
+  if (tau_index < 0) {
+    out.value = y.head(6) - target;  // eq. 7.4b
+    if (derivs) out.jac.leftCols(6).setIdentity();
+    return;
+  }
+  CrtbpVec6 xt, dxt, ddxt;
+  target_at(spec.mu, target, units.days_nd(spec.arrival_phase_days), y[tau_index], xt, dxt, ddxt);
+  out.value = y.head(6) - xt;  // eq. 7.2
+  if (derivs) {
+    out.jac.leftCols(6).setIdentity();
+    out.jac.col(tau_index) = -dxt;
+    for (int i = 0; i < 6; ++i) out.hess[static_cast<std::size_t>(i)](tau_index, tau_index) = -ddxt[i];
+  }
 }
 
 // Measured (CHANGELOG.md): the two-phase DRO of sec. 7.3.3 stalls with Sigma = I and
@@ -227,10 +254,6 @@ std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, cons
                                                    stages, spec.steps_per_stage, free_tof, free_phase);
 }
 
-void CrtbpTransferProblem::target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const {
-  crtbp_target_at(spec_.mu, xt_, units_.days_nd(spec_.arrival_phase_days), tau_nd, xt, dxt, ddxt);
-}
-
 void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                       const ddp::VectorXd&, ddp::ScalarExpansion& out, bool derivs) const {
   evaluate_crtbp_stage_cost(cost_, {k, stage_start(k), stage_length(k)}, x, u, nw_, out, derivs);
@@ -244,22 +267,8 @@ void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::Sca
 
 void CrtbpTransferProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out,
                                              bool derivs) const {
-  out.resize(nc, static_cast<int>(y.size()));
-  if (!spec_.free_phase) {
-    out.value = y.head(6) - xt_;  // eq. 7.4b
-    if (derivs) out.jac.leftCols(6).setIdentity();
-    return;
-  }
-  // y = [x_N (7), w]; tau is w's last entry. Eq. 7.2 with its tau-derivatives (eq. 7.3).
-  const int it = nx + nw_ - 1;
-  CrtbpVec6 xt, dxt, ddxt;
-  target_at(y[it], xt, dxt, ddxt);
-  out.value = y.head(6) - xt;
-  if (derivs) {
-    out.jac.leftCols(6).setIdentity();
-    out.jac.col(it) = -dxt;
-    for (int i = 0; i < 6; ++i) out.hess[static_cast<std::size_t>(i)](it, it) = -ddxt[i];
-  }
+  // y = [x_N (7), w]; a free tau is w's last entry.
+  crtbp_target_constraints(spec_, units_, xt_, y, spec_.free_phase ? nx + nw_ - 1 : -1, out, derivs);
 }
 
 // ---------------------------------------------------------------------------------------
@@ -277,16 +286,22 @@ void read_system(const ConfigReader& s, CrtbpSpec& spec) {
 // tof_days, stages, free_tof with its bounds, its first iterate's controls (throttle,
 // yaw_deg, pitch_deg) and, after the first, its initial state's first iterate
 // (initial_state = "target", the default, or six numbers; the mass starts at m_0).
+// A free time of flight (sec. 7.2) in `t`: free_tof, and its bounds tof_min_days and
+// tof_max_days (by default half and twice tof_days), which must hold tof_days.
+void read_free_tof(const ConfigReader& t, double tof_days, bool& free, double& lo, double& hi) {
+  free = t.boolean_or("free_tof", false);
+  for (const char* key : {"tof_min_days", "tof_max_days"})
+    if (!free && t.contains(key)) t.fail(key, "only with " + t.key_path("free_tof") + " = true");
+  lo = t.number_or("tof_min_days", 0.5 * tof_days, Bounds::positive());
+  hi = t.number_or("tof_max_days", 2.0 * tof_days, Bounds::positive());
+  if (free && lo > tof_days) t.fail("tof_min_days", "must be at most " + t.key_path("tof_days"));
+  if (free && hi < tof_days) t.fail("tof_max_days", "must be at least " + t.key_path("tof_days"));
+}
+
 void read_phase(const ConfigReader& t, int i, CrtbpPhaseSpec& p) {
   p.tof_days = t.number("tof_days", Bounds::positive());
   p.stages = t.integer("stages", Bounds::at_least(1));
-  p.free_tof = t.boolean_or("free_tof", false);
-  for (const char* key : {"tof_min_days", "tof_max_days"})
-    if (!p.free_tof && t.contains(key)) t.fail(key, "only with free_tof = true");
-  p.tof_min_days = t.number_or("tof_min_days", 0.5 * p.tof_days, Bounds::positive());
-  p.tof_max_days = t.number_or("tof_max_days", 2.0 * p.tof_days, Bounds::positive());
-  if (p.free_tof && p.tof_min_days > p.tof_days) t.fail("tof_min_days", "must be at most tof_days");
-  if (p.free_tof && p.tof_max_days < p.tof_days) t.fail("tof_max_days", "must be at least tof_days");
+  read_free_tof(t, p.tof_days, p.free_tof, p.tof_min_days, p.tof_max_days);
   p.throttle = t.number_or("throttle", 0.0, Bounds::closed(0.0, 1.0));
   p.yaw_deg = t.number_or("yaw_deg", 0.0);
   p.pitch_deg = t.number_or("pitch_deg", 0.0);
@@ -338,17 +353,7 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
                                        Bounds::closed(1, kMaxStepsPerStage));
   if (c.max_steps_per_stage < s.steps_per_stage)
     t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
-  // A free time of flight (sec. 7.2) within [tof_min_days, tof_max_days], by default
-  // half and twice tof_days.
-  if (phases == 1) {
-    s.free_tof = t.boolean_or("free_tof", false);
-    for (const char* key : {"tof_min_days", "tof_max_days"})
-      if (!s.free_tof && t.contains(key)) t.fail(key, "only with transfer.free_tof = true");
-    s.tof_min_days = t.number_or("tof_min_days", 0.5 * s.tof_days, Bounds::positive());
-    s.tof_max_days = t.number_or("tof_max_days", 2.0 * s.tof_days, Bounds::positive());
-    if (s.free_tof && s.tof_min_days > s.tof_days) t.fail("tof_min_days", "must be at most transfer.tof_days");
-    if (s.free_tof && s.tof_max_days < s.tof_days) t.fail("tof_max_days", "must be at least transfer.tof_days");
-  }
+  if (phases == 1) read_free_tof(t, s.tof_days, s.free_tof, s.tof_min_days, s.tof_max_days);
   t.reject_unknown();
 }
 

@@ -7,15 +7,9 @@
 
 namespace spiral::problems {
 
-CrtbpMultiPhaseProblem::CrtbpMultiPhaseProblem(const CrtbpSpec& spec) : spec_(spec) {
+CrtbpMultiPhaseProblem::CrtbpMultiPhaseProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
   if (spec.phases.size() < 2) throw std::invalid_argument("CrtbpMultiPhaseProblem: two or more phases");
-  units_.du_km = spec.length_km;
-  units_.tu_s = spec.time_s;
-  units_.mu_kg = spec.mass_kg;
-  units_.gm_km3_s2 = units_.gm_unit();
-  if (!(spec.mass_kg > 0) || !(spec.thrust_n > 0) || !(spec.isp_s > 0) || spec.steps_per_stage < 1)
-    throw std::invalid_argument("CrtbpMultiPhaseProblem: mass, thrust, Isp and steps must be positive");
-  model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
+  check_crtbp_spec(spec, "CrtbpMultiPhaseProblem");
   std::vector<PhaseStages> stages;
   for (int i = 0; i <= last(); ++i) {
     const CrtbpPhaseSpec& p = spec.phases[static_cast<std::size_t>(i)];
@@ -80,21 +74,8 @@ void CrtbpMultiPhaseProblem::phase_constraints(int i, const ddp::VectorXd& y, dd
     }
     return;
   }
-  out.resize(6, static_cast<int>(y.size()));
-  if (!spec_.free_phase) {
-    out.value = y.head(6) - xt_;  // eq. 7.6c
-    if (derivs) out.jac.leftCols(6).setIdentity();
-    return;
-  }
-  const int it = nx + time_variables(i) - 1;  // tau follows the duration in w
-  CrtbpVec6 xt, dxt, ddxt;
-  crtbp_target_at(spec_.mu, xt_, units_.days_nd(spec_.arrival_phase_days), y[it], xt, dxt, ddxt);
-  out.value = y.head(6) - xt;  // eq. 7.2
-  if (derivs) {
-    out.jac.leftCols(6).setIdentity();
-    out.jac.col(it) = -dxt;
-    for (int j = 0; j < 6; ++j) out.hess[static_cast<std::size_t>(j)](it, it) = -ddxt[j];
-  }
+  // Eq. 7.6c, or 7.2 with tau after the duration in w.
+  crtbp_target_constraints(spec_, units_, xt_, y, spec_.free_phase ? nx + time_variables(i) - 1 : -1, out, derivs);
 }
 
 void CrtbpMultiPhaseProblem::parameter_bounds(int i, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const {
@@ -102,15 +83,8 @@ void CrtbpMultiPhaseProblem::parameter_bounds(int i, Eigen::Ref<ddp::VectorXd> l
   lo.setConstant(-inf);
   hi.setConstant(inf);
   const CrtbpPhaseSpec& p = spec_.phases[static_cast<std::size_t>(i)];
-  int j = 0;
-  if (p.free_tof) {
-    lo[j] = units_.days_nd(p.tof_min_days);
-    hi[j++] = units_.days_nd(p.tof_max_days);
-  }
-  if (i == last() && spec_.free_phase) {
-    lo[j] = units_.days_nd(spec_.phase_min_days);
-    hi[j++] = units_.days_nd(spec_.phase_max_days);
-  }
+  const int j = crtbp_time_bounds(units_, p.free_tof, p.tof_min_days, p.tof_max_days, i == last() ? &spec_ : nullptr,
+                                  lo, hi);
   if (i > 0) {
     // The phase's initial mass: positive, and never above m_0. Why the upper bound: the
     // objective gains from every unit of mass the later phase starts with, and with

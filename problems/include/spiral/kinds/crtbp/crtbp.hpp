@@ -170,10 +170,22 @@ class ThrustNormPenaltyTerm final : public ScalarStageTerm<ThrustNormPenaltyTerm
  private:
   double c_;
 };
-// x_t(tau) of the target orbit and its first and second time derivatives (eq. 7.2-7.3):
-// the ballistic flow from `base`, the target at `base_tau` (TU).
-void crtbp_target_at(double mu, const CrtbpVec6& base, double base_tau, double tau, CrtbpVec6& xt, CrtbpVec6& dxt,
-                     CrtbpVec6& ddxt);
+
+// The pieces the one-phase and the multi-phase problems share:
+// the units of a spec (DU = R, TU = 1/omega, MU = m_0);
+Units crtbp_units(const CrtbpSpec& spec);
+// the checks of its system, spacecraft, steps, distances, target phase and mass leak
+// (std::invalid_argument, the message starting with `who`);
+void check_crtbp_spec(const CrtbpSpec& spec, const char* who);
+// the last phase's psi over y = [x_N (7), w...]: x_N - x_t (eq. 7.4b), or, with the free
+// target phase at y[tau_index], x_N - x_t(tau) with its exact tau-derivatives (eq.
+// 7.2-7.3), x_t the ballistic flow from `target` (the target at the spec's phase);
+void crtbp_target_constraints(const CrtbpSpec& spec, const Units& units, const CrtbpVec6& target,
+                              const ddp::VectorXd& y, int tau_index, ddp::VectorExpansion& out, bool derivs);
+// the bounds of a phase's time variables [duration if free, tau if free_phase] from
+// w's first entry; returns how many there are.
+int crtbp_time_bounds(const Units& units, bool free_tof, double tof_min_days, double tof_max_days,
+                      const CrtbpSpec* free_phase_of, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi);
 
 // The penalties of eq. 7.1 of a spec, and a stage's L_k with them over z = [x, u, w]
 // (nw trailing parameters the terms do not depend on; no allocation once warm).
@@ -228,8 +240,6 @@ class CrtbpTransferProblem final : public IntegratedPhase {
   // The spec with t_f and the target phase set from w (time variables off): the
   // fixed-time problem of a solution, for its file and `spiral verify`.
   [[nodiscard]] CrtbpSpec fixed_spec(const ddp::VectorXd& w) const;
-  // x_t(tau), its first and second time derivatives (ballistic flow of the target orbit).
-  void target_at(double tau_nd, CrtbpVec6& xt, CrtbpVec6& dxt, CrtbpVec6& ddxt) const;
   [[nodiscard]] const StageCostT& path_cost() const { return cost_; }
 
   int num_phases() const override { return 1; }

@@ -27,7 +27,6 @@ class CrtbpMultiPhaseProblem final : public MultiIntegratedPhase {
 
   [[nodiscard]] const CrtbpSpec& spec() const { return spec_; }
   [[nodiscard]] const Units& units() const { return units_; }
-  [[nodiscard]] const CrtbpThrust& model() const { return model_; }
   [[nodiscard]] const CrtbpVec6& departure_nd() const { return x0_; }
   [[nodiscard]] const CrtbpVec6& target_nd() const { return xt_; }
   [[nodiscard]] const StageCost<kCrtbpNx, kCrtbpNu>& path_cost() const { return cost_; }
@@ -53,7 +52,6 @@ class CrtbpMultiPhaseProblem final : public MultiIntegratedPhase {
   [[nodiscard]] int last() const { return static_cast<int>(spec_.phases.size()) - 1; }
   CrtbpSpec spec_;
   Units units_;
-  CrtbpThrust model_;
   CrtbpVec6 x0_, xt_;
   StageCost<kCrtbpNx, kCrtbpNu> cost_;
 };
