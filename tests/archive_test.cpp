@@ -875,8 +875,8 @@ TEST_CASE("archive: only runs of dead processes on this host are stale", "[archi
 TEST_CASE("archive: a version-1 archive is read as it is and migrated by the first writer", "[archive]") {
   TempDir dir;
   const auto path = dir.path / "v1.db";
-  // The version-1 layout is version 2 without the duplicates column; its
-  // solutions repeated their run's config text.
+  // The version-1 layout is version 3 without the duplicates and rank columns;
+  // its solutions repeated their run's config text.
   {
     auto a = Archive::open(path);
     auto info = make_run();
@@ -887,7 +887,7 @@ TEST_CASE("archive: a version-1 archive is read as it is and migrated by the fir
     a.insert_solution(r);
     a.end_run(run, RunStatus::finished);
   }
-  raw_exec(path, "ALTER TABLE solutions DROP COLUMN duplicates; "
+  raw_exec(path, "ALTER TABLE solutions DROP COLUMN duplicates; ALTER TABLE solutions DROP COLUMN rank; "
                  "UPDATE meta SET value = '1' WHERE key = 'schema_version'");
   {
     const auto ro = Archive::open(path, OpenMode::read_only);
@@ -904,6 +904,38 @@ TEST_CASE("archive: a version-1 archive is read as it is and migrated by the fir
     CHECK(nlohmann::json::parse(r->solution_json) == nlohmann::json{{"x", 1}});  // stored once, in runs
     CHECK(w.integrity_check());
     CHECK(w.insert_or_count(make_record(1, 5)).duplicate == false);
+  }
+  const auto ro = Archive::open(path, OpenMode::read_only);
+  CHECK(ro.count() == 2);
+}
+
+TEST_CASE("archive: a version-2 archive (no rank) is read as it is and migrated by the first writer", "[archive]") {
+  TempDir dir;
+  const auto path = dir.path / "v2.db";
+  {
+    auto a = Archive::open(path);
+    const auto run = a.begin_run(make_run());
+    a.insert_solution(make_record(run, 0));
+    a.end_run(run, RunStatus::finished);
+  }
+  raw_exec(path, "ALTER TABLE solutions DROP COLUMN rank; UPDATE meta SET value = '2' WHERE key = 'schema_version'");
+  {
+    const auto ro = Archive::open(path, OpenMode::read_only);
+    REQUIRE(ro.count() == 1);
+    CHECK(ro.get(1)->rank == 0);
+  }
+  {
+    auto w = Archive::open(path);
+    CHECK(w.get(1)->rank == 0);
+    CHECK(w.integrity_check());
+    auto r = make_record(1, 5);
+    r.rank = 3;
+    r.t0_jd += 100.0;  // not a duplicate of the first
+    const auto id = w.insert_solution(r);
+    CHECK(w.get(id)->rank == 3);
+    auto bad = make_record(1, 6);
+    bad.rank = -1;
+    CHECK_THROWS_AS(w.insert_solution(bad), ArchiveError);
   }
   const auto ro = Archive::open(path, OpenMode::read_only);
   CHECK(ro.count() == 2);

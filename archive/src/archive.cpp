@@ -229,12 +229,12 @@ int verify_schema(sqlite3* db, const std::filesystem::path& path) {
     if (version.empty())
       throw ArchiveError(Kind::not_an_archive,
                          fmt::format("'{}' has a meta table without a schema_version", path.string()));
-    if (version != std::to_string(kSchemaVersion) && version != "1")
+    if (version != std::to_string(kSchemaVersion) && version != "1" && version != "2")
       throw ArchiveError(Kind::incompatible_version,
                          fmt::format("'{}' is a Spiral archive of schema version {}; this program reads "
                                      "versions 1 to {} only",
                                      path.string(), version, kSchemaVersion));
-    return version == "1" ? 1 : kSchemaVersion;
+    return version == "1" ? 1 : version == "2" ? 2 : kSchemaVersion;
   } catch (const ArchiveError& e) {
     // A header that looks like SQLite over a body that is not (truncated,
     // corrupt) surfaces here as NOTADB or CORRUPT.
@@ -330,7 +330,7 @@ void exec(sqlite3* db, const char* sql, std::string_view context) {
   if (rc != SQLITE_OK) throw_sqlite(db, rc, context);
 }
 
-// Version 2 layout (version 1 had no solutions.duplicates). NaN binds as NULL in SQLite, so NOT NULL refuses it;
+// Version 3 layout (version 1 had no solutions.duplicates, version 2 no solutions.rank). NaN binds as NULL in SQLite, so NOT NULL refuses it;
 // x - x is NULL for +-Inf (Inf - Inf = NaN), so "(x - x) IS 0.0" refuses
 // infinities. These guard against writers other than this class.
 constexpr const char* kSchemaSql = R"sql(
@@ -368,7 +368,8 @@ CREATE TABLE solutions (
   parent_id       INTEGER REFERENCES solutions(id),
   created_at      TEXT NOT NULL,
   solution_json   TEXT NOT NULL,
-  duplicates      INTEGER NOT NULL DEFAULT 0 CHECK (duplicates >= 0)
+  duplicates      INTEGER NOT NULL DEFAULT 0 CHECK (duplicates >= 0),
+  rank            INTEGER NOT NULL DEFAULT 0 CHECK (rank >= 0)
 );
 CREATE INDEX solutions_objective ON solutions(objective);
 CREATE INDEX solutions_final_mass ON solutions(final_mass_kg);
@@ -386,6 +387,12 @@ UPDATE solutions SET solution_json = json_remove(solution_json, '$.config')
   WHERE json_valid(solution_json) AND json_type(solution_json, '$.config') = 'text'
     AND json_extract(solution_json, '$.config') = (SELECT config_text FROM runs WHERE runs.id = solutions.run_id);
 UPDATE meta SET value = '2' WHERE key = 'schema_version';
+)sql";
+
+// Version 2 -> 3: the island (MPI rank) that found each solution; 0 for every earlier one.
+constexpr const char* kMigrate2To3Sql = R"sql(
+ALTER TABLE solutions ADD COLUMN rank INTEGER NOT NULL DEFAULT 0 CHECK (rank >= 0);
+UPDATE meta SET value = '3' WHERE key = 'schema_version';
 )sql";
 
 // Builds a complete archive under a unique name beside `path`, then
@@ -452,13 +459,16 @@ bool create_archive(const std::filesystem::path& path, std::chrono::milliseconds
 }
 
 // The record's columns, solution_json last; a version-1 archive read as
-// such has no duplicates column.
+// such has no duplicates column, a version-2 one no rank.
 constexpr const char* kRecordColumns =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, rank";
+constexpr const char* kRecordColumnsV2 =
+    "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, 0";
 constexpr const char* kRecordColumnsV1 =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, 0";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, 0, 0";
 
 SolutionRecord read_record(const Statement& s) {
   SolutionRecord r;
@@ -479,7 +489,8 @@ SolutionRecord read_record(const Statement& s) {
   if (!s.col_null(14)) r.parent_id = s.col_int(14);
   r.created_at = s.col_text(15);
   r.duplicates = s.col_int(16);
-  r.solution_json = s.col_text(17);
+  r.rank = s.col_int(17);
+  r.solution_json = s.col_text(18);
   return r;
 }
 
@@ -525,6 +536,7 @@ void validate(const SolutionRecord& r) {
   for (const auto& [name, v] : reals)
     if (!std::isfinite(v)) invalid(fmt::format("solution field {} is {}: NaN and Inf never enter the archive", name, v));
   if (r.hop < 0) invalid(fmt::format("hop is {}, must be >= 0", r.hop));
+  if (r.rank < 0) invalid(fmt::format("rank is {}, must be >= 0", r.rank));
   if (r.duplicates < 0) invalid(fmt::format("duplicates is {}, must be >= 0", r.duplicates));
   if (r.ddp_iterations < 0) invalid(fmt::format("ddp_iterations is {}, must be >= 0", r.ddp_iterations));
   if (r.wall_time_s < 0) invalid(fmt::format("wall_time_s is {}, must be >= 0", r.wall_time_s));
@@ -649,8 +661,8 @@ struct Archive::Impl {
     insert_solution = Statement(d,
                                 "INSERT INTO solutions (run_id, hop, wall_time_s, objective, final_mass_kg, "
                                 "t0_jd, tf_jd, tof_days, constraint_norm, ddp_iterations, solve_time_s, "
-                                "perturbation, synodic_hop, parent_id, created_at, solution_json, duplicates) VALUES "
-                                "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17)",
+                                "perturbation, synodic_hop, parent_id, created_at, solution_json, duplicates, rank) "
+                                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)",
                                 label("insert_solution"));
     // The earliest row of the run within the tolerances (t0_jd is indexed).
     find_duplicate = Statement(d,
@@ -773,6 +785,7 @@ Archive Archive::open(const std::filesystem::path& path, const OpenOptions& opti
   sqlite3* db = impl->db.get();
   int version = verify_schema(db, path);  // the file may have been replaced since the check
   if (impl->read_only && version == 1) impl->record_columns = kRecordColumnsV1;
+  if (impl->read_only && version == 2) impl->record_columns = kRecordColumnsV2;
   if (!impl->read_only) {
     exec(db, "PRAGMA foreign_keys = ON", where);
     // Archives are created in WAL mode; this is per file and a no-op here,
@@ -783,11 +796,13 @@ Archive Archive::open(const std::filesystem::path& path, const OpenOptions& opti
          options.durability == Durability::power_loss ? "PRAGMA synchronous = FULL"
                                                       : "PRAGMA synchronous = NORMAL",
          where);
-    if (version == 1) {
+    if (version < kSchemaVersion) {
       exec(db, "BEGIN IMMEDIATE", where);
       try {
         // Another writer may have migrated it while this one waited for the lock.
-        if (verify_schema(db, path) == 1) exec(db, kMigrate1To2Sql, fmt::format("migrating '{}' to schema version 2", path.string()));
+        const int now = verify_schema(db, path);
+        if (now == 1) exec(db, kMigrate1To2Sql, fmt::format("migrating '{}' to schema version 2", path.string()));
+        if (now <= 2) exec(db, kMigrate2To3Sql, fmt::format("migrating '{}' to schema version 3", path.string()));
         exec(db, "COMMIT", where);
       } catch (...) {
         if (!sqlite3_get_autocommit(db)) sqlite3_exec(db, "ROLLBACK", nullptr, nullptr, nullptr);
@@ -960,6 +975,7 @@ std::int64_t Archive::Impl::insert_row(const SolutionRecord& r) {
     u->bind_text(15, r.created_at.empty() ? utc_now_iso() : r.created_at);
     u->bind_text(16, r.solution_json);
     u->bind_int(17, r.duplicates);
+    u->bind_int(18, r.rank);
     u->run();
   }
   return sqlite3_last_insert_rowid(db.get());
@@ -1068,7 +1084,8 @@ nlohmann::json export_json(const SolutionRecord& r) {
                       {"synodic_hop", r.synodic_hop},
                       {"parent_id", r.parent_id ? nlohmann::json(*r.parent_id) : nlohmann::json(nullptr)},
                       {"created_at", r.created_at},
-                      {"duplicates", r.duplicates}};
+                      {"duplicates", r.duplicates},
+                      {"rank", r.rank}};
   try {
     j["solution"] = nlohmann::json::parse(r.solution_json);
   } catch (const nlohmann::json::exception& e) {

@@ -8,8 +8,9 @@ ARCHIVE is the SQLite file written by `spiral search` (default spiral.db). It is
 opened read-only. Writes:
 
   PREFIX_progress.png  best final mass so far against wall time (or hop index)
-                       for each run, a point at each improvement; improvements
-                       found by a synodic-period hop are starred
+                       for each run (each island of a run of MPI islands), a
+                       point at each improvement; improvements found by a
+                       synodic-period hop are starred
   PREFIX_porkchop.png  every archived optimum at its departure and arrival dates,
                        coloured by final mass, the best starred (a porkchop plot
                        of what the search found)
@@ -44,7 +45,7 @@ import urllib.parse  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-SCHEMA_VERSIONS = ("1", "2")  # archive/src/archive.cpp, kSchemaVersion (2 adds solutions.duplicates)
+SCHEMA_VERSIONS = ("1", "2", "3")  # archive/src/archive.cpp, kSchemaVersion (2 adds solutions.duplicates, 3 solutions.rank)
 J2000_JD = 2451545.0
 J2000 = datetime.datetime(2000, 1, 1, 12, 0, 0)
 
@@ -92,10 +93,14 @@ def load_archive(path, run_ids=None):
     try:
         runs = {r[0]: {"id": r[0], "seed": r[1], "started_at": r[2], "status": r[3], "ended_at": r[4]}
                 for r in db.execute("SELECT id, seed, started_at, status, ended_at FROM runs ORDER BY id")}
+        # Schema 3 records the island (MPI rank) of each solution; before, every one is 0.
+        cols = {r[1] for r in db.execute("PRAGMA table_info(solutions)")}
+        rank = "rank" if "rank" in cols else "0"
         sols = [dict(zip(("id", "run_id", "hop", "wall_time_s", "final_mass_kg", "t0_jd", "tf_jd", "tof_days",
-                          "synodic_hop", "perturbation"), r))
+                          "synodic_hop", "perturbation", "rank"), r))
                 for r in db.execute("SELECT id, run_id, hop, wall_time_s, final_mass_kg, t0_jd, tf_jd, tof_days, "
-                                    "synodic_hop, perturbation FROM solutions ORDER BY run_id, hop, id")]
+                                    "synodic_hop, perturbation, %s FROM solutions ORDER BY run_id, %shop, id"
+                                    % (rank, "rank, " if rank == "rank" else ""))]
     except sqlite3.Error as e:
         raise InputError("%s: cannot read: %s" % (path, e))
     if run_ids:
@@ -111,11 +116,11 @@ def load_archive(path, run_ids=None):
 
 
 def improvements(sols):
-    """Per run, the solutions that raised the run's best final mass, in hop
-    order (ties in hop broken by archive id)."""
+    """Per run and island, (run_id, rank), the solutions that raised that island's
+    best final mass, in hop order (ties in hop broken by archive id)."""
     out = {}
-    for s in sols:  # sorted by run, hop, id
-        seq = out.setdefault(s["run_id"], [])
+    for s in sols:  # sorted by run, rank, hop, id
+        seq = out.setdefault((s["run_id"], s["rank"]), [])
         if not seq or s["final_mass_kg"] > seq[-1]["final_mass_kg"]:
             seq.append(s)
     return out
@@ -151,22 +156,27 @@ def plot_progress(runs, sols, plt, xkind):
     # Each run's line goes on to its end (wall time) or its last archived hop.
     end_of = {}
     for s in sols:
-        end_of[s["run_id"]] = max(end_of.get(s["run_id"], 0.0), s[key])
+        k = (s["run_id"], s["rank"])
+        end_of[k] = max(end_of.get(k, 0.0), s[key])
     if key == "wall_time_s":
-        for rid in end_of:
-            dur = run_seconds(runs[rid])
+        for k in end_of:
+            dur = run_seconds(runs[k[0]])
             if dur is not None:
-                end_of[rid] = max(end_of[rid], dur)
+                end_of[k] = max(end_of[k], dur)
+    islands = {}
+    for rid, rank in end_of:
+        islands[rid] = islands.get(rid, 0) + 1
     tmax = max(end_of.values())
     scale, unit = (60.0, "min") if key == "wall_time_s" and tmax > 600 else (1.0, "s")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (rid, seq) in enumerate(sorted(imp.items())):
+    for i, ((rid, rank), seq) in enumerate(sorted(imp.items())):
         c = colors[i % len(colors)]
-        x = np.array([s[key] for s in seq] + [end_of[rid]], dtype=float)
+        x = np.array([s[key] for s in seq] + [end_of[(rid, rank)]], dtype=float)
         y = np.array([s["final_mass_kg"] for s in seq] + [seq[-1]["final_mass_kg"]])
         if key == "wall_time_s":
             x = x / scale
-        ax.plot(x, y, drawstyle="steps-post", color=c, lw=1.2, label=run_label(runs[rid]))
+        label = run_label(runs[rid]) + (", island %d" % rank if islands[rid] > 1 else "")
+        ax.plot(x, y, drawstyle="steps-post", color=c, lw=1.2, label=label)
         syn = np.array([bool(s["synodic_hop"]) for s in seq] + [False])
         ax.plot(x[:-1][~syn[:-1]], y[:-1][~syn[:-1]], "o", color=c, ms=4)
         if syn.any():

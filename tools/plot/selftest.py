@@ -184,6 +184,19 @@ def write_archive(path, solution_json):
     db.close()
 
 
+def write_islands_archive(path, solution_json):
+    """A schema-3 archive (with solutions.rank) of one run of three MPI islands."""
+    write_archive(path, solution_json)
+    db = sqlite3.connect(path)
+    db.execute("ALTER TABLE solutions ADD COLUMN duplicates INTEGER NOT NULL DEFAULT 0")
+    db.execute("ALTER TABLE solutions ADD COLUMN rank INTEGER NOT NULL DEFAULT 0")
+    db.execute("UPDATE solutions SET rank = hop % 3, run_id = 1")
+    db.execute("DELETE FROM runs WHERE id = 2")
+    db.execute("UPDATE meta SET value = '3' WHERE key = 'schema_version'")
+    db.commit()
+    db.close()
+
+
 class Checker:
     def __init__(self, env):
         self.env = env
@@ -321,6 +334,10 @@ def main():
     c.expect_error("plot_manyrev.py", [rz], "on a rendezvous solution")
     c.expect_error("plot_rendezvous.py", [mr], "on a many-revolution solution")
     c.expect_error("plot_crtbp.py", [rz], "on a rendezvous solution")
+    idb = os.path.join(d, "islands.db")
+    write_islands_archive(idb, json.dumps(rz_sol))
+    c.expect_pngs("plot_search.py", [idb, "-o", os.path.join(d, "islands")],
+                  [os.path.join(d, "islands_%s.png" % k) for k in ("progress", "optima", "porkchop")])
     c.expect_error("plot_search.py", [os.path.join(d, "no_such.db")], "on a missing archive")
     c.expect_error("plot_search.py", [rz], "on a JSON file")
     c.expect_error("plot_search.py", [db, "--run", "99"], "on an unknown run")

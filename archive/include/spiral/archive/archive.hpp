@@ -49,8 +49,9 @@ namespace spiral::archive {
 // PRAGMA application_id of every Spiral archive: "SPRL" in ASCII.
 inline constexpr std::int32_t kApplicationId = 0x5350524C;
 // Version of the table layout this code writes. Version 1 archives (no
-// duplicates column) are read as they are and migrated by the first writer.
-inline constexpr int kSchemaVersion = 2;
+// duplicates column) and version 2 ones (no rank column) are read as they are and
+// migrated by the first writer.
+inline constexpr int kSchemaVersion = 3;
 
 class ArchiveError : public std::runtime_error {
  public:
@@ -138,6 +139,9 @@ struct SolutionRecord {
   std::string solution_json;        // the full solution; must be valid JSON, stored verbatim
   // Later optima of the same run counted as this one by insert_or_count.
   std::int64_t duplicates = 0;
+  // The island (MPI rank) whose search found it; 0 without MPI. With hop, it names the
+  // solve within the run.
+  std::int64_t rank = 0;
 
   friend bool operator==(const SolutionRecord&, const SolutionRecord&) = default;
 };
