@@ -619,3 +619,68 @@ TEST_CASE("mbh: stop_requested stops the hops from starting, and the history is 
   CHECK(r.history.back().hop == 20);
   CHECK(r.history_dropped == 16);
 }
+
+TEST_CASE("mbh: islands give their incumbent every M hops and take a better immigrant", "[mbh][islands]") {
+  // One island of the island model, with the other islands played by the test: a
+  // stream of immigrants whose objectives are known. Rastrigin's global minimum 0 is
+  // sent after hop 3, from a start (4, 4) whose basin's minimum is about 32.
+  Options o = rastrigin_options(5);
+  o.max_hops = 12;
+  o.step_scale = Eigen::VectorXd::Constant(2, 1e-3);  // stays in its basin: never reaches 0 alone
+  o.migrate_every_hops = 4;
+  std::vector<double> emigrated;
+  std::vector<int> emigrated_at;
+  int hops_seen = 0;
+  o.emigrate = [&](const LocalResult& r) {
+    emigrated.push_back(r.objective);
+    emigrated_at.push_back(hops_seen);
+  };
+  int polls = 0;
+  o.immigrate = [&] {
+    std::vector<LocalResult> in;
+    ++polls;
+    if (polls == 3) {
+      LocalResult worse;  // worse than the incumbent: refused
+      worse.x = Eigen::Vector2d(5.0, 5.0);
+      worse.objective = 50.0;
+      worse.constraint_norm = 0.0;
+      worse.feasible = true;
+      in.push_back(worse);
+      LocalResult nan = worse;  // non-finite: sanitized to infeasible, refused
+      nan.objective = std::numeric_limits<double>::quiet_NaN();
+      in.push_back(nan);
+      LocalResult best;
+      best.x = Eigen::Vector2d::Zero();
+      best.objective = 0.0;
+      best.constraint_norm = 0.0;
+      best.feasible = true;
+      in.push_back(best);
+    }
+    return in;
+  };
+  std::vector<Event> imm;
+  o.on_event = [&](const Event& e) {
+    if (e.kind == EventKind::HopResult) hops_seen = e.hop;
+    if (e.kind == EventKind::Immigration) imm.push_back(e);
+  };
+  const Result r = run(rastrigin_local, Candidate{Eigen::Vector2d(4.0, 4.0), nullptr}, o);
+  CHECK(polls == 12);  // after every processed hop
+  REQUIRE(imm.size() == 3);
+  CHECK_FALSE(imm[0].accepted);
+  CHECK_FALSE(imm[1].accepted);
+  CHECK(imm[2].accepted);
+  CHECK(imm[2].hop == 3);
+  CHECK(r.immigrants == 3);
+  CHECK(r.immigrants_accepted == 1);
+  // Every 4 hops: at hop 4 the incumbent is the immigrant (0), as at hops 8 and 12.
+  REQUIRE(emigrated.size() == 3);
+  CHECK(r.emigrations == 3);
+  CHECK(emigrated_at == std::vector<int>{4, 8, 12});
+  for (double e : emigrated) CHECK(e < 1e-9);
+  CHECK(r.found_feasible);
+  CHECK(r.best.objective < 1e-9);
+  CHECK(r.current.x.norm() < 1e-6);
+
+  o.migrate_every_hops = -1;
+  CHECK_THROWS_AS(run(rastrigin_local, Candidate{Eigen::Vector2d(4.0, 4.0), nullptr}, o), std::invalid_argument);
+}

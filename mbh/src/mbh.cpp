@@ -189,6 +189,7 @@ void validate(const Options& opt, Eigen::Index n) {
   if (!(opt.rho_time_hop >= 0.0 && opt.rho_time_hop <= 1.0)) fail("rho_time_hop not in [0,1]");
   if (!std::isfinite(opt.time_hop_period)) fail("time_hop_period not finite");
   if (opt.concurrency < 1) fail("concurrency must be >= 1");
+  if (opt.migrate_every_hops < 0) fail("migrate_every_hops must be >= 0");
 }
 
 LocalResult sanitize(LocalResult r) {
@@ -363,6 +364,30 @@ Result run(const LocalSolve& solve, const Candidate& initial, const Options& opt
     emit(make_event(EventKind::HopResult, hop, j.start, r, accepted, j.time_hopped, j.restart));
     if (accepted && r.feasible)  // Algorithm 1: "save x* to archive"
       emit(make_event(EventKind::Improvement, hop, j.start, r, true, j.time_hopped, j.restart));
+    // The island model: give the incumbent away every migrate_every_hops hops, and take
+    // another island's when Algorithm 1 would.
+    if (opt.emigrate && opt.migrate_every_hops > 0 && hop % opt.migrate_every_hops == 0 && current.feasible) {
+      ++res.emigrations;
+      opt.emigrate(current);
+    }
+    if (opt.immigrate) {
+      for (LocalResult& in : opt.immigrate()) {
+        in = sanitize(std::move(in));
+        ++res.immigrants;
+        const bool take = in.feasible && (!current.feasible || in.objective < current.objective);
+        if (take) {
+          ++res.immigrants_accepted;
+          if (!res.found_feasible || in.objective < res.best.objective) {
+            res.found_feasible = true;
+            res.best = in;
+          }
+          current = in;
+          failures = 0;
+          stall = 0;
+        }
+        emit(make_event(EventKind::Immigration, hop, Candidate{in.x, in.payload}, in, take, false, false));
+      }
+    }
     if (opt.status_every_hops > 0 && hop % opt.status_every_hops == 0) {
       Event s;
       s.kind = EventKind::Status;

@@ -58,7 +58,10 @@ using LocalSolve = std::function<LocalResult(const Candidate& start)>;
 // its hop field counts the hops started so far, which with K > 1 need not be
 // the number the HopResult gets).
 // Status: every status_every_hops hops and once at the end (with stop_reason).
-enum class EventKind { Initial, HopResult, Improvement, Restart, Status };
+// Immigration: a point from another island (Options::immigrate), accepted or not; its
+// hop field is the number of hops processed so far. Not an Improvement: the island it
+// came from has already saved it.
+enum class EventKind { Initial, HopResult, Improvement, Restart, Status, Immigration };
 enum class StopReason { None, MaxHops, MaxSeconds, MaxHopsWithoutImprovement, Requested, SolverErrors };
 
 struct Event {
@@ -128,6 +131,18 @@ struct Options {
   // Result::history keeps the most recent hops only, at most this many.
   std::size_t history_limit = 10'000;
 
+  // Islands (the island model: several run()s, e.g. one per MPI rank, that trade
+  // incumbents). Every migrate_every_hops processed hops (> 0), `emigrate` is given
+  // x_current when it is feasible. After every processed hop `immigrate` is polled:
+  // each point it returns is sanitized and replaces x_current when Algorithm 1 would
+  // accept it (feasible, and J below x_current's or x_current infeasible), and becomes
+  // the best when it is better; it then counts as an improvement for the stall and
+  // restart counters. Both are called on the coordinating thread, and a run that
+  // receives immigrants is not reproducible.
+  int migrate_every_hops = 0;
+  std::function<void(const LocalResult& incumbent)> emigrate;
+  std::function<std::vector<LocalResult>()> immigrate;
+
   int status_every_hops = 0;  // > 0: Status event every N hops (always a final one)
   // Called only from the coordinating thread (the caller of run()).
   std::function<void(const Event&)> on_event;
@@ -160,6 +175,9 @@ struct Result {
   std::string last_solver_error;   // what() of the last one
   int hops = 0;
   int restarts = 0;
+  int immigrants = 0;           // points received from other islands
+  int immigrants_accepted = 0;  // of which became x_current
+  int emigrations = 0;          // incumbents given to emigrate
   StopReason stop_reason = StopReason::None;
   double elapsed_seconds = 0.0;
 };
