@@ -82,6 +82,23 @@ if(SPIRAL_MBH_SRC)
   target_link_libraries(spiral_mbh PUBLIC spiral_ddp TBB::tbb Boost::boost)
 endif()
 
+# mbh/islands/: the island model's message transport, over MPI when the build finds
+# it (Debian's libopenmpi-dev; SPIRAL_MPI=OFF builds without), else one rank.
+option(SPIRAL_MPI "Build the MPI islands when MPI is found" ON)
+if(SPIRAL_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # the C API from C++; not the removed C++ bindings
+  find_package(MPI COMPONENTS CXX)
+endif()
+add_library(spiral_islands mbh/islands/src/transport.cpp)
+target_include_directories(spiral_islands PUBLIC mbh/islands/include)
+if(SPIRAL_MPI AND MPI_CXX_FOUND)
+  target_link_libraries(spiral_islands PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(spiral_islands PRIVATE SPIRAL_HAVE_MPI)
+  set(SPIRAL_HAVE_MPI ON)
+else()
+  set(SPIRAL_HAVE_MPI OFF)
+endif()
+
 # mbh/search/: the date search's hop (DDP solve, re-solve, feasibility criteria) on
 # mbh, the rendezvous problems and the archive's tickets.
 file(GLOB SPIRAL_SEARCH_SRC CONFIGURE_DEPENDS mbh/search/src/*.cpp)
@@ -97,7 +114,7 @@ if(TARGET spiral_archive)
   target_link_libraries(spiral PRIVATE spiral_archive)
 endif()
 if(TARGET spiral_mbh)
-  target_link_libraries(spiral PRIVATE spiral_mbh spiral_search)
+  target_link_libraries(spiral PRIVATE spiral_mbh spiral_search spiral_islands)
 endif()
 
 if(SPIRAL_BENCH)
@@ -111,6 +128,9 @@ if(SPIRAL_BENCH)
     endif()
     target_compile_definitions(${name} PRIVATE SPIRAL_SOURCE_DIR_BENCH="${CMAKE_SOURCE_DIR}")
   endforeach()
+  if(TARGET bench_archive)
+    target_link_libraries(bench_archive PRIVATE spiral_search spiral_islands)  # its mpirun mode
+  endif()
 endif()
 
 if(SPIRAL_TESTS)
@@ -125,7 +145,7 @@ if(SPIRAL_TESTS)
     target_link_libraries(spiral_tests PRIVATE spiral_archive)
   endif()
   if(TARGET spiral_mbh)
-    target_link_libraries(spiral_tests PRIVATE spiral_mbh spiral_search)
+    target_link_libraries(spiral_tests PRIVATE spiral_mbh spiral_search spiral_islands)
   endif()
   target_compile_definitions(spiral_tests PRIVATE
     SPIRAL_SOURCE_DIR="${CMAKE_SOURCE_DIR}" SPIRAL_BINARY="$<TARGET_FILE:spiral>")
@@ -146,6 +166,13 @@ if(SPIRAL_TESTS)
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/robustness.py --smoke
                    --spiral $<TARGET_FILE:spiral> --out ${CMAKE_BINARY_DIR}/robustness_smoke)
   set_tests_properties(robustness_smoke PROPERTIES TIMEOUT 300)
+  # The MPI islands through mpirun -np 2 on loopback (tests/islands_test.py).
+  if(SPIRAL_HAVE_MPI AND MPIEXEC_EXECUTABLE)
+    add_test(NAME islands_mpirun
+             COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tests/islands_test.py --spiral $<TARGET_FILE:spiral>
+                     --mpirun ${MPIEXEC_EXECUTABLE} --source ${CMAKE_SOURCE_DIR} --out ${CMAKE_BINARY_DIR}/islands_test)
+    set_tests_properties(islands_mpirun PROPERTIES TIMEOUT 900)
+  endif()
   # ... and it can fail: with a solver that never converges (/bin/false) it exits 1.
   add_test(NAME robustness_smoke_can_fail
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/robustness.py --smoke
@@ -164,4 +191,5 @@ endif()
 
 message(STATUS "Spiral ${PROJECT_VERSION}: ${CMAKE_BUILD_TYPE}, native=${SPIRAL_NATIVE}, "
                "tests=${SPIRAL_TESTS}, bench=${SPIRAL_BENCH}, sanitize=${SPIRAL_SANITIZE}, fuzz=${SPIRAL_FUZZ}, "
+               "MPI=${SPIRAL_HAVE_MPI}, "
                "OpenMP ${OpenMP_CXX_VERSION}, TBB ${TBB_VERSION}, Eigen ${Eigen3_VERSION}")

@@ -12,7 +12,12 @@
 #include "archive_fixtures.hpp"
 #include "spiral/archive/archive.hpp"
 #include "spiral/archive/queue.hpp"
+#include "spiral/islands/transport.hpp"
+#include "spiral/search/island_messages.hpp"
 #include "spiral/search/sink.hpp"
+
+#include <set>
+#include <stdexcept>
 
 namespace ar = spiral::archive;
 namespace mbh = spiral::mbh;
@@ -140,4 +145,43 @@ TEST_CASE("archive sink: a full queue waits for the archive, and a stop counts w
   sqlite3_close(other);
   CHECK(queue.flush(true) == 1);
   CHECK(archive.count() == 2);
+}
+
+TEST_CASE("islands: a record and a migrant survive the trip between ranks", "[search][islands]") {
+  ar::SolutionRecord r;
+  r.hop = 7;
+  r.wall_time_s = 12.5;
+  r.objective = -0.75;
+  r.final_mass_kg = 750.25;
+  r.t0_jd = 2454857.5;
+  r.tf_jd = 2455455.5;
+  r.tof_days = 598.0;
+  r.constraint_norm = 3e-9;
+  r.ddp_iterations = 120;
+  r.solve_time_s = 0.4;
+  r.perturbation = "pareto";
+  r.synodic_hop = true;
+  r.rank = 3;
+  r.solution_json = R"({"a":[1,2,"\"q\""]})";
+  const se::RecordMessage m = se::decode_record(se::encode_record(r, {3, 7}, {1, 4}));
+  CHECK(m.record == r);  // run_id, id and created_at are rank 0's to set: unset on both sides
+  CHECK(m.origin == se::Origin{3, 7});
+  CHECK(m.parent == se::Origin{1, 4});
+  CHECK(se::decode_record(se::encode_record(r, {3, 7}, {})).parent.rank == -1);
+  CHECK_THROWS_AS(se::decode_record("{\"hop\": 1}"), std::runtime_error);
+  CHECK_THROWS_AS(se::decode_record("not json"), std::runtime_error);
+}
+
+TEST_CASE("islands: without mpirun a search is one island of one rank", "[search][islands]") {
+  spiral::islands::Transport t;
+  CHECK(t.rank() == 0);
+  CHECK(t.size() == 1);
+  CHECK_FALSE(t.distributed());
+  CHECK(t.poll().empty());
+  CHECK(t.finish(nullptr, nullptr));
+  CHECK(spiral::islands::island_seed(11, 0) == 11);
+  std::set<std::uint64_t> seeds;
+  for (int r = 0; r < 64; ++r) seeds.insert(spiral::islands::island_seed(11, r));
+  CHECK(seeds.size() == 64);
+  for (int i = 0; i < 64; ++i) CHECK(seeds.count(11 + static_cast<std::uint64_t>(i)) == (i == 0 ? 1u : 0u));
 }

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 pkgs=(build-essential cmake pkg-config libeigen3-dev libtbb-dev libboost-dev libsqlite3-dev
       sqlite3 catch2 liberfa-dev libtomlplusplus-dev libcli11-dev nlohmann-json3-dev libfmt-dev
-      python3 python3-matplotlib)
+      python3 python3-matplotlib openmpi-bin libopenmpi-dev)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -32,6 +32,10 @@
 //   checked against the memory limit (problems/memory.hpp) before the search starts.
 // - --resume starts from the best solution of the whole archive (any run).
 // - SPIRAL_SEARCH_TRACE=1 in the environment prints every solve and verification.
+// - mpirun -np N: N islands (README, "Searching on a cluster"). Rank 0 opens the archive,
+//   prints and writes the hop log; the others (run_worker) wait for its start message,
+//   search with their own seeds and send it every verified result and hop. Islands
+//   trade incumbents every search.migration_every_hops hops (mbh's emigrate/immigrate).
 // - --hop-log FILE appends one JSON object per line for each hop (HopLog below), flushed
 //   line by line, so a killed search leaves whole lines. A write that fails (a full
 //   disk) is reported once and ends the log, not the search.
@@ -47,7 +51,9 @@
 #include <spiral/kinds/rendezvous/rendezvous_tv.hpp>
 #include <spiral/kinds/rendezvous/search_config.hpp>
 #include <spiral/kinds/rendezvous/solution.hpp>
+#include <spiral/islands/transport.hpp>
 #include <spiral/search/hop.hpp>
+#include <spiral/search/island_messages.hpp>
 #include <spiral/search/sink.hpp>
 
 #include <fmt/core.h>
@@ -63,6 +69,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <sstream>
@@ -94,6 +101,9 @@ extern "C" void on_stop_signal(int sig) {
   }
 }
 bool stop_signalled() { return g_signal.load() != 0; }
+// Set on a worker island when rank 0 tells it to stop (kStopTag).
+std::atomic<bool> g_island_stop{false};
+bool stop_requested() { return stop_signalled() || g_island_stop.load(); }
 
 // Installs the stop handlers and ignores SIGPIPE for the life of a search.
 class SignalScope {
@@ -179,6 +189,9 @@ struct Progress {
   std::size_t queued = 0, duplicates = 0;
   ar::QueueState archive_state = ar::QueueState::writing;
   Clock::time_point refused_since;
+  // A distributed search: the other islands' hops so far, by rank.
+  std::map<int, int> island_hops;
+  int best_rank = 0;
 };
 
 std::string ticket_text(const std::shared_ptr<const ar::Ticket>& t) {
@@ -189,12 +202,16 @@ std::string status_line(Progress& pr) {
   std::lock_guard lk(pr.m);
   const auto now = Clock::now();
   const double el = std::chrono::duration<double>(now - pr.start).count();
-  std::string s = fmt::format("[{:8.1f} s] hops {} ({:.3f}/s), feasible {}", el, pr.hops,
-                              el > 0 ? pr.hops / el : 0.0, pr.feasible);
+  int hops = pr.hops;
+  for (const auto& [r, h] : pr.island_hops) hops += h;
+  std::string s = fmt::format("[{:8.1f} s] hops {} ({:.3f}/s{}), feasible {}", el, hops, el > 0 ? hops / el : 0.0,
+                              pr.island_hops.empty() ? "" : fmt::format(", {} islands", pr.island_hops.size() + 1),
+                              pr.feasible);
   if (pr.duplicates) s += fmt::format(" ({} duplicate(s))", pr.duplicates);
   if (pr.have_best)
-    s += fmt::format(", best {:.3f} kg ({}) {} -> {} ({:.1f} d), last improvement {:.1f} s ago", pr.best_mass,
-                     ticket_text(pr.best_ticket), pr.best_dep, pr.best_arr, pr.best_tof,
+    s += fmt::format(", best {:.3f} kg ({}{}) {} -> {} ({:.1f} d), last improvement {:.1f} s ago", pr.best_mass,
+                     ticket_text(pr.best_ticket), pr.island_hops.empty() ? "" : fmt::format(", island {}", pr.best_rank),
+                     pr.best_dep, pr.best_arr, pr.best_tof,
                      std::chrono::duration<double>(now - pr.last_improvement).count());
   else
     s += ", no feasible solution yet";
@@ -228,7 +245,7 @@ bool persist(Write&& write, Clock::duration limit) {
 }
 
 // The machine-readable hop log (--hop-log): one JSON object per line, per hop:
-//   time_s, rank (0 until searches span processes), hop, restart, time_hopped,
+//   time_s, rank (the island; 0 without mpirun), kind ("hop"), hop, restart, time_hopped,
 //   start {departure, arrival, w_days}, result {departure, arrival, w_days, iterations,
 //   seconds, constraint_norm, final_mass_kg, tof_days, error}, feasible, accepted,
 //   archive_id (null when not archived or still queued), best_kg (null before the first).
@@ -272,6 +289,120 @@ class HopLog {
   bool failed_ = false;
 };
 
+// One line of the hop log (see HopLog) for a HopResult, Initial or Immigration event
+// of island `rank`, `time_s` into its run; archive_id and best_kg are null (set_archive_id
+// and set_best fill them on rank 0). An immigration line has "kind": "immigration", the
+// hop is the island's hops so far, "start" is absent and "accepted" says whether the
+// immigrant became the island's incumbent; a hop's line has "kind": "hop".
+json hop_log_line(const mbh::Event& e, const sp::VariableTimeSpec& spec, double time_s, int rank) {
+  const auto* res = se::payload_of(e.result);
+  const bool feasible = res && res->feasible;
+  auto dates = [&](const Eigen::VectorXd& w) {
+    json d;
+    d["w_days"] = {w[0], w[1]};
+    d["departure"] = iso_epoch(spec.reference.plus_days(w[0]));
+    d["arrival"] = iso_epoch(spec.reference.plus_days(w[1]));
+    return d;
+  };
+  const bool immigration = e.kind == mbh::EventKind::Immigration;
+  json line;
+  line["time_s"] = time_s;
+  line["rank"] = rank;
+  line["kind"] = immigration ? "immigration" : "hop";
+  line["hop"] = e.hop;
+  if (immigration) {
+    const se::Origin o = se::origin_of(res);
+    line["from"] = o.rank < 0 ? json() : json{{"rank", o.rank}, {"hop", o.hop}};
+  } else {
+    line["restart"] = e.restart;
+    line["time_hopped"] = e.time_hopped;
+    line["start"] = dates(e.start.x);
+  }
+  json r = dates(e.result.x);
+  r["iterations"] = e.result.iterations;
+  r["seconds"] = e.result.seconds;
+  r["constraint_norm"] = std::isfinite(e.result.constraint_norm) ? json(e.result.constraint_norm) : json();
+  r["final_mass_kg"] = feasible ? json(res->final_mass_kg) : json();
+  r["tof_days"] = feasible ? json(res->tof_days) : json();
+  if (!e.result.error.empty()) r["error"] = e.result.error;
+  line["result"] = std::move(r);
+  line["feasible"] = feasible;
+  line["accepted"] = e.accepted;
+  line["archive_id"] = json();
+  line["best_kg"] = json();
+  return line;
+}
+
+void set_archive_id(json& line, const std::shared_ptr<const ar::Ticket>& ticket) {
+  line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
+}
+
+// best_kg: the search's best (every island's) including this line's result.
+void set_best(json& line, Progress& pr) {
+  std::lock_guard lk(pr.m);
+  const json& m = line["result"]["final_mass_kg"];
+  const bool better = line["feasible"].get<bool>() && m.is_number() && (!pr.have_best || m.get<double>() > pr.best_mass);
+  line["best_kg"] = better ? m : pr.have_best ? json(pr.best_mass) : json();
+}
+
+// The worker islands of a distributed search (ranks > 0): they wait for rank 0's start,
+// search with the same options and their own seed, send every verified result and hop
+// to rank 0 (the only process that writes) and trade incumbents; see run_worker below.
+int run_worker(islands::Transport& transport, const SearchArgs& args, const sp::VariableTimeSpec& spec,
+               const sp::VariableTimeRendezvousProblem& problem, const se::HopSolver& ctx, const mbh::Candidate& initial,
+               mbh::Options mo, const std::string& distribution, bool ring, std::vector<islands::Message> early);
+
+// Rank 0's start message for the workers, waited for before a worker reads anything
+// it would search from. nullopt when a stop signal came first. Other messages that
+// arrive before it (a fast island's migrant) are kept in `early`.
+std::optional<json> wait_for_start(islands::Transport& transport, std::vector<islands::Message>& early) {
+  while (!stop_signalled()) {
+    for (islands::Message& m : transport.wait(std::chrono::milliseconds(100))) {
+      if (m.tag == se::kStartTag && m.source == 0) return json::parse(m.bytes);
+      early.push_back(std::move(m));
+    }
+  }
+  return std::nullopt;
+}
+
+// After a stop signal, how long rank 0 waits for the other islands' last results:
+// mpirun sends every rank SIGTERM and SIGKILL odls_base_sigkill_timeout seconds later
+// (1 by default; mpirun --mca odls_base_sigkill_timeout T passes it on as
+// OMPI_MCA_odls_base_sigkill_timeout), and rank 0 must mark the run interrupted before
+// that: half of it, at most kSignalDrainLimit.
+Clock::duration island_signal_wait() {
+  double t = 1.0;
+  if (const char* v = std::getenv("OMPI_MCA_odls_base_sigkill_timeout")) {
+    char* end = nullptr;
+    const double x = std::strtod(v, &end);
+    if (end != v && x > 0 && std::isfinite(x)) t = x;
+  }
+  return std::min<Clock::duration>(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(0.5 * t)),
+                                   kSignalDrainLimit);
+}
+
+// An island's incumbent to the next rank (ring) or to every other (broadcast-best),
+// never back to the island that found it.
+void send_migrant(islands::Transport& transport, const mbh::LocalResult& r, const se::HopPayload& p, bool ring) {
+  const int rank = transport.rank(), ranks = transport.size();
+  const se::Origin o = se::origin_of(&p);
+  const std::string bytes = se::encode_migrant(r, p, o);
+  for (int to = 0; to < ranks; ++to) {
+    if (to == rank || to == o.rank) continue;
+    if (ring && to != (rank + 1) % ranks) continue;
+    transport.send(to, se::kMigrantTag, bytes);
+  }
+}
+
+// The ranks of this node (for the default concurrency of a distributed search).
+int local_ranks(int ranks) {
+  if (const char* v = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE")) {
+    const int n = std::atoi(v);
+    if (n >= 1) return n;
+  }
+  return ranks;
+}
+
 }  // namespace
 
 int run_search(const SearchArgs& args) {
@@ -279,6 +410,13 @@ int run_search(const SearchArgs& args) {
   // during setup stops it as cleanly as one during the hops.
   const SignalScope signals;
   Console console;
+  g_island_stop.store(false);
+  // mpirun -np N: N islands; rank 0 writes the archive and prints, the others search.
+  islands::Transport transport;
+  const int rank = transport.rank();
+  const int ranks = transport.size();
+  const bool worker = rank > 0;
+  const bool quiet = args.quiet || worker;
   sp::SearchConfig cfg = sp::load_search_config(args.config);
   if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
     throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
@@ -287,7 +425,12 @@ int run_search(const SearchArgs& args) {
   if (args.minutes) cfg.search.minutes = *args.minutes;
   if (args.hops) cfg.search.max_hops = *args.hops;
   if (args.seed) cfg.search.seed = static_cast<std::uint64_t>(*args.seed);
-  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
+  if (!args.hop_log.empty() && !worker) HopLog::check_path(args.hop_log);
+  if (ranks > 1 && !cfg.search.concurrency_given) {
+    // The cores of this node shared by its islands.
+    const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+    cfg.search.concurrency = std::max(1, cores / cfg.search.threads_per_solve / local_ranks(ranks));
+  }
   std::string shard_note;
   if (!args.shard.empty()) {
     // --shard i/N: the i-th of N equal parts of the departure window, seed + i - 1
@@ -356,10 +499,24 @@ int run_search(const SearchArgs& args) {
       throw ToolArchiveUnwritable(fmt::format("archive {}: still busy or full after {} minute(s) (search.archive_retry_minutes)",
                                           archive_path, cfg.search.archive_retry_minutes));
   };
-  if (args.resume) {
+  std::vector<islands::Message> early;
+  std::optional<json> start_msg;
+  if (worker) {
+    start_msg = wait_for_start(transport, early);
+    if (!start_msg) return 128 + g_signal.load();
+  }
+  std::string resume_json;
+  if (worker && start_msg->at("resume").is_string()) {
+    // rank 0 resumed from its archive's best: every island starts from it.
+    json j = json::parse(start_msg->at("resume").get<std::string>());
+    const sp::RendezvousSpec fs = sp::spec_from_json(j, "rank 0's archive");
+    clip_dates(fs.departure.days_since(spec.reference), fs.tof_days);
+    traj0 = trajectory_from_json(problem, j, "rank 0's archive", w_of_days(problem, x0));
+  } else if (args.resume) {
     open_archive();
     const auto best = archive_holder->best();
     if (!best) throw ToolBadInput(fmt::format("--resume: archive {} holds no solution to resume from", archive_path));
+    resume_json = best->solution_json;
     json j = json::parse(best->solution_json);
     const sp::RendezvousSpec fs = sp::spec_from_json(j, archive_path);
     clip_dates(fs.departure.days_since(spec.reference), fs.tof_days);
@@ -381,8 +538,7 @@ int run_search(const SearchArgs& args) {
     fb->traj = dd::make_trajectory(problem, {u0}, {w_of_days(problem, x0)});
     ctx.fallback = fb;
   }
-  if (!archive_holder) open_archive();
-  ar::Archive& archive = *archive_holder;
+  if (!archive_holder && !worker) open_archive();
   auto init_payload = std::make_shared<se::HopPayload>();
   init_payload->traj = std::move(traj0);
   if (resumed_from > 0) init_payload->ticket = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
@@ -404,22 +560,39 @@ int run_search(const SearchArgs& args) {
   mo.max_seconds = cfg.search.minutes > 0 ? cfg.search.minutes * 60.0 : std::numeric_limits<double>::infinity();
   mo.max_hops_without_improvement = cfg.search.max_hops_without_improvement;
   mo.restart_after_failures = cfg.search.restart_after_failures;
-  mo.seed = cfg.search.seed;
+  // Island r's own stream (rank 0: the run seed itself).
+  mo.seed = islands::island_seed(cfg.search.seed, rank);
   mo.concurrency = cfg.search.concurrency;
   mo.history_limit = 0;  // nothing reads it: the archive is the record
   mo.max_solver_errors = kMaxSolverErrors;
+  if (ranks > 1) mo.migrate_every_hops = cfg.search.migration_every_hops;
+  ctx.stop = [] { return stop_requested(); };
+
+  if (worker)
+    return run_worker(transport, args, spec, problem, ctx, initial, mo, cfg.search.distribution,
+                      cfg.search.migration == "ring", std::move(early));
+  ar::Archive& archive = *archive_holder;
 
   ar::RunInfo info;
   info.config_text = cfg.text;
   info.seed = cfg.search.seed;
   info.program_version = kProgramVersion;
   info.notes = shard_note.empty() ? notes : notes.empty() ? shard_note : notes + "; " + shard_note;
+  if (ranks > 1) {
+    const std::string isl = fmt::format("{} islands (MPI ranks), {} migration every {} hops", ranks,
+                                        cfg.search.migration, cfg.search.migration_every_hops);
+    info.notes = info.notes.empty() ? isl : info.notes + "; " + isl;
+  }
   std::int64_t run_id = 0;
   if (!persist([&] { run_id = archive.begin_run(info); }, retry_limit))
     throw ToolArchiveUnwritable(fmt::format("archive {}: still busy or full after {} minute(s) (search.archive_retry_minutes)",
                                         archive_path, cfg.search.archive_retry_minutes));
+  // The workers start now, from the same point (on --resume, the archive's best).
+  for (int r = 1; r < ranks; ++r)
+    transport.send(r, se::kStartTag,
+                   json{{"run_id", run_id}, {"resume", resume_json.empty() ? json() : json(resume_json)}}.dump());
 
-  if (!args.quiet) {
+  if (!quiet) {
     console.line(fmt::format("Spiral search: {} -> run {} in {}{}", args.config, run_id, archive_path,
                              stale ? fmt::format(" ({} stale run(s) marked interrupted)", stale) : ""));
     console.line(fmt::format("  {} -> {}, departures {} to {}, TOF {} to {} d, {} stages, K = {}, {} thread(s)/solve",
@@ -430,6 +603,10 @@ int run_search(const SearchArgs& args) {
                              mo.step_scale[0], mo.step_scale[1], mo.rho_time_hop, mo.time_hop_period));
     if (!notes.empty()) console.line("  " + notes);
     if (!shard_note.empty()) console.line("  " + shard_note);
+    if (ranks > 1)
+      console.line(fmt::format("  {} islands (MPI ranks; rank 0 writes the archive), {} migration every {} hops, "
+                               "island seeds from seed {}",
+                               ranks, cfg.search.migration, cfg.search.migration_every_hops, cfg.search.seed));
   }
 
   ar::SolutionQueue::Options qo;
@@ -458,9 +635,111 @@ int run_search(const SearchArgs& args) {
   if (!args.hop_log.empty()) hop_log.open(args.hop_log);
   se::ArchiveSink sink(queue, {run_id, cfg.search.distribution, [] { return stop_signalled(); }, snapshot});
 
+  // A new best (any island's): the progress and its line.
+  auto note_feasible = [&](const se::HopPayload& out, const std::shared_ptr<const ar::Ticket>& ticket, int from,
+                           long long hop) {
+    bool improved = false;
+    {
+      std::lock_guard lk(pr.m);
+      ++pr.feasible;
+      if (!pr.have_best || out.final_mass_kg > pr.best_mass) {
+        improved = true;
+        pr.have_best = true;
+        pr.best_mass = out.final_mass_kg;
+        pr.best_ticket = ticket;
+        pr.best_rank = from;
+        pr.best_dep = ar::jd_to_iso_date(out.t0_jd);
+        pr.best_arr = ar::jd_to_iso_date(out.tf_jd);
+        pr.best_tof = out.tof_days;
+        pr.last_improvement = Clock::now();
+      }
+    }
+    if (improved && !args.quiet)
+      console.line(fmt::format("  new best: {}hop {} {:.3f} kg, {} -> {} ({:.2f} d), {}",
+                               ranks > 1 ? fmt::format("island {} ", from) : std::string(), hop, out.final_mass_kg,
+                               ar::jd_to_iso_date(out.t0_jd), ar::jd_to_iso_date(out.tf_jd), out.tof_days,
+                               ticket_text(ticket)));
+  };
+
+  // Islands: every solution's ticket by the (rank, hop) that found it, for the parent
+  // links; the immigrants waiting for mbh; the workers' messages.
+  std::map<se::Origin, std::shared_ptr<const ar::Ticket>> tickets;
+  std::vector<mbh::LocalResult> inbox;
+  auto ticket_of = [&](se::Origin o) -> std::shared_ptr<const ar::Ticket> {
+    const auto it = tickets.find(o);
+    return it == tickets.end() ? nullptr : it->second;
+  };
+  auto dispatch = [&](islands::Message&& m) {
+    try {
+      if (m.tag == se::kRecordTag) {
+        se::RecordMessage rm = se::decode_record(m.bytes);
+        rm.record.run_id = run_id;
+        rm.record.rank = m.source;
+        auto ticket = sink.push(rm.record, ticket_of(rm.parent));
+        if (!ticket) return;
+        tickets[rm.origin] = ticket;
+        se::HopPayload out;
+        out.final_mass_kg = rm.record.final_mass_kg;
+        out.t0_jd = rm.record.t0_jd;
+        out.tf_jd = rm.record.tf_jd;
+        out.tof_days = rm.record.tof_days;
+        note_feasible(out, ticket, m.source, rm.record.hop);
+      } else if (m.tag == se::kHopTag) {
+        const json j = json::parse(m.bytes);
+        if (j.at("hop").is_number()) {
+          std::lock_guard lk(pr.m);
+          pr.island_hops[m.source] = j.at("hop").get<int>();
+        }
+        if (j.at("log").is_object()) {
+          json line = j.at("log");
+          if (line.value("kind", "") == "hop") {
+            flush();  // the record just before it: its id if it could be written
+            set_archive_id(line, ticket_of({m.source, line.at("hop").get<long long>()}));
+          }
+          set_best(line, pr);
+          hop_log.write(line);
+        }
+      } else if (m.tag == se::kMigrantTag) {
+        mbh::LocalResult in = se::decode_migrant(m.bytes, problem);
+        const auto* p = se::payload_of(in);
+        p->ticket = ticket_of(se::origin_of(p));
+        inbox.push_back(std::move(in));
+      }
+    } catch (const std::exception& ex) {
+      fmt::print(stderr, "spiral: a message of island {} (tag {}) was not understood: {}\n", m.source, m.tag,
+                 ex.what());
+    }
+  };
+  auto pump = [&] {
+    if (ranks == 1) return;
+    for (islands::Message& m : transport.poll()) dispatch(std::move(m));
+  };
+  if (ranks > 1) {
+    mo.immigrate = [&] {
+      pump();
+      return std::exchange(inbox, {});
+    };
+    mo.emigrate = [&](const mbh::LocalResult& r) {
+      const auto* p = se::payload_of(r);
+      if (!p || !p->feasible) return;
+      send_migrant(transport, r, *p, cfg.search.migration == "ring");
+    };
+  }
+
   mo.stop_requested = [&] { return stop_signalled() || queue.gave_up(); };
   mo.on_event = [&](const mbh::Event& e) {
+    if (e.kind == mbh::EventKind::Immigration) {
+      if (!args.hop_log.empty()) {
+        json line = hop_log_line(e, spec, std::chrono::duration<double>(Clock::now() - pr.start).count(), 0);
+        const auto* p = se::payload_of(e.result);
+        set_archive_id(line, p ? p->ticket : nullptr);
+        set_best(line, pr);
+        hop_log.write(line);
+      }
+      return;
+    }
     if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
+    pump();
     flush();  // what waits for the archive goes first, once its backoff has passed
     if (e.result.iterations == -1) return;  // abandoned for a stop signal: not a result
     {
@@ -473,64 +752,20 @@ int run_search(const SearchArgs& args) {
     // The hop log's line, once the archive has the result (its id) or refused it.
     auto log_hop = [&](const std::shared_ptr<const ar::Ticket>& ticket) {
       if (args.hop_log.empty()) return;
-      const auto* res = se::payload_of(e.result);
-      const bool feasible = res && res->feasible;
-      auto dates = [&](const Eigen::VectorXd& w) {
-        json d;
-        d["w_days"] = {w[0], w[1]};
-        d["departure"] = iso_epoch(spec.reference.plus_days(w[0]));
-        d["arrival"] = iso_epoch(spec.reference.plus_days(w[1]));
-        return d;
-      };
-      json line;
-      line["time_s"] = std::chrono::duration<double>(Clock::now() - pr.start).count();
-      line["rank"] = 0;
-      line["hop"] = e.hop;
-      line["restart"] = e.restart;
-      line["time_hopped"] = e.time_hopped;
-      line["start"] = dates(e.start.x);
-      json r = dates(e.result.x);
-      r["iterations"] = e.result.iterations;
-      r["seconds"] = e.result.seconds;
-      r["constraint_norm"] = std::isfinite(e.result.constraint_norm) ? json(e.result.constraint_norm) : json();
-      r["final_mass_kg"] = feasible ? json(res->final_mass_kg) : json();
-      r["tof_days"] = feasible ? json(res->tof_days) : json();
-      if (!e.result.error.empty()) r["error"] = e.result.error;
-      line["result"] = std::move(r);
-      line["feasible"] = feasible;
-      line["accepted"] = e.accepted;
-      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
-      {
-        std::lock_guard lk(pr.m);
-        const bool better = feasible && (!pr.have_best || res->final_mass_kg > pr.best_mass);
-        line["best_kg"] = better ? json(res->final_mass_kg) : pr.have_best ? json(pr.best_mass) : json();
-      }
+      json line = hop_log_line(e, spec, std::chrono::duration<double>(Clock::now() - pr.start).count(), 0);
+      set_archive_id(line, ticket);
+      set_best(line, pr);
       hop_log.write(line);
     };
     const auto ticket = sink.accept(e, std::chrono::duration<double>(Clock::now() - pr.start).count());
     if (!ticket) return log_hop(nullptr);
     const auto* out = se::payload_of(e.result);
+    out->origin_rank = 0;
+    out->origin_hop = e.hop;
+    tickets[{0, e.hop}] = ticket;
     flush();
     log_hop(ticket);
-    bool improved = false;
-    {
-      std::lock_guard lk(pr.m);
-      ++pr.feasible;
-      if (!pr.have_best || out->final_mass_kg > pr.best_mass) {
-        improved = true;
-        pr.have_best = true;
-        pr.best_mass = out->final_mass_kg;
-        pr.best_ticket = ticket;
-        pr.best_dep = ar::jd_to_iso_date(out->t0_jd);
-        pr.best_arr = ar::jd_to_iso_date(out->tf_jd);
-        pr.best_tof = out->tof_days;
-        pr.last_improvement = Clock::now();
-      }
-    }
-    if (improved && !args.quiet)
-      console.line(fmt::format("  new best: hop {} {:.3f} kg, {} -> {} ({:.2f} d), {}", e.hop, out->final_mass_kg,
-                               ar::jd_to_iso_date(out->t0_jd), ar::jd_to_iso_date(out->tf_jd), out->tof_days,
-                               ticket_text(ticket)));
+    note_feasible(*out, ticket, 0, e.hop);
   };
 
   // Status printer: at least every status_seconds, independent of solve times.
@@ -571,6 +806,23 @@ int run_search(const SearchArgs& args) {
     throw;
   }
 
+  // The other islands: told to stop when this one was stopped early; their results
+  // are taken until every one has finished (after a stop signal, for at most
+  // kSignalDrainLimit).
+  bool islands_finished = true;
+  if (ranks > 1) {
+    if (result.stop_reason == mbh::StopReason::Requested || result.stop_reason == mbh::StopReason::SolverErrors)
+      for (int r = 1; r < ranks; ++r) transport.send(r, se::kStopTag, std::string());
+    std::optional<Clock::time_point> signalled_at;
+    const auto limit = island_signal_wait();
+    islands_finished = transport.finish(dispatch, [&] {
+      flush();
+      if (!stop_signalled()) return true;
+      if (!signalled_at) signalled_at = Clock::now();
+      return Clock::now() - *signalled_at < limit;
+    });
+  }
+
   // Every verified result into the archive: after a stop signal for at most
   // kSignalDrainLimit (a scheduler's SIGKILL follows its SIGTERM), else until
   // the queue gives up.
@@ -608,8 +860,12 @@ int run_search(const SearchArgs& args) {
                              sig || unwritten ? std::min(retry_limit, kSignalDrainLimit) : retry_limit);
 
   console.line(status_line(pr));
-  console.line(fmt::format("search {}: run {} {}, {} solution(s) archived ({} duplicate(s) counted) in {}", stop_text,
-                           run_id, ar::to_string(final_status), queue.written(), queue.duplicates(), archive_path));
+  console.line(fmt::format("search {}: run {} {}, {} solution(s) archived ({} duplicate(s) counted) in {}{}", stop_text,
+                           run_id, ar::to_string(final_status), queue.written(), queue.duplicates(), archive_path,
+                           ranks > 1 ? fmt::format(" from {} islands", ranks) : std::string()));
+  if (!islands_finished)
+    fmt::print(stderr, "spiral: not every island had finished when rank 0 stopped waiting for them\n");
+  if (!sig) transport.finalize();
   if (result.stop_reason == mbh::StopReason::SolverErrors)
     fmt::print(stderr, "spiral: internal error: the search stopped after {} failed solves; the last: {}\n",
                result.solver_errors, result.last_solver_error);
@@ -623,5 +879,86 @@ int run_search(const SearchArgs& args) {
                ar::to_string(final_status));
   return code;
 }
+
+namespace {
+
+// A worker island (rank > 0): searches like rank 0 with its own seed, but writes
+// nothing. Every verified feasible result goes to rank 0 as its archive record (with
+// the (rank, hop) of its parent), every hop as a count and its hop-log line; its
+// incumbent goes to the other islands every migration_every_hops hops, and theirs come
+// in through mbh's immigrate. It stops on a signal (mpirun forwards SIGINT as SIGTERM),
+// on rank 0's kStopTag, or at its own limits; then it tells every rank it is done and
+// keeps receiving until they are too (islands::Transport::finish). Exit 0 unless a stop
+// signal or too many solver errors ended it: mpirun ends the whole job when a rank exits
+// with another code.
+int run_worker(islands::Transport& transport, const SearchArgs& args, const sp::VariableTimeSpec& spec,
+               const sp::VariableTimeRendezvousProblem& problem, const se::HopSolver& ctx, const mbh::Candidate& initial,
+               mbh::Options mo, const std::string& distribution, bool ring, std::vector<islands::Message> early) {
+  const int rank = transport.rank();
+  const auto start = Clock::now();
+  const bool log = !args.hop_log.empty();
+  std::vector<mbh::LocalResult> inbox;
+  auto dispatch = [&](islands::Message&& m) {
+    try {
+      if (m.tag == se::kMigrantTag) inbox.push_back(se::decode_migrant(m.bytes, problem));
+      else if (m.tag == se::kStopTag) g_island_stop.store(true);
+    } catch (const std::exception& ex) {
+      fmt::print(stderr, "spiral: island {}: a message of island {} (tag {}) was not understood: {}\n", rank,
+                 m.source, m.tag, ex.what());
+    }
+  };
+  for (islands::Message& m : early) dispatch(std::move(m));
+  auto pump = [&] {
+    for (islands::Message& m : transport.poll()) dispatch(std::move(m));
+  };
+  auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  mo.immigrate = [&] {
+    pump();
+    return std::exchange(inbox, {});
+  };
+  mo.emigrate = [&](const mbh::LocalResult& r) {
+    const auto* p = se::payload_of(r);
+    if (!p || !p->feasible) return;
+    send_migrant(transport, r, *p, ring);
+  };
+  mo.stop_requested = [] { return stop_requested(); };
+  mo.on_event = [&](const mbh::Event& e) {
+    pump();
+    if (e.kind == mbh::EventKind::Immigration) {
+      if (log)
+        transport.send(0, se::kHopTag, json{{"hop", nullptr}, {"log", hop_log_line(e, spec, seconds(), rank)}}.dump());
+      return;
+    }
+    if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
+    if (e.result.iterations == -1) return;  // abandoned for a stop signal: not a result
+    if (!e.result.error.empty())
+      fmt::print(stderr, "spiral: island {} hop {}: the solve failed: {}\n", rank, e.hop, e.result.error);
+    const auto* out = se::payload_of(e.result);
+    if (e.result.feasible && out && out->feasible) {
+      out->origin_rank = rank;
+      out->origin_hop = e.hop;
+      ar::SolutionRecord rec = se::solution_record(e, *out, 0, seconds(), distribution);
+      rec.rank = rank;
+      transport.send(0, se::kRecordTag, se::encode_record(rec, {rank, e.hop}, se::origin_of(se::payload_of(e.start))));
+    }
+    transport.send(0, se::kHopTag,
+                   json{{"hop", e.hop}, {"log", log ? hop_log_line(e, spec, seconds(), rank) : json()}}.dump());
+  };
+
+  const mbh::LocalSolve solve = [&ctx](const mbh::Candidate& c) { return ctx(c); };
+  const mbh::Result result = mbh::run(solve, initial, mo);
+  // Until every island is done: rank 0 takes what this one sent; migrants are dropped.
+  transport.finish([](islands::Message&&) {}, [] { return true; });
+  if (const int sig = g_signal.load()) return 128 + sig;  // mpirun is ending the job: no MPI_Finalize
+  transport.finalize();
+  if (result.stop_reason == mbh::StopReason::SolverErrors) {
+    fmt::print(stderr, "spiral: internal error: island {} stopped after {} failed solves; the last: {}\n", rank,
+               result.solver_errors, result.last_solver_error);
+    return kExitInternal;
+  }
+  return 0;
+}
+
+}  // namespace
 
 }  // namespace spiral::tool

@@ -36,6 +36,13 @@ std::shared_ptr<const archive::Ticket> ArchiveSink::accept(const mbh::Event& e, 
   // solution resumed from); its id is known by the time this record is written.
   std::shared_ptr<const archive::Ticket> parent;
   if (const HopPayload* from = payload_of(e.start)) parent = from->ticket;
+  auto ticket = push(rec, std::move(parent));
+  if (ticket) out->ticket = ticket;
+  return ticket;
+}
+
+std::shared_ptr<const archive::Ticket> ArchiveSink::push(const archive::SolutionRecord& rec,
+                                                         std::shared_ptr<const archive::Ticket> parent) {
   const auto stopped = [&] { return options_.stop && options_.stop(); };
   auto ticket = queue_.push(rec, parent);
   while (!ticket) {
@@ -45,11 +52,7 @@ std::shared_ptr<const archive::Ticket> ArchiveSink::accept(const mbh::Event& e, 
     if (queue_.size() >= queue_.capacity()) break;  // gave up, or a stop signal
     ticket = queue_.push(rec, parent);
   }
-  if (!ticket) {
-    ++unqueued_;
-    return nullptr;
-  }
-  out->ticket = ticket;
+  if (!ticket) ++unqueued_;
   return ticket;
 }
 

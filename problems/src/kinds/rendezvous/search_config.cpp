@@ -169,6 +169,8 @@ SearchConfig parse_search_config(const ConfigDocument& doc) {
       o.concurrency = std::max(1, cores / o.threads_per_solve);
     }
     o.restart_after_failures = s.integer_or("restart_after_failures", o.restart_after_failures, Bounds::non_negative());
+    o.migration_every_hops = s.integer_or("migration_every_hops", o.migration_every_hops, Bounds::closed(1, 1'000'000));
+    o.migration = s.one_of_or("migration", o.migration, {"ring", "broadcast-best"});
     o.archive = s.string_or("archive", o.archive);
     if (o.archive.empty()) s.fail("archive", "must not be empty");
     o.status_seconds = s.number_or("status_seconds", o.status_seconds, Bounds{0.0, 86400.0, true, false});

@@ -37,6 +37,10 @@ struct HopPayload {
   std::string solution_json;  // the fixed-date solution with its verification, no config text
   // The archive id once written; set and read on the coordinating thread only.
   mutable std::shared_ptr<const archive::Ticket> ticket;
+  // Which island's hop found it (rank, hop), for the parent links of a distributed
+  // search; -1 until known. Set and read on the coordinating thread only.
+  mutable int origin_rank = -1;
+  mutable long long origin_hop = -1;
 };
 
 // The typed payload of a candidate or a result (nullptr when it has none).

@@ -42,6 +42,11 @@ class ArchiveSink {
   // unqueued()). `wall_time_s`: seconds since the run began.
   std::shared_ptr<const archive::Ticket> accept(const mbh::Event& e, double wall_time_s);
 
+  // Queues `record` (e.g. one another island found) with its parent's ticket, waiting
+  // for room as accept() does. nullptr when the queue could not take it (counted).
+  std::shared_ptr<const archive::Ticket> push(const archive::SolutionRecord& record,
+                                              std::shared_ptr<const archive::Ticket> parent);
+
   // Verified results that could not be queued.
   [[nodiscard]] std::size_t unqueued() const { return unqueued_; }
 

@@ -51,6 +51,11 @@ struct SearchOptionsConfig {
   bool concurrency_given = false;
   int threads_per_solve = 1;              // OpenMP threads of one solve
   int restart_after_failures = 0;         // 0: off
+  // Islands (mpirun -np N spiral search): every migration_every_hops hops an island
+  // sends its feasible incumbent to the next rank (ring) or to every other
+  // (broadcast-best); each takes a received one when it is better than its own.
+  int migration_every_hops = 10;          // [1, 1e6]
+  std::string migration = "ring";         // ring | broadcast-best
   std::string archive = "spiral.db";      // relative to the working directory
   double status_seconds = 5.0;           // (0, 86400]
   // Verified results held in memory while the archive is busy or full.
