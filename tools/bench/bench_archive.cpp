@@ -5,7 +5,7 @@
 // search's own path (SolutionQueue::push + flush into Archive::insert_or_count, one WAL
 // transaction each). Prints solutions/s for both durabilities: power_loss (fsync per
 // commit, the search's default) and process_crash.
-//   bench_archive [SOLUTION.json] [COUNT=2000] [DIR=/tmp]
+//   bench_archive [SOLUTION.json ("" for the default)] [COUNT=2000] [DIR=/tmp]
 // Under mpirun (mpirun -np N bench_archive ...) it measures rank 0 of a distributed
 // search instead: ranks 1..N-1 send COUNT records each as fast as they can, encoded as
 // the islands send them (spiral::search::encode_record over islands::Transport), and
@@ -37,7 +37,7 @@ namespace sp = spiral::problems;
 namespace {
 
 std::string solution_text(int argc, char** argv) {
-  if (argc > 1) return sp::read_json_file(argv[1]).dump();
+  if (argc > 1 && *argv[1]) return sp::read_json_file(argv[1]).dump();  // "" : the default
   const auto cfg = sp::load_rendezvous_config(std::string(SPIRAL_SOURCE_DIR_BENCH) + "/configs/earth_mars_2007.toml");
   const sp::RendezvousProblem p(sp::make_rendezvous_spec(cfg));
   std::vector<spiral::ddp::VectorXd> u{spiral::ddp::VectorXd::Zero(3)}, w{spiral::ddp::VectorXd::Zero(0)};

@@ -28,7 +28,7 @@ run() {  # name, command...
   "$@" > "$out/$name.log" 2>&1 || true
   local line; line=$(rate "$out/$name.log")
   r[$name]=$(echo "$line" | sed 's/.*(\([0-9.]*\)\/s/\1/')
-  echo "$name: $line/s) $(grep -o 'best [0-9.]* kg' "$out/$name.log" | tail -1)"
+  echo "$name: $line) $(grep -o 'best [0-9.]* kg' "$out/$name.log" | tail -1)"
 }
 common=(--minutes "$minutes" --seed "$seed" --hops 1000000)
 run "1 rank x K=1" "$build/spiral" search "$out/k1.toml" "${common[@]}" --archive "$out/r1.db"
