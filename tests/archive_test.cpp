@@ -888,6 +888,7 @@ TEST_CASE("archive: a version-1 archive is read as it is and migrated by the fir
     a.end_run(run, RunStatus::finished);
   }
   raw_exec(path, "ALTER TABLE solutions DROP COLUMN duplicates; ALTER TABLE solutions DROP COLUMN rank; "
+                 "ALTER TABLE solutions DROP COLUMN revolutions; "
                  "UPDATE meta SET value = '1' WHERE key = 'schema_version'");
   {
     const auto ro = Archive::open(path, OpenMode::read_only);
@@ -918,11 +919,13 @@ TEST_CASE("archive: a version-2 archive (no rank) is read as it is and migrated 
     a.insert_solution(make_record(run, 0));
     a.end_run(run, RunStatus::finished);
   }
-  raw_exec(path, "ALTER TABLE solutions DROP COLUMN rank; UPDATE meta SET value = '2' WHERE key = 'schema_version'");
+  raw_exec(path, "ALTER TABLE solutions DROP COLUMN rank; ALTER TABLE solutions DROP COLUMN revolutions; "
+                 "UPDATE meta SET value = '2' WHERE key = 'schema_version'");
   {
     const auto ro = Archive::open(path, OpenMode::read_only);
     REQUIRE(ro.count() == 1);
     CHECK(ro.get(1)->rank == 0);
+    CHECK_FALSE(ro.get(1)->revolutions);
   }
   {
     auto w = Archive::open(path);
@@ -930,9 +933,15 @@ TEST_CASE("archive: a version-2 archive (no rank) is read as it is and migrated 
     CHECK(w.integrity_check());
     auto r = make_record(1, 5);
     r.rank = 3;
+    r.revolutions = 248.5;
     r.t0_jd += 100.0;  // not a duplicate of the first
     const auto id = w.insert_solution(r);
     CHECK(w.get(id)->rank == 3);
+    CHECK(w.get(id)->revolutions == 248.5);
+    CHECK_FALSE(w.get(1)->revolutions);
+    auto nan_revs = make_record(1, 7);
+    nan_revs.revolutions = -1.0;
+    CHECK_THROWS_AS(w.insert_solution(nan_revs), ArchiveError);
     auto bad = make_record(1, 6);
     bad.rank = -1;
     CHECK_THROWS_AS(w.insert_solution(bad), ArchiveError);

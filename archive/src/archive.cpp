@@ -330,7 +330,8 @@ void exec(sqlite3* db, const char* sql, std::string_view context) {
   if (rc != SQLITE_OK) throw_sqlite(db, rc, context);
 }
 
-// Version 3 layout (version 1 had no solutions.duplicates, version 2 no solutions.rank). NaN binds as NULL in SQLite, so NOT NULL refuses it;
+// Version 3 layout (version 1 had no solutions.duplicates, version 2 no solutions.rank and
+// solutions.revolutions). NaN binds as NULL in SQLite, so NOT NULL refuses it;
 // x - x is NULL for +-Inf (Inf - Inf = NaN), so "(x - x) IS 0.0" refuses
 // infinities. These guard against writers other than this class.
 constexpr const char* kSchemaSql = R"sql(
@@ -369,7 +370,8 @@ CREATE TABLE solutions (
   created_at      TEXT NOT NULL,
   solution_json   TEXT NOT NULL,
   duplicates      INTEGER NOT NULL DEFAULT 0 CHECK (duplicates >= 0),
-  rank            INTEGER NOT NULL DEFAULT 0 CHECK (rank >= 0)
+  rank            INTEGER NOT NULL DEFAULT 0 CHECK (rank >= 0),
+  revolutions     REAL CHECK (revolutions IS NULL OR ((revolutions - revolutions) IS 0.0 AND revolutions > 0))
 );
 CREATE INDEX solutions_objective ON solutions(objective);
 CREATE INDEX solutions_final_mass ON solutions(final_mass_kg);
@@ -389,9 +391,11 @@ UPDATE solutions SET solution_json = json_remove(solution_json, '$.config')
 UPDATE meta SET value = '2' WHERE key = 'schema_version';
 )sql";
 
-// Version 2 -> 3: the island (MPI rank) that found each solution; 0 for every earlier one.
+// Version 2 -> 3: the island (MPI rank) that found each solution, 0 for every earlier
+// one; the number of revolutions of a many-revolution transfer, NULL for the others.
 constexpr const char* kMigrate2To3Sql = R"sql(
 ALTER TABLE solutions ADD COLUMN rank INTEGER NOT NULL DEFAULT 0 CHECK (rank >= 0);
+ALTER TABLE solutions ADD COLUMN revolutions REAL CHECK (revolutions IS NULL OR ((revolutions - revolutions) IS 0.0 AND revolutions > 0));
 UPDATE meta SET value = '3' WHERE key = 'schema_version';
 )sql";
 
@@ -462,13 +466,13 @@ bool create_archive(const std::filesystem::path& path, std::chrono::milliseconds
 // such has no duplicates column, a version-2 one no rank.
 constexpr const char* kRecordColumns =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, rank";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, rank, revolutions";
 constexpr const char* kRecordColumnsV2 =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, 0";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, duplicates, 0, NULL";
 constexpr const char* kRecordColumnsV1 =
     "id, run_id, hop, wall_time_s, objective, final_mass_kg, t0_jd, tf_jd, tof_days, constraint_norm, "
-    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, 0, 0";
+    "ddp_iterations, solve_time_s, perturbation, synodic_hop, parent_id, created_at, 0, 0, NULL";
 
 SolutionRecord read_record(const Statement& s) {
   SolutionRecord r;
@@ -490,7 +494,8 @@ SolutionRecord read_record(const Statement& s) {
   r.created_at = s.col_text(15);
   r.duplicates = s.col_int(16);
   r.rank = s.col_int(17);
-  r.solution_json = s.col_text(18);
+  if (!s.col_null(18)) r.revolutions = s.col_double(18);
+  r.solution_json = s.col_text(19);
   return r;
 }
 
@@ -537,6 +542,8 @@ void validate(const SolutionRecord& r) {
     if (!std::isfinite(v)) invalid(fmt::format("solution field {} is {}: NaN and Inf never enter the archive", name, v));
   if (r.hop < 0) invalid(fmt::format("hop is {}, must be >= 0", r.hop));
   if (r.rank < 0) invalid(fmt::format("rank is {}, must be >= 0", r.rank));
+  if (r.revolutions && !(std::isfinite(*r.revolutions) && *r.revolutions > 0))
+    invalid(fmt::format("revolutions is {}, must be finite and > 0", *r.revolutions));
   if (r.duplicates < 0) invalid(fmt::format("duplicates is {}, must be >= 0", r.duplicates));
   if (r.ddp_iterations < 0) invalid(fmt::format("ddp_iterations is {}, must be >= 0", r.ddp_iterations));
   if (r.wall_time_s < 0) invalid(fmt::format("wall_time_s is {}, must be >= 0", r.wall_time_s));
@@ -661,8 +668,8 @@ struct Archive::Impl {
     insert_solution = Statement(d,
                                 "INSERT INTO solutions (run_id, hop, wall_time_s, objective, final_mass_kg, "
                                 "t0_jd, tf_jd, tof_days, constraint_norm, ddp_iterations, solve_time_s, "
-                                "perturbation, synodic_hop, parent_id, created_at, solution_json, duplicates, rank) "
-                                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)",
+                                "perturbation, synodic_hop, parent_id, created_at, solution_json, duplicates, rank, revolutions) "
+                                "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19)",
                                 label("insert_solution"));
     // The earliest row of the run within the tolerances (t0_jd is indexed).
     find_duplicate = Statement(d,
@@ -976,6 +983,10 @@ std::int64_t Archive::Impl::insert_row(const SolutionRecord& r) {
     u->bind_text(16, r.solution_json);
     u->bind_int(17, r.duplicates);
     u->bind_int(18, r.rank);
+    if (r.revolutions)
+      u->bind_double(19, *r.revolutions);
+    else
+      u->bind_null(19);
     u->run();
   }
   return sqlite3_last_insert_rowid(db.get());
@@ -1085,7 +1096,8 @@ nlohmann::json export_json(const SolutionRecord& r) {
                       {"parent_id", r.parent_id ? nlohmann::json(*r.parent_id) : nlohmann::json(nullptr)},
                       {"created_at", r.created_at},
                       {"duplicates", r.duplicates},
-                      {"rank", r.rank}};
+                      {"rank", r.rank},
+                      {"revolutions", r.revolutions ? nlohmann::json(*r.revolutions) : nlohmann::json(nullptr)}};
   try {
     j["solution"] = nlohmann::json::parse(r.solution_json);
   } catch (const nlohmann::json::exception& e) {

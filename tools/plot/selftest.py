@@ -338,6 +338,17 @@ def main():
     write_islands_archive(idb, json.dumps(rz_sol))
     c.expect_pngs("plot_search.py", [idb, "-o", os.path.join(d, "islands")],
                   [os.path.join(d, "islands_%s.png" % k) for k in ("progress", "optima", "porkchop")])
+    # A search over the number of revolutions: plot_pareto.py's front.
+    rdb = os.path.join(d, "revolutions.db")
+    write_islands_archive(rdb, json.dumps({"propellant_kg": 1.0}))
+    db_ = sqlite3.connect(rdb)
+    db_.execute("ALTER TABLE solutions ADD COLUMN revolutions REAL")
+    db_.execute("UPDATE solutions SET revolutions = 150 + 10 * hop, tof_days = 100 + 2 * hop, "
+                "solution_json = json_object('propellant_kg', 2000 - final_mass_kg)")
+    db_.commit()
+    db_.close()
+    c.expect_pngs("plot_pareto.py", [rdb, "-o", os.path.join(d, "pareto.png")], [os.path.join(d, "pareto.png")])
+    c.expect_error("plot_pareto.py", [os.path.join(d, "no_such.db")], "on a missing archive")
     c.expect_error("plot_search.py", [os.path.join(d, "no_such.db")], "on a missing archive")
     c.expect_error("plot_search.py", [rz], "on a JSON file")
     c.expect_error("plot_search.py", [db, "--run", "99"], "on an unknown run")

@@ -11,10 +11,12 @@
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 namespace spiral::tool {
 namespace {
@@ -77,14 +79,81 @@ int run_merge(const ArchiveArgs& a) {
   return 0;
 }
 
+// `spiral archive pareto`: the non-dominated optima in (final mass up, time of flight
+// down) among those matching the filters, shortest flight first: every archived optimum
+// such that no other has at least its final mass in at most its time of flight with one
+// of the two strictly better. For a search over the number of revolutions this is the
+// fuel against time-of-flight front (thesis sec. 5.3.3, Fig. 5.7). With -o FILE also a
+// JSON array of the front (id, run, rank, revolutions, propellant, final mass, time of
+// flight, dates).
+int run_pareto(const ar::Archive& archive, const ArchiveArgs& a) {
+  ar::Filter f = make_filter(a);
+  f.with_solution_json = false;
+  f.limit.reset();
+  f.order = ar::Order::tof;
+  std::vector<ar::SolutionRecord> all = archive.query(f);
+  if (all.empty()) {
+    fmt::print("no matching solutions in {} ({} in all)\n", a.archive, archive.count());
+    return 1;
+  }
+  // Shortest flight first, heaviest first among equal flights: a point is on the front
+  // when it is heavier than every point before it.
+  std::stable_sort(all.begin(), all.end(), [](const ar::SolutionRecord& x, const ar::SolutionRecord& y) {
+    return x.tof_days != y.tof_days ? x.tof_days < y.tof_days : x.final_mass_kg > y.final_mass_kg;
+  });
+  std::vector<ar::SolutionRecord> front;
+  for (const auto& r : all)
+    if (front.empty() || r.final_mass_kg > front.back().final_mass_kg) front.push_back(r);
+  if (a.limit && front.size() > static_cast<std::size_t>(*a.limit)) front.resize(static_cast<std::size_t>(*a.limit));
+  json out = json::array();
+  fmt::print("{:>6} {:>4} {:>4} {:>8} {:>12} {:>12} {:>10}\n", "id", "run", "rank", "N_rev", "prop. (kg)",
+             "m_f (kg)", "t_f (d)");
+  for (const auto& r : front) {
+    // The propellant from the solution (its initial mass); null where it has none.
+    std::optional<double> prop;
+    if (const auto full = archive.get(r.id)) {
+      const json j = json::parse(full->solution_json, nullptr, false);
+      if (j.is_object() && j.contains("propellant_kg") && j["propellant_kg"].is_number())
+        prop = j["propellant_kg"].get<double>();
+    }
+    fmt::print("{:>6} {:>4} {:>4} {:>8} {:>12} {:>12.4f} {:>10.4f}\n", r.id, r.run_id, r.rank,
+               r.revolutions ? fmt::format("{:.2f}", *r.revolutions) : "-",
+               prop ? fmt::format("{:.4f}", *prop) : "-", r.final_mass_kg, r.tof_days);
+    out.push_back({{"id", r.id},
+                   {"run_id", r.run_id},
+                   {"rank", r.rank},
+                   {"revolutions", r.revolutions ? json(*r.revolutions) : json()},
+                   {"propellant_kg", prop ? json(*prop) : json()},
+                   {"final_mass_kg", r.final_mass_kg},
+                   {"tof_days", r.tof_days},
+                   {"t0_jd", r.t0_jd},
+                   {"tf_jd", r.tf_jd}});
+  }
+  fmt::print("{} non-dominated of {} matching solution(s) (final mass against time of flight)\n", front.size(),
+             all.size());
+  if (!a.output.empty()) {
+    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
+    if (!std::filesystem::is_directory(dir))
+      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
+    sp::write_json_file(a.output, out);
+  }
+  return 0;
+}
+
 int run_archive(const ArchiveArgs& a) {
   if (a.action == "merge") return run_merge(a);
   std::error_code ec;
   if (!std::filesystem::exists(a.archive, ec))
     throw ToolBadInput(fmt::format("--archive = {}: no such file", a.archive));
-  if (a.action == "best" || a.action == "list") check_filters(a);
+  if (a.action == "best" || a.action == "list" || a.action == "pareto") check_filters(a);
+  if (a.action == "pareto" && !a.output.empty()) {
+    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
+    if (!std::filesystem::is_directory(dir))
+      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
+  }
   // Read-only: no -wal or -shm is created, and a read-only directory is fine.
   const ar::Archive archive = ar::Archive::open(a.archive, ar::OpenMode::read_only);
+  if (a.action == "pareto") return run_pareto(archive, a);
 
   if (a.action == "best" || a.action == "list") {
     ar::Filter f = make_filter(a);

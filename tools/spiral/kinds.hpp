@@ -1,8 +1,10 @@
-// The problem kinds `spiral solve`, `spiral verify` and `spiral export` know, in one
+// The problem kinds `spiral solve`, `spiral verify`, `spiral export` and `spiral search` know, in one
 // registry: a config's [problem] kind, or a solution file's "format", chooses the entry.
 // A new kind is its command file (solve and verify), its state table, and one line in
 // kinds.cpp.
 #pragma once
+
+#include "search.hpp"
 
 #include <spiral/io/config.hpp>
 #include <spiral/io/state_table.hpp>
@@ -43,6 +45,9 @@ struct ProblemKind {
   // `spiral export`: the solution as states in time (io/state_table.hpp), at its stage
   // boundaries (per_stage = 1) or re-integrated at `rtol`, per_stage rows per stage.
   problems::StateTable (*states)(const nlohmann::json& j, const std::string& path, int per_stage, double rtol);
+  // `spiral search` on a config of this kind (nullptr: the kind has none; the date
+  // search has its own kind, "search"). Exit codes as run_search's.
+  int (*search)(const problems::ConfigDocument& doc, const SearchArgs& args) = nullptr;
 };
 
 const std::vector<ProblemKind>& problem_kinds();

@@ -4,6 +4,7 @@
 //   spiral search CONFIG [--minutes M] [--hops N] [--seed S] [--archive FILE] [--resume] [--quiet] [--hop-log FILE] [--shard i/N]
 //   spiral archive best|list|show ID|export ID [-o FILE] [--archive FILE] [filters]
 //   spiral archive merge A.db B.db ... -o ALL.db
+//   spiral archive pareto [--archive FILE] [filters] [-o FRONT.json]
 //   spiral export FILE.json --format oem|csv [-o FILE] [--per-stage N] [--rtol R]
 // Exit codes: 0 success, 1 the run finished but failed its goal (no convergence,
 // verification miss too large), 2 bad input (config, arguments, files, paths, sizes beyond
@@ -193,6 +194,11 @@ int main(int argc, char** argv) {
   a_show->add_option("id", aargs.id, "Solution id")->required();
   a_export->add_option("id", aargs.id, "Solution id")->required();
   a_export->add_option("--output,-o", aargs.output, "File to write (default: standard output)");
+  auto* a_pareto = arch->add_subcommand(
+      "pareto", "The non-dominated solutions in final mass against time of flight (a revolution search's front)");
+  add_common(a_pareto);
+  add_filters(a_pareto);
+  a_pareto->add_option("--output,-o", aargs.output, "Also write the front as a JSON array to this file");
   auto* a_merge = arch->add_subcommand("merge", "Merge archives into one (runs deduplicated, provenance kept)");
   a_merge->add_option("sources", aargs.sources, "Archives to merge")->required();
   a_merge->add_option("--output,-o", aargs.output, "The merged archive (created, or added to)")->required();
@@ -222,7 +228,7 @@ int main(int argc, char** argv) {
     if (*search) return spiral::tool::run_search(sargs);
     if (*exp) return run_export(eargs);
     if (*arch) {
-      for (auto* c : {a_best, a_list, a_show, a_export, a_merge})
+      for (auto* c : {a_best, a_list, a_show, a_export, a_merge, a_pareto})
         if (*c) aargs.action = c->get_name();
       return spiral::tool::run_archive(aargs);
     }

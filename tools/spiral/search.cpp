@@ -40,6 +40,8 @@
 //   line by line, so a killed search leaves whole lines. A write that fails (a full
 //   disk) is reported once and ends the log, not the search.
 #include "search.hpp"
+#include "kinds.hpp"
+#include "signals.hpp"
 
 #include <spiral/archive/archive.hpp>
 #include <spiral/archive/queue.hpp>
@@ -90,46 +92,9 @@ using se::w_of_days;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-// The first stop signal (SIGINT, SIGTERM or SIGHUP); 0 while none arrived.
-std::atomic<int> g_signal{0};
-extern "C" void on_stop_signal(int sig) {
-  int none = 0;
-  if (!g_signal.compare_exchange_strong(none, sig)) {
-    // The second one: end at once, by the signal's default action.
-    std::signal(sig, SIG_DFL);
-    std::raise(sig);
-  }
-}
-bool stop_signalled() { return g_signal.load() != 0; }
 // Set on a worker island when rank 0 tells it to stop (kStopTag).
 std::atomic<bool> g_island_stop{false};
 bool stop_requested() { return stop_signalled() || g_island_stop.load(); }
-
-// Installs the stop handlers and ignores SIGPIPE for the life of a search.
-class SignalScope {
- public:
-  SignalScope() {
-    g_signal.store(0);
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    for (int i = 0; i < 3; ++i) sigaction(kStop[i], &sa, &old_[i]);
-    struct sigaction ign {};
-    ign.sa_handler = SIG_IGN;
-    sigemptyset(&ign.sa_mask);
-    sigaction(SIGPIPE, &ign, &old_pipe_);
-  }
-  ~SignalScope() {
-    for (int i = 0; i < 3; ++i) sigaction(kStop[i], &old_[i], nullptr);
-    sigaction(SIGPIPE, &old_pipe_, nullptr);
-  }
-  SignalScope(const SignalScope&) = delete;
-  SignalScope& operator=(const SignalScope&) = delete;
-
- private:
-  static constexpr int kStop[3] = {SIGINT, SIGTERM, SIGHUP};
-  struct sigaction old_[3] {}, old_pipe_ {};
-};
 
 // Progress lines on stdout; a write that fails (a closed pipe) silences them
 // instead of ending the search.
@@ -406,6 +371,14 @@ int local_ranks(int ranks) {
 }  // namespace
 
 int run_search(const SearchArgs& args) {
+  {
+    // A problem kind with a search of its own (kinds.cpp: the number of revolutions of a
+    // many-revolution transfer); the date search otherwise.
+    const sp::ConfigDocument doc = sp::load_config_document(args.config);
+    const std::string kind = sp::config_kind(doc);
+    for (const auto& k : problem_kinds())
+      if (k.name == kind && k.search) return k.search(doc, args);
+  }
   // Before any output: a closed stdout must not kill the search, and a signal
   // during setup stops it as cleanly as one during the hops.
   const SignalScope signals;
@@ -503,7 +476,7 @@ int run_search(const SearchArgs& args) {
   std::optional<json> start_msg;
   if (worker) {
     start_msg = wait_for_start(transport, early);
-    if (!start_msg) return 128 + g_signal.load();
+    if (!start_msg) return 128 + stop_signal();
   }
   std::string resume_json;
   if (worker && start_msg->at("resume").is_string()) {
@@ -826,7 +799,7 @@ int run_search(const SearchArgs& args) {
   // Every verified result into the archive: after a stop signal for at most
   // kSignalDrainLimit (a scheduler's SIGKILL follows its SIGTERM), else until
   // the queue gives up.
-  const int sig = g_signal.load();
+  const int sig = stop_signal();
   const auto drain_until = Clock::now() + (sig ? std::min(retry_limit, kSignalDrainLimit) : retry_limit);
   queue.drain([&] { return Clock::now() < drain_until; });
   snapshot();
@@ -849,7 +822,7 @@ int run_search(const SearchArgs& args) {
   const std::size_t unwritten = queue.size() + sink.unqueued();
   if (sig) {
     final_status = ar::RunStatus::interrupted;
-    stop_text = fmt::format("interrupted ({})", sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "SIGHUP");
+    stop_text = fmt::format("interrupted ({})", signal_name(sig));
     code = 128 + sig;
   } else if (unwritten > 0) {
     final_status = ar::RunStatus::failed;
@@ -949,7 +922,7 @@ int run_worker(islands::Transport& transport, const SearchArgs& args, const sp::
   const mbh::Result result = mbh::run(solve, initial, mo);
   // Until every island is done: rank 0 takes what this one sent; migrants are dropped.
   transport.finish([](islands::Message&&) {}, [] { return true; });
-  if (const int sig = g_signal.load()) return 128 + sig;  // mpirun is ending the job: no MPI_Finalize
+  if (const int sig = stop_signal()) return 128 + sig;  // mpirun is ending the job: no MPI_Finalize
   transport.finalize();
   if (result.stop_reason == mbh::StopReason::SolverErrors) {
     fmt::print(stderr, "spiral: internal error: island {} stopped after {} failed solves; the last: {}\n", rank,

@@ -49,8 +49,8 @@ namespace spiral::archive {
 // PRAGMA application_id of every Spiral archive: "SPRL" in ASCII.
 inline constexpr std::int32_t kApplicationId = 0x5350524C;
 // Version of the table layout this code writes. Version 1 archives (no
-// duplicates column) and version 2 ones (no rank column) are read as they are and
-// migrated by the first writer.
+// duplicates column) and version 2 ones (no rank and revolutions columns) are read as
+// they are and migrated by the first writer.
 inline constexpr int kSchemaVersion = 3;
 
 class ArchiveError : public std::runtime_error {
@@ -142,6 +142,8 @@ struct SolutionRecord {
   // The island (MPI rank) whose search found it; 0 without MPI. With hop, it names the
   // solve within the run.
   std::int64_t rank = 0;
+  // A many-revolution transfer's number of revolutions (N_rev); unset for the others.
+  std::optional<double> revolutions;
 
   friend bool operator==(const SolutionRecord&, const SolutionRecord&) = default;
 };

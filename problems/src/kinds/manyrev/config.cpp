@@ -283,6 +283,8 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
     c.energy_to_fuel = eps;
     h->reject_unknown();
   }
+  // `spiral search`: hops in the number of revolutions (search_config.hpp).
+  if (auto t = root.optional_table("search")) c.search = read_manyrev_search(*t, s);
   root.reject_unknown();
   if (c.solver.penalty.size() != 1 && c.solver.penalty.size() != 5)
     throw ConfigError("solver.penalty", fmt::format("{} entries", c.solver.penalty.size()),

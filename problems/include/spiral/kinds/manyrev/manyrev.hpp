@@ -18,6 +18,7 @@
 #include <spiral/dynamics/geocentric.hpp>
 #include <spiral/kinds/manyrev/geo_target.hpp>
 #include <spiral/kinds/manyrev/path_terms.hpp>
+#include <spiral/kinds/manyrev/search_config.hpp>
 #include <spiral/phase/integrated_phase.hpp>
 #include <spiral/phase/stage_terms.hpp>
 #include <spiral/astro/units.hpp>
@@ -234,7 +235,7 @@ ddp::Summary solve_manyrev(ManyRevProblem& problem, const std::vector<double>& e
 // ---------------------------------------------------------------------------
 // Config (kind = "manyrev"): [problem], [spacecraft], [transfer], [earth],
 // [perturbations], [moon], [sun], [eclipse], [initial_orbit], [target], [units],
-// [path_constraints], [initial_guess], [solver], [continuation]. See configs/gto_geo_*.toml
+// [path_constraints], [initial_guess], [solver], [continuation], [search]. See configs/gto_geo_*.toml
 // and configs/leo_geo_*.toml.
 struct ManyRevConfig {
   std::string source, text;
@@ -247,6 +248,8 @@ struct ManyRevConfig {
   // [continuation] energy_to_fuel: epsilons of successive solves, ending at
   // 0; empty: one fuel-optimal solve.
   std::vector<double> energy_to_fuel;
+  // [search]: `spiral search` hops in the number of revolutions (search_config.hpp).
+  std::optional<ManyRevSearchOptions> search;
 };
 ManyRevConfig parse_manyrev_config(const ConfigDocument& doc);
 ManyRevConfig parse_manyrev_config(std::string_view text, std::string source_name);
