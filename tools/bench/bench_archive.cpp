@@ -46,6 +46,21 @@ std::string solution_text(int argc, char** argv) {
   return sp::solution_to_json(p, t[0], sum, "").dump();
 }
 
+// Solution i of a run: a real solution JSON, dates moved so that no two are duplicates.
+ar::SolutionRecord fake_record(int i, const std::string& json) {
+  ar::SolutionRecord r;
+  r.hop = i;
+  r.final_mass_kg = 750.0 + 1e-3 * i;
+  r.objective = -r.final_mass_kg;
+  r.t0_jd = 2454101.5 + 0.01 * i;  // 0.01 day apart: beyond the 0.001-day duplicate tolerance
+  r.tof_days = 500.0;
+  r.tf_jd = r.t0_jd + r.tof_days;
+  r.constraint_norm = 1e-9;
+  r.perturbation = "pareto";
+  r.solution_json = json;
+  return r;
+}
+
 double run(const std::filesystem::path& path, ar::Durability d, const std::string& json, int count) {
   std::filesystem::remove(path);
   ar::OpenOptions oo;
@@ -58,17 +73,8 @@ double run(const std::filesystem::path& path, ar::Durability d, const std::strin
   ar::SolutionQueue q(a, {});
   const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < count; ++i) {
-    ar::SolutionRecord r;
+    ar::SolutionRecord r = fake_record(i, json);
     r.run_id = run_id;
-    r.hop = i;
-    r.final_mass_kg = 750.0 + 1e-3 * i;
-    r.objective = -r.final_mass_kg;
-    r.t0_jd = 2454101.5 + 0.01 * i;  // 0.01 day apart: beyond the 0.001-day duplicate tolerance
-    r.tof_days = 500.0;
-    r.tf_jd = r.t0_jd + r.tof_days;
-    r.constraint_norm = 1e-9;
-    r.perturbation = "pareto";
-    r.solution_json = json;
     q.push(std::move(r));
     q.flush();
   }
@@ -76,20 +82,6 @@ double run(const std::filesystem::path& path, ar::Durability d, const std::strin
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   a.end_run(run_id, ar::RunStatus::finished);
   return count / s;
-}
-
-ar::SolutionRecord fake_record(int i, const std::string& json) {
-  ar::SolutionRecord r;
-  r.hop = i;
-  r.final_mass_kg = 750.0 + 1e-3 * i;
-  r.objective = -r.final_mass_kg;
-  r.t0_jd = 2454101.5 + 0.01 * i;
-  r.tof_days = 500.0;
-  r.tf_jd = r.t0_jd + r.tof_days;
-  r.constraint_norm = 1e-9;
-  r.perturbation = "pareto";
-  r.solution_json = json;
-  return r;
 }
 
 // Rank 0 of a distributed search with workers whose solver returns at once.
