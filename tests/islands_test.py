@@ -7,7 +7,9 @@ on a quick Earth-Mars search (20 stages, K = 1 per island) and checks:
 1. both ranks' solutions end up in rank 0's one archive, each row with its rank, and
    every hop of both islands in the one hop log, with the archive ids of the other
    island's solutions;
-2. migration happens: each island logs immigrants from the other;
+2. migration happens: islands log immigrants from the other, and one is taken;
+   with three islands and broadcast-best, every island's verified results are the
+   archive's rows plus the duplicates counted in them;
 3. --resume restarts every island from the archive's best;
 4. a SIGKILL of the worker ends the job and leaves an archive that passes
    PRAGMA integrity_check and holds every solution it held before the kill;
@@ -152,6 +154,31 @@ def main():
     by_id = {x[0]: x for x in rs}
     cross = [x for x in rs if x[5] in by_id and by_id[x[5]][2] != x[2]]
     print("rows with a parent on the other island: %d (of %d)" % (len(cross), len(rs)))
+
+    # Three islands, broadcast-best: every rank's rows in the one archive, immigrants on
+    # every island that had a worse incumbent.
+    with open(os.path.join(out, "b.toml"), "w") as f:
+        f.write(quick_config(args.source, 4, "migration_every_hops = 1\nmigration = \"broadcast-best\"\n"))
+    r3 = subprocess.run(mpirun_cmd(args, np=3) + ["search", "b.toml", "--archive", "b.db", "--hop-log", "b.jsonl",
+                                                  "--quiet"],
+                        cwd=out, env=env, capture_output=True, text=True, timeout=600)
+    check(r3.returncode == 0, "three islands: mpirun exits 0 (got %d; %s)" % (r3.returncode, r3.stderr[-300:]))
+    b_lines = [json.loads(x) for x in open(os.path.join(out, "b.jsonl"))]
+    # Every island's verified results are in the archive, as rows or counted in the row
+    # of a near-identical optimum (the islands start from the same point, so their
+    # first solves coincide).
+    con = sqlite3.connect("file:%s?mode=ro" % os.path.join(out, "b.db"), uri=True)
+    n_rows, n_dup = con.execute("SELECT count(*), sum(duplicates) FROM solutions").fetchone()
+    con.close()
+    feasible = [x for x in b_lines if x["kind"] == "hop" and x["feasible"]]
+    check({x["rank"] for x in feasible} == {0, 1, 2} and n_rows + n_dup == len(feasible),
+          "three islands: the %d verified results of ranks %s are the archive's %d rows + %d duplicates"
+          % (len(feasible), sorted({x["rank"] for x in feasible}), n_rows, n_dup))
+    check(sorted(x["hop"] for x in b_lines if x["kind"] == "hop") == sorted(list(range(5)) * 3),
+          "three islands: hops 0-4 of each island in the hop log")
+    b_imm = [x for x in b_lines if x["kind"] == "immigration"]
+    check(b_imm and all(x["from"]["rank"] != x["rank"] for x in b_imm),
+          "broadcast-best: %d incumbent(s) received, none from the receiving island itself" % len(b_imm))
 
     # 3. --resume: every island starts from the archive's best.
     best = max(rs, key=lambda x: x[4])

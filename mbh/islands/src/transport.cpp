@@ -114,11 +114,15 @@ bool Transport::finish(const std::function<void(Message&&)>& on_message, const s
   for (int r = 0; r < size_; ++r)
     if (r != rank_) send(r, kDoneTag, std::string());
   while (true) {
-    for (Message& m : poll())
+    std::vector<Message> in = poll();
+    const bool got = !in.empty();
+    for (Message& m : in)
       if (on_message) on_message(std::move(m));
     if (impl_->others_done >= size_ - 1) break;
     if (keep_waiting && !keep_waiting()) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    // A large message moves only while its sender is inside MPI (rendezvous): with
+    // sends in flight poll again almost at once, else every 2 ms.
+    if (!got) std::this_thread::sleep_for(impl_->out.empty() ? std::chrono::microseconds(2000) : std::chrono::microseconds(50));
   }
   // Every other rank has received everything this one sent before its done (the
   // non-overtaking rule), so these complete.
