@@ -809,6 +809,17 @@ TEST_CASE("archive: calendar dates and the CLI table", "[archive]") {
   CHECK(custom.find("D2460000") != std::string::npos);
   CHECK(custom.find("2023-02-25") == std::string::npos);
   CHECK(format_table({}).find("departure") != std::string::npos);
+  // The island and N_rev columns appear only when a record has them.
+  CHECK(lines[0].find("island") == std::string::npos);
+  CHECK(lines[0].find("N_rev") == std::string::npos);
+  auto r3 = r2;
+  r3.rank = 2;
+  r3.revolutions = 248.5;
+  const auto more = format_table({r1, r3});
+  const auto head = more.substr(0, more.find('\n'));
+  CHECK(head.find("island") != std::string::npos);
+  CHECK(head.find("N_rev") != std::string::npos);
+  CHECK(more.find("248.5") != std::string::npos);
 }
 
 TEST_CASE("archive: move-only handle, and runs left open are marked interrupted", "[archive]") {

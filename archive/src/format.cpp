@@ -44,11 +44,22 @@ std::string format_table(const std::vector<SolutionRecord>& records, const DateF
     const char* header;
     bool left;
   };
-  static const Column columns[] = {{"id", false},         {"run", false},      {"hop", false},
-                                   {"final mass kg", false}, {"departure", true}, {"arrival", true},
-                                   {"TOF days", false},   {"‖ψ‖", false},      {"iterations", false},
-                                   {"found at (s)", false}};
-  constexpr std::size_t ncol = std::size(columns);
+  // The island of a distributed run and a many-revolution transfer's N_rev: only when
+  // some record has them.
+  bool islands = false, revolutions = false;
+  for (const auto& r : records) {
+    islands = islands || r.rank > 0;
+    revolutions = revolutions || r.revolutions.has_value();
+  }
+  std::vector<Column> columns = {{"id", false}, {"run", false}, {"hop", false}};
+  if (islands) columns.push_back({"island", false});
+  for (const Column& c : {Column{"final mass kg", false}, Column{"departure", true}, Column{"arrival", true},
+                          Column{"TOF days", false}})
+    columns.push_back(c);
+  if (revolutions) columns.push_back({"N_rev", false});
+  for (const Column& c : {Column{"‖ψ‖", false}, Column{"iterations", false}, Column{"found at (s)", false}})
+    columns.push_back(c);
+  const std::size_t ncol = columns.size();
   const auto to_date = [&](double jd) { return date ? date(jd) : jd_to_iso_date(jd); };
 
   std::vector<std::vector<std::string>> rows;
@@ -56,10 +67,16 @@ std::string format_table(const std::vector<SolutionRecord>& records, const DateF
   rows.emplace_back();
   for (const auto& c : columns) rows.back().emplace_back(c.header);
   for (const auto& r : records) {
-    rows.push_back({fmt::format("{}", r.id), fmt::format("{}", r.run_id), fmt::format("{}", r.hop),
-                    fmt::format("{:.3f}", r.final_mass_kg), to_date(r.t0_jd), to_date(r.tf_jd),
-                    fmt::format("{:.2f}", r.tof_days), fmt::format("{:.2e}", r.constraint_norm),
-                    fmt::format("{}", r.ddp_iterations), fmt::format("{:.1f}", r.wall_time_s)});
+    std::vector<std::string> row{fmt::format("{}", r.id), fmt::format("{}", r.run_id), fmt::format("{}", r.hop)};
+    if (islands) row.push_back(fmt::format("{}", r.rank));
+    for (std::string x : {fmt::format("{:.3f}", r.final_mass_kg), to_date(r.t0_jd), to_date(r.tf_jd),
+                          fmt::format("{:.2f}", r.tof_days)})
+      row.push_back(std::move(x));
+    if (revolutions) row.push_back(r.revolutions ? fmt::format("{:g}", *r.revolutions) : std::string("-"));
+    for (std::string x : {fmt::format("{:.2e}", r.constraint_norm), fmt::format("{}", r.ddp_iterations),
+                          fmt::format("{:.1f}", r.wall_time_s)})
+      row.push_back(std::move(x));
+    rows.push_back(std::move(row));
   }
 
   std::vector<std::size_t> width(ncol, 0);
