@@ -162,6 +162,7 @@ TEST_CASE("islands: a record and a migrant survive the trip between ranks", "[se
   r.perturbation = "pareto";
   r.synodic_hop = true;
   r.rank = 3;
+  r.revolutions = 248.5;
   r.solution_json = R"({"a":[1,2,"\"q\""]})";
   const se::RecordMessage m = se::decode_record(se::encode_record(r, {3, 7}, {1, 4}));
   CHECK(m.record == r);  // run_id, id and created_at are rank 0's to set: unset on both sides

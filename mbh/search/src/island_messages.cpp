@@ -36,6 +36,7 @@ std::string encode_record(const archive::SolutionRecord& r, Origin origin, Origi
             {"perturbation", r.perturbation},
             {"synodic_hop", r.synodic_hop},
             {"rank", r.rank},
+            {"revolutions", r.revolutions ? json(*r.revolutions) : json()},
             {"solution_json", r.solution_json},
             {"origin", origin_json(origin)},
             {"parent", origin_json(parent)}};
@@ -60,6 +61,7 @@ RecordMessage decode_record(const std::string& bytes) {
     r.perturbation = j.at("perturbation").get<std::string>();
     r.synodic_hop = j.at("synodic_hop").get<bool>();
     r.rank = j.at("rank").get<std::int64_t>();
+    if (!j.at("revolutions").is_null()) r.revolutions = j.at("revolutions").get<double>();
     r.solution_json = j.at("solution_json").get<std::string>();
     m.origin = origin_from(j.at("origin"));
     m.parent = origin_from(j.at("parent"));
