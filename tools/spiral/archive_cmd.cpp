@@ -38,6 +38,13 @@ void check_filters(const ArchiveArgs& a) {
   if (a.run && *a.run < 1) throw ToolBadInput(fmt::format("--run = {}: run ids start at 1", *a.run));
 }
 
+// -o FILE must go into an existing directory (checked before anything is read or written).
+void check_output_dir(const std::string& output) {
+  const std::filesystem::path dir = std::filesystem::absolute(output).parent_path();
+  if (!std::filesystem::is_directory(dir))
+    throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", output, dir.string()));
+}
+
 ar::Filter make_filter(const ArchiveArgs& a) {
   check_filters(a);
   ar::Filter f;
@@ -131,12 +138,7 @@ int run_pareto(const ar::Archive& archive, const ArchiveArgs& a) {
   }
   fmt::print("{} non-dominated of {} matching solution(s) (final mass against time of flight)\n", front.size(),
              all.size());
-  if (!a.output.empty()) {
-    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
-    if (!std::filesystem::is_directory(dir))
-      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
-    sp::write_json_file(a.output, out);
-  }
+  if (!a.output.empty()) sp::write_json_file(a.output, out);  // its directory checked by run_archive
   return 0;
 }
 
@@ -146,11 +148,7 @@ int run_archive(const ArchiveArgs& a) {
   if (!std::filesystem::exists(a.archive, ec))
     throw ToolBadInput(fmt::format("--archive = {}: no such file", a.archive));
   if (a.action == "best" || a.action == "list" || a.action == "pareto") check_filters(a);
-  if (a.action == "pareto" && !a.output.empty()) {
-    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
-    if (!std::filesystem::is_directory(dir))
-      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
-  }
+  if (a.action == "pareto" && !a.output.empty()) check_output_dir(a.output);
   // Read-only: no -wal or -shm is created, and a read-only directory is fine.
   const ar::Archive archive = ar::Archive::open(a.archive, ar::OpenMode::read_only);
   if (a.action == "pareto") return run_pareto(archive, a);
@@ -199,9 +197,7 @@ int run_archive(const ArchiveArgs& a) {
   if (a.output.empty()) {
     std::cout << j.dump(2) << "\n";
   } else {
-    const std::filesystem::path dir = std::filesystem::absolute(a.output).parent_path();
-    if (!std::filesystem::is_directory(dir))
-      throw ToolBadInput(fmt::format("-o = {}: directory {} does not exist", a.output, dir.string()));
+    check_output_dir(a.output);
     sp::write_json_file(a.output, j);
     fmt::print("solution {} ({:.3f} kg) -> {}\n", rec->id, rec->final_mass_kg, a.output);
   }
