@@ -5,8 +5,16 @@
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 
 namespace spiral::mbh {
+
+StepDistribution step_distribution(std::string_view name) {
+  if (name == "pareto") return StepDistribution::Pareto;
+  if (name == "cauchy") return StepDistribution::Cauchy;
+  if (name == "uniform") return StepDistribution::Uniform;
+  throw std::invalid_argument("unknown step distribution '" + std::string(name) + "'");
+}
 
 double uniform01(Rng& rng) {
   return static_cast<double>(rng() >> 11) * 0x1.0p-53;

@@ -32,6 +32,8 @@
 #include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/mbh/mbh.hpp>
+#include <spiral/search/hop.hpp>
+#include <spiral/search/sink.hpp>
 
 #include <fmt/core.h>
 #include <nlohmann/json.hpp>
@@ -50,6 +52,7 @@ namespace {
 namespace sp = spiral::problems;
 namespace dd = spiral::ddp;
 namespace ar = spiral::archive;
+namespace se = spiral::search;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
@@ -62,19 +65,9 @@ struct RevPayload {
   json solution;            // spiral-manyrev-solution without the config text
   bool feasible = false;
   double final_mass_kg = 0.0, propellant_kg = 0.0, tof_days = 0.0, verified_psi = 0.0;
-  int verify_steps = 0;
   mutable std::shared_ptr<const ar::Ticket> ticket;  // coordinating thread only
 };
 const RevPayload* payload_of(const std::shared_ptr<const void>& p) { return static_cast<const RevPayload*>(p.get()); }
-
-// Abandons a solve at its next DDP iteration after a stop signal.
-struct Abandoned {};
-class StopObserver final : public dd::Observer {
- public:
-  void on_iteration(const dd::IterationInfo&) override {
-    if (stop_signalled()) throw Abandoned{};
-  }
-};
 
 struct RevGrid {
   double lo, hi, step;
@@ -101,10 +94,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
                                    "to share out", args.shard));
   if (!args.hop_log.empty())
     throw ToolBadInput(fmt::format("--hop-log = {}: only the date search writes a hop log", args.hop_log));
-  if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
-    throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
-  if (args.hops && *args.hops < 0) throw ToolBadInput(fmt::format("--hops = {}: must be non-negative", *args.hops));
-  if (args.seed && *args.seed < 0) throw ToolBadInput(fmt::format("--seed = {}: must be non-negative", *args.seed));
+  check_search_args(args);
   if (args.minutes) so.minutes = *args.minutes;
   if (args.hops) so.max_hops = *args.hops;
   if (args.seed) so.seed = static_cast<std::uint64_t>(*args.seed);
@@ -163,12 +153,12 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
     else
       guess = sp::manyrev_first_iterate(p, cfg.initial_guess, sp::pitch_law_from(cfg.pitch_law));
     dd::Trajectory traj{guess};
-    StopObserver observer;
+    se::StopObserver observer([] { return stop_signalled(); });
     dd::Summary sum;
     const auto t0 = Clock::now();
     try {
       sum = sp::solve_manyrev(p, src ? std::vector<double>{} : cfg.energy_to_fuel, cfg.solver, traj, &observer);
-    } catch (const Abandoned&) {
+    } catch (const se::SolveAbandoned&) {
       r.iterations = -1;
       return r;
     }
@@ -186,7 +176,6 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       try {
         const auto v = sp::verify_manyrev_solution(out->solution, "the hop", kVerifyRtol, sp::VerifyDomain::anomaly);
         out->verified_psi = v.psi_norm;
-        out->verify_steps = static_cast<int>(v.steps);
         out->feasible = v.psi_norm <= kVerifyMaxPsi;
       } catch (const std::exception&) {
         out->feasible = false;  // the re-integration failed: not verified
@@ -233,6 +222,8 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
                            so.revolution_step, notes.empty() ? "" : "; " + notes);
   const std::int64_t run_id = archive.begin_run(info);
   ar::SolutionQueue queue(archive, {});
+  // Pushes wait for room in a full queue rather than drop a result (sink.hpp).
+  se::ArchiveSink sink(queue, {run_id, so.distribution, [] { return stop_signalled(); }, nullptr});
   const auto& s = cfg.spec;
   if (!args.quiet) {
     fmt::print("Spiral search over revolutions: {} -> run {} in {}\n", describe_config(doc), run_id, archive_path);
@@ -252,9 +243,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.lower = Eigen::VectorXd::Constant(1, so.revolutions_min);
   mo.upper = Eigen::VectorXd::Constant(1, so.revolutions_max);
   mo.step_scale = Eigen::VectorXd::Constant(1, so.step_revolutions);
-  mo.distribution = so.distribution == "cauchy"    ? mbh::StepDistribution::Cauchy
-                    : so.distribution == "uniform" ? mbh::StepDistribution::Uniform
-                                                   : mbh::StepDistribution::Pareto;
+  mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;
   mo.max_hops = so.max_hops;
   mo.max_seconds = so.minutes > 0 ? so.minutes * 60.0 : std::numeric_limits<double>::infinity();
@@ -292,11 +281,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       std::shared_ptr<const ar::Ticket> parent;
       if (const RevPayload* from = payload_of(e.start.payload)) parent = from->ticket;
       else if (resumed_from > 0) parent = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
-      ticket = queue.push(rec, parent);
-      while (!ticket && !stop_signalled() && !queue.gave_up()) {  // full: wait for the archive, never drop
-        queue.drain([&] { return queue.size() >= queue.capacity() && !stop_signalled(); });
-        ticket = queue.push(rec, parent);
-      }
+      ticket = sink.push(rec, parent);
       out->ticket = ticket;
       queue.flush();
       ++feasible;
@@ -329,7 +314,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const int sig = stop_signal();
   const auto until = Clock::now() + std::chrono::seconds(sig ? 30 : 1800);
   queue.drain([&] { return Clock::now() < until; });
-  const bool unwritten = queue.size() > 0;
+  const bool unwritten = queue.size() + sink.unqueued() > 0;
   const auto status = sig ? ar::RunStatus::interrupted : unwritten ? ar::RunStatus::failed : ar::RunStatus::finished;
   archive.end_run(run_id, status);
   fmt::print("search over revolutions {}: run {} {}, {} hops, {} feasible, {} solution(s) archived ({} duplicate(s) "

@@ -71,11 +71,13 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include <unistd.h>
 
@@ -359,6 +361,21 @@ void send_migrant(islands::Transport& transport, const mbh::LocalResult& r, cons
   }
 }
 
+// mbh's migration hooks for an island: emigrate sends a feasible incumbent
+// (send_migrant); immigrate polls the transport (`pump` files the migrants in `inbox`)
+// and hands over what has arrived.
+void wire_migration(mbh::Options& mo, islands::Transport& transport, std::vector<mbh::LocalResult>& inbox,
+                    std::function<void()> pump, bool ring) {
+  mo.immigrate = [&inbox, pump = std::move(pump)] {
+    pump();
+    return std::exchange(inbox, {});
+  };
+  mo.emigrate = [&transport, ring](const mbh::LocalResult& r) {
+    const auto* p = se::payload_of(r);
+    if (p && p->feasible) send_migrant(transport, r, *p, ring);
+  };
+}
+
 // The ranks of this node (for the default concurrency of a distributed search).
 int local_ranks(int ranks) {
   if (const char* v = std::getenv("OMPI_COMM_WORLD_LOCAL_SIZE")) {
@@ -370,11 +387,18 @@ int local_ranks(int ranks) {
 
 }  // namespace
 
+void check_search_args(const SearchArgs& args) {
+  if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
+    throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
+  if (args.hops && *args.hops < 0) throw ToolBadInput(fmt::format("--hops = {}: must be non-negative", *args.hops));
+  if (args.seed && *args.seed < 0) throw ToolBadInput(fmt::format("--seed = {}: must be non-negative", *args.seed));
+}
+
 int run_search(const SearchArgs& args) {
+  // A problem kind with a search of its own (kinds.cpp: the number of revolutions of a
+  // many-revolution transfer); the date search otherwise.
+  const sp::ConfigDocument doc = sp::load_config_document(args.config);
   {
-    // A problem kind with a search of its own (kinds.cpp: the number of revolutions of a
-    // many-revolution transfer); the date search otherwise.
-    const sp::ConfigDocument doc = sp::load_config_document(args.config);
     const std::string kind = sp::config_kind(doc);
     for (const auto& k : problem_kinds())
       if (k.name == kind && k.search) return k.search(doc, args);
@@ -389,12 +413,8 @@ int run_search(const SearchArgs& args) {
   const int rank = transport.rank();
   const int ranks = transport.size();
   const bool worker = rank > 0;
-  const bool quiet = args.quiet || worker;
-  sp::SearchConfig cfg = sp::load_search_config(args.config);
-  if (args.minutes && !(*args.minutes > 0 && std::isfinite(*args.minutes)))
-    throw ToolBadInput(fmt::format("--minutes = {}: must be positive", *args.minutes));
-  if (args.hops && *args.hops < 0) throw ToolBadInput(fmt::format("--hops = {}: must be non-negative", *args.hops));
-  if (args.seed && *args.seed < 0) throw ToolBadInput(fmt::format("--seed = {}: must be non-negative", *args.seed));
+  sp::SearchConfig cfg = sp::parse_search_config(doc);
+  check_search_args(args);
   if (args.minutes) cfg.search.minutes = *args.minutes;
   if (args.hops) cfg.search.max_hops = *args.hops;
   if (args.seed) cfg.search.seed = static_cast<std::uint64_t>(*args.seed);
@@ -521,9 +541,7 @@ int run_search(const SearchArgs& args) {
   mo.lower = Eigen::Vector2d(0.0, ctx.tof_min);
   mo.upper = Eigen::Vector2d(span, span + ctx.tof_max);
   mo.step_scale = Eigen::Vector2d(cfg.search.step_days[0], cfg.search.step_days[1]);
-  mo.distribution = cfg.search.distribution == "cauchy"    ? mbh::StepDistribution::Cauchy
-                    : cfg.search.distribution == "uniform" ? mbh::StepDistribution::Uniform
-                                                           : mbh::StepDistribution::Pareto;
+  mo.distribution = mbh::step_distribution(cfg.search.distribution);
   mo.pareto_alpha = cfg.search.pareto_alpha;
   mo.time_indices = {0, 1};
   mo.rho_time_hop = cfg.search.rho_time_hop;
@@ -565,7 +583,7 @@ int run_search(const SearchArgs& args) {
     transport.send(r, se::kStartTag,
                    json{{"run_id", run_id}, {"resume", resume_json.empty() ? json() : json(resume_json)}}.dump());
 
-  if (!quiet) {
+  if (!args.quiet) {
     console.line(fmt::format("Spiral search: {} -> run {} in {}{}", args.config, run_id, archive_path,
                              stale ? fmt::format(" ({} stale run(s) marked interrupted)", stale) : ""));
     console.line(fmt::format("  {} -> {}, departures {} to {}, TOF {} to {} d, {} stages, K = {}, {} thread(s)/solve",
@@ -687,17 +705,7 @@ int run_search(const SearchArgs& args) {
     if (ranks == 1) return;
     for (islands::Message& m : transport.poll()) dispatch(std::move(m));
   };
-  if (ranks > 1) {
-    mo.immigrate = [&] {
-      pump();
-      return std::exchange(inbox, {});
-    };
-    mo.emigrate = [&](const mbh::LocalResult& r) {
-      const auto* p = se::payload_of(r);
-      if (!p || !p->feasible) return;
-      send_migrant(transport, r, *p, cfg.search.migration == "ring");
-    };
-  }
+  if (ranks > 1) wire_migration(mo, transport, inbox, pump, cfg.search.migration == "ring");
 
   mo.stop_requested = [&] { return stop_signalled() || queue.gave_up(); };
   mo.on_event = [&](const mbh::Event& e) {
@@ -885,15 +893,7 @@ int run_worker(islands::Transport& transport, const SearchArgs& args, const sp::
     for (islands::Message& m : transport.poll()) dispatch(std::move(m));
   };
   auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
-  mo.immigrate = [&] {
-    pump();
-    return std::exchange(inbox, {});
-  };
-  mo.emigrate = [&](const mbh::LocalResult& r) {
-    const auto* p = se::payload_of(r);
-    if (!p || !p->feasible) return;
-    send_migrant(transport, r, *p, ring);
-  };
+  wire_migration(mo, transport, inbox, pump, ring);
   mo.stop_requested = [] { return stop_requested(); };
   mo.on_event = [&](const mbh::Event& e) {
     pump();

@@ -43,6 +43,9 @@ struct SearchArgs {
 // 128 + the signal when stopped by SIGINT (130), SIGTERM (143) or SIGHUP (129)
 // (the run is marked 'interrupted').
 int run_search(const SearchArgs& args);
+// --minutes, --hops and --seed in range (ToolBadInput naming the flag and the value);
+// every search checks them before it reads anything else.
+void check_search_args(const SearchArgs& args);
 
 struct ArchiveArgs {
   std::string action;  // best | list | show | export | merge

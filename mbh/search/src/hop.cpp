@@ -19,19 +19,6 @@ using json = nlohmann::json;
 
 namespace {
 
-// Thrown from a DDP iteration when `stop` says so: the solve is abandoned.
-struct Abandoned {};
-class StopObserver final : public dd::Observer {
- public:
-  explicit StopObserver(const std::function<bool()>& stop) : stop_(stop) {}
-  void on_iteration(const dd::IterationInfo&) override {
-    if (stop_ && stop_()) throw Abandoned{};
-  }
-
- private:
-  const std::function<bool()>& stop_;
-};
-
 mbh::LocalResult solve_hop(const HopSolver& h, const mbh::Candidate& c) {
   mbh::LocalResult r;
   r.x = c.x;
@@ -157,7 +144,7 @@ dd::Trajectory trajectory_from_json(const sp::VariableTimeRendezvousProblem& p, 
 mbh::LocalResult HopSolver::operator()(const mbh::Candidate& c) const {
   try {
     if (!(stop && stop())) return solve_hop(*this, c);
-  } catch (const Abandoned&) {
+  } catch (const SolveAbandoned&) {
   }
   mbh::LocalResult r;
   r.x = c.x;

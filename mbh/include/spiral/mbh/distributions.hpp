@@ -9,12 +9,15 @@
 #include <boost/random/mersenne_twister.hpp>
 
 #include <cstdint>
+#include <string_view>
 
 namespace spiral::mbh {
 
 using Rng = boost::random::mt19937_64;
 
 enum class StepDistribution { Pareto, Cauchy, Uniform };
+// "pareto", "cauchy" or "uniform" (the configs' names); std::invalid_argument otherwise.
+StepDistribution step_distribution(std::string_view name);
 
 // Uniform in [0, 1): top 53 bits of one 64-bit engine output (exactly one
 // engine call per sample, so draw sequences are easy to reason about).

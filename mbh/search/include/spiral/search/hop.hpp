@@ -43,6 +43,20 @@ struct HopPayload {
   mutable long long origin_hop = -1;
 };
 
+// Abandons a DDP solve of a search at its next iteration once `stop` says so, by throwing
+// SolveAbandoned (the search's solve catches it and reports the hop as not a result).
+struct SolveAbandoned {};
+class StopObserver final : public ddp::Observer {
+ public:
+  explicit StopObserver(std::function<bool()> stop) : stop_(std::move(stop)) {}
+  void on_iteration(const ddp::IterationInfo&) override {
+    if (stop_ && stop_()) throw SolveAbandoned{};
+  }
+
+ private:
+  std::function<bool()> stop_;
+};
+
 // The typed payload of a candidate or a result (nullptr when it has none).
 const HopPayload* payload_of(const mbh::Candidate& c);
 const HopPayload* payload_of(const mbh::LocalResult& r);
