@@ -154,3 +154,68 @@ TEST_CASE("spiral search refuses an impossible revolution search with exit 2", "
     CHECK_FALSE(fs::exists(dir / "bad.db"));
   }
 }
+
+TEST_CASE("a revolution search writes a hop log and resumes from its archive without solving again",
+          "[search][manyrev]") {
+  const fs::path dir = temp_dir("log");
+  write_text(dir / "s.toml", short_config(kSearch));
+  const Run r = run_spiral("search s.toml --archive r.db --hop-log hops.jsonl --quiet", dir);
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  auto read_lines = [&](const fs::path& p) {
+    std::vector<nlohmann::json> v;
+    std::ifstream is(p);
+    for (std::string line; std::getline(is, line);) v.push_back(nlohmann::json::parse(line));
+    return v;
+  };
+  const auto a = ar::Archive::open(dir / "r.db", ar::OpenMode::read_only);
+  const auto lines = read_lines(dir / "hops.jsonl");
+  REQUIRE(lines.size() == 7);  // the first solve and six hops
+  double best = 0.0;
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const auto& l = lines[i];
+    INFO(l.dump());
+    CHECK(l.at("kind") == "hop");
+    CHECK(l.at("rank") == 0);
+    CHECK(l.at("hop").get<int>() == static_cast<int>(i));
+    // The first solve starts from the config's first iterate, each hop from an incumbent.
+    CHECK(l.at("start").at("revolutions").is_null() == (i == 0));
+    const auto& res = l.at("result");
+    if (l.at("feasible").get<bool>()) {
+      // Each feasible line names the archive row of its N_rev and mass.
+      const auto row = a.get(l.at("archive_id").get<std::int64_t>());
+      REQUIRE(row);
+      CHECK(*row->revolutions == res.at("revolutions").get<double>());
+      CHECK(row->final_mass_kg == res.at("final_mass_kg").get<double>());
+      CHECK(res.at("verify_psi").get<double>() <= 1e-7);
+      best = std::max(best, res.at("final_mass_kg").get<double>());
+    }
+    // best_kg is the heaviest feasible result so far.
+    CHECK(l.at("best_kg").get<double>() == best);
+  }
+
+  // --resume: the first "solve" is the archive's heaviest solution, re-verified, not
+  // solved again (0 iterations, nothing archived for it); the hops start from it.
+  ar::Filter f;
+  f.order = ar::Order::final_mass_desc;
+  f.limit = 1;
+  const auto heaviest = a.query(f).at(0);
+  const Run r2 = run_spiral("search s.toml --archive r.db --hop-log hops2.jsonl --resume --hops 2", dir);
+  INFO(r2.out << r2.err);
+  REQUIRE(r2.code == 0);
+  CHECK(r2.out.find("resumed from solution " + std::to_string(heaviest.id)) != std::string::npos);
+  const auto l2 = read_lines(dir / "hops2.jsonl");
+  REQUIRE(l2.size() == 3);
+  CHECK(l2[0].at("result").at("iterations") == 0);
+  CHECK(l2[0].at("archive_id").get<std::int64_t>() == heaviest.id);
+  CHECK(l2[0].at("result").at("revolutions").get<double>() == *heaviest.revolutions);
+  CHECK(l2[1].at("start").at("revolutions").get<double>() == *heaviest.revolutions);
+  const auto b = ar::Archive::open(dir / "r.db", ar::OpenMode::read_only);
+  ar::Filter run2;
+  run2.run_id = 2;
+  for (const auto& x : b.query(run2)) {
+    CHECK(x.hop > 0);  // the resumed start is not archived again
+    if (x.hop == 1) CHECK(x.parent_id == heaviest.id);  // hop 1 starts from it
+  }
+  CHECK(b.runs().size() == 2);
+}

@@ -17,8 +17,10 @@
 //   (adaptive RK8(7), the transformed equations in the anomaly, rtol 1e-13, as `spiral
 //   verify`) meets ||psi|| <= 1e-7. The objective is the propellant.
 // - One solve at a time (each solve uses [solver] threads); a seed reproduces a search.
-//   Signals, --resume (from the archive's heaviest solution) and the archive's queue as
-//   for the date search; the islands of mpirun are for the date search only.
+//   Signals, --resume (from the archive's heaviest solution), --hop-log (hop_log.hpp) and
+//   the archive's queue as for the date search; the islands of mpirun are for the date
+//   search only.
+#include "hop_log.hpp"
 #include "kinds.hpp"
 #include "search.hpp"
 #include "signals.hpp"
@@ -92,9 +94,8 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   if (!args.shard.empty())
     throw ToolBadInput(fmt::format("--shard = {}: a search over the number of revolutions has no departure window "
                                    "to share out", args.shard));
-  if (!args.hop_log.empty())
-    throw ToolBadInput(fmt::format("--hop-log = {}: only the date search writes a hop log", args.hop_log));
   check_search_args(args);
+  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
   if (args.minutes) so.minutes = *args.minutes;
   if (args.hops) so.max_hops = *args.hops;
   if (args.seed) so.seed = static_cast<std::uint64_t>(*args.seed);
@@ -112,7 +113,10 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
   oo.busy_timeout = std::chrono::milliseconds(250);
   std::optional<ar::Archive> archive_holder;
-  json start_solution;
+  // --resume starts from the archive's heaviest solution as it is: the search's first
+  // "solve" is that solution, re-verified, not a new solve from it (which on Case B costs
+  // as long as a hop and moves the optimum by a gram).
+  std::shared_ptr<RevPayload> resumed;
   double start_revs = cfg.spec.revolutions;
   std::int64_t resumed_from = 0;
   std::string notes;
@@ -126,9 +130,15 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       throw ToolBadInput(fmt::format("--resume: archive {} holds no many-revolution solution to resume from",
                                      archive_path));
     const auto best = archive_holder->get(rows[0].id);
-    start_solution = json::parse(best->solution_json);
-    start_revs = grid.snap(*best->revolutions);
+    resumed = std::make_shared<RevPayload>();
+    resumed->solution = json::parse(best->solution_json);
+    resumed->revolutions = *best->revolutions;
+    resumed->final_mass_kg = best->final_mass_kg;
+    resumed->propellant_kg = resumed->solution.at("propellant_kg").get<double>();
+    resumed->tof_days = best->tof_days;
+    start_revs = *best->revolutions;
     resumed_from = best->id;
+    resumed->ticket = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
     notes = fmt::format("resumed from solution {} ({} revolutions, {:.3f} kg)", best->id, *best->revolutions,
                         best->final_mass_kg);
   }
@@ -145,7 +155,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
     spec.revolutions = revs;
     sp::ManyRevProblem p(spec);
     dd::PhaseTrajectory guess;
-    const json* src = from ? &from->solution : (start_solution.is_null() ? nullptr : &start_solution);
+    const json* src = from ? &from->solution : nullptr;
     if (src)
       guess = sp::manyrev_guess_from_json(*src, "the incumbent", p);
     else if (!cfg.initial_guess.file.empty())
@@ -193,6 +203,29 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   std::shared_ptr<const void> cache_owner;
   std::map<long long, mbh::LocalResult> cache;  // by grid index, for cache_owner
   const mbh::LocalSolve solve = [&](const mbh::Candidate& c) {
+    if (resumed) {
+      // The initial candidate of --resume: the archived solution, verified again.
+      mbh::LocalResult r;
+      r.x = Eigen::VectorXd::Constant(1, resumed->revolutions);
+      r.iterations = 0;
+      r.constraint_norm = resumed->solution.value("constraint_norm", NAN);
+      r.objective = resumed->propellant_kg / m0;
+      const auto t0 = Clock::now();
+      try {
+        const auto v = sp::verify_manyrev_solution(resumed->solution, "the resumed solution", kVerifyRtol,
+                                                   sp::VerifyDomain::anomaly);
+        resumed->verified_psi = v.psi_norm;
+        resumed->feasible = v.psi_norm <= kVerifyMaxPsi;
+      } catch (const std::exception& e) {
+        resumed->feasible = false;
+        r.error = e.what();
+      }
+      r.feasible = resumed->feasible;
+      r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+      r.payload = std::move(resumed);
+      resumed.reset();
+      return r;
+    }
     const RevPayload* from = payload_of(c.payload);
     double revs = grid.snap(c.x[0]);
     if (from && std::abs(revs - from->revolutions) < 0.5 * grid.step) {
@@ -254,6 +287,8 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.stop_requested = [] { return stop_signalled(); };
   int feasible = 0;
   double best_mass = 0.0;
+  HopLog hop_log;
+  if (!args.hop_log.empty()) hop_log.open(args.hop_log);
   mo.on_event = [&](const mbh::Event& e) {
     if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
     queue.flush();
@@ -261,7 +296,12 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
     const RevPayload* out = payload_of(e.result.payload);
     if (!e.result.error.empty()) fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
     std::shared_ptr<const ar::Ticket> ticket;
-    if (out && out->feasible && e.result.feasible) {
+    const bool resumed_start = e.kind == mbh::EventKind::Initial && resumed_from > 0;
+    if (resumed_start && out && out->feasible) {
+      ticket = out->ticket;  // --resume's start: in the archive already
+      ++feasible;
+      best_mass = std::max(best_mass, out->final_mass_kg);
+    } else if (out && out->feasible && e.result.feasible) {
       ar::SolutionRecord rec;
       rec.run_id = run_id;
       rec.hop = e.hop;
@@ -280,12 +320,40 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       rec.solution_json = out->solution.dump();
       std::shared_ptr<const ar::Ticket> parent;
       if (const RevPayload* from = payload_of(e.start.payload)) parent = from->ticket;
-      else if (resumed_from > 0) parent = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
       ticket = sink.push(rec, parent);
       out->ticket = ticket;
       queue.flush();
       ++feasible;
       best_mass = std::max(best_mass, out->final_mass_kg);
+    }
+    if (!args.hop_log.empty()) {
+      const bool ok = out && out->feasible && e.result.feasible;
+      auto num = [](double x) { return std::isfinite(x) ? json(x) : json(); };
+      json line;
+      line["time_s"] = seconds();
+      line["rank"] = 0;
+      line["kind"] = "hop";
+      line["hop"] = e.hop;
+      line["restart"] = e.restart;
+      // The warm start's N_rev (null: the first iterate of the config or of --resume).
+      const RevPayload* from = payload_of(e.start.payload);
+      line["start"] = {{"revolutions", from ? json(from->revolutions) : json()}};
+      json r;
+      r["revolutions"] = out ? json(out->revolutions) : e.result.x.size() ? json(e.result.x[0]) : json();
+      r["iterations"] = e.result.iterations;
+      r["seconds"] = e.result.seconds;
+      r["constraint_norm"] = num(e.result.constraint_norm);
+      r["final_mass_kg"] = ok ? json(out->final_mass_kg) : json();
+      r["propellant_kg"] = ok ? json(out->propellant_kg) : json();
+      r["tof_days"] = ok ? json(out->tof_days) : json();
+      r["verify_psi"] = out && out->verified_psi > 0.0 ? num(out->verified_psi) : json();
+      if (!e.result.error.empty()) r["error"] = e.result.error;
+      line["result"] = std::move(r);
+      line["feasible"] = ok;
+      line["accepted"] = e.accepted;
+      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
+      line["best_kg"] = feasible > 0 ? json(best_mass) : json();
+      hop_log.write(line);
     }
     if (!args.quiet) {
       const double revs = e.result.x.size() ? e.result.x[0] : 0.0;

@@ -40,6 +40,7 @@
 //   line by line, so a killed search leaves whole lines. A write that fails (a full
 //   disk) is reported once and ends the log, not the search.
 #include "search.hpp"
+#include "hop_log.hpp"
 #include "kinds.hpp"
 #include "signals.hpp"
 
@@ -210,51 +211,6 @@ bool persist(Write&& write, Clock::duration limit) {
     }
   }
 }
-
-// The machine-readable hop log (--hop-log): one JSON object per line, per hop:
-//   time_s, rank (the island; 0 without mpirun), kind ("hop"), hop, restart, time_hopped,
-//   start {departure, arrival, w_days}, result {departure, arrival, w_days, iterations,
-//   seconds, constraint_norm, final_mass_kg, tof_days, error}, feasible, accepted,
-//   archive_id (null when not archived or still queued), best_kg (null before the first).
-// Dates are TDB; w_days are the decision vector, days since the departure window opens.
-class HopLog {
- public:
-  HopLog() = default;
-  HopLog(const HopLog&) = delete;
-  HopLog& operator=(const HopLog&) = delete;
-  ~HopLog() {
-    if (f_) std::fclose(f_);
-  }
-  // Checks before anything is written that the file can be created or appended to.
-  static void check_path(const std::string& path) {
-    namespace fs = std::filesystem;
-    const fs::path p(path);
-    std::error_code ec;
-    if (fs::is_directory(p, ec)) throw ToolBadInput(fmt::format("--hop-log = {}: is a directory", path));
-    const fs::path dir = p.has_parent_path() ? p.parent_path() : fs::path(".");
-    if (!fs::is_directory(dir, ec))
-      throw ToolBadInput(fmt::format("--hop-log = {}: directory {} does not exist", path, dir.string()));
-    if (::access(fs::exists(p, ec) ? p.c_str() : dir.c_str(), W_OK) != 0)
-      throw ToolBadInput(fmt::format("--hop-log = {}: not writable", path));
-  }
-  void open(const std::string& path) { path_ = path; }
-  void write(const json& line) {
-    if (path_.empty() || failed_) return;
-    if (!f_ && !(f_ = std::fopen(path_.c_str(), "a"))) return fail();
-    const std::string text = line.dump() + "\n";
-    if (std::fputs(text.c_str(), f_) < 0 || std::fflush(f_) != 0) fail();
-  }
-
- private:
-  void fail() {
-    failed_ = true;
-    fmt::print(stderr, "spiral: --hop-log {}: cannot write ({}); the hop log stops here, the search goes on\n", path_,
-               std::strerror(errno));
-  }
-  std::string path_;
-  std::FILE* f_ = nullptr;
-  bool failed_ = false;
-};
 
 // One line of the hop log (see HopLog) for a HopResult, Initial or Immigration event
 // of island `rank`, `time_s` into its run; archive_id and best_kg are null (set_archive_id

@@ -131,10 +131,10 @@ EclipseMeshUpdate update_eclipse_mesh(const ManyRevSpec& base, const ManyRevProb
   r.problem = std::make_unique<ManyRevProblem>(eclipse_refined_spec(base, c));
   ManyRevProblem& q = *r.problem;
   for (int k = 0; k < q.stages(); ++k) r.coast_stages += q.forced_coast(k) ? 1 : 0;
-  std::vector<double> frac(static_cast<std::size_t>(p.stages()) + 1);
-  for (int k = 0; k <= p.stages(); ++k) frac[static_cast<std::size_t>(k)] = p.stage_start(k) / p.final_tau();
+  std::vector<double> tau(static_cast<std::size_t>(p.stages()) + 1);
+  for (int k = 0; k <= p.stages(); ++k) tau[static_cast<std::size_t>(k)] = p.stage_start(k);
   ddp::PhaseTrajectory g;
-  g.u = resample_manyrev_controls(frac, t.u, q);
+  g.u = resample_manyrev_controls(tau, t.u, q);
   g.w.resize(0);
   g.lambda = t.lambda;
   r.trajectory = ddp::Trajectory{g};

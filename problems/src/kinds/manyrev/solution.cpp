@@ -288,19 +288,33 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
   return s;
 }
 
-Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& frac, const Eigen::MatrixXd& u,
+Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& tau, const Eigen::MatrixXd& u,
                                           const ManyRevProblem& p) {
   const std::size_t n0 = static_cast<std::size_t>(u.cols());
-  if (n0 == 0 || frac.size() != n0 + 1) throw std::invalid_argument("resample_manyrev_controls: frac must have n + 1 entries");
+  if (n0 == 0 || tau.size() != n0 + 1 || !(std::abs(tau.back()) > 0.0) || !std::isfinite(tau.back()))
+    throw std::invalid_argument("resample_manyrev_controls: tau must have n + 1 entries and a finite, non-zero span");
+  // Along |tau| (a backward solve's anomaly decreases): the source's boundaries from 0.
+  std::vector<double> a(n0 + 1);
+  for (std::size_t i = 0; i <= n0; ++i) a[i] = std::abs(tau[i] - tau.front());
+  const double old_span = a.back();
+  const double new_span = std::abs(p.final_tau());
+  const double scale = old_span / new_span;
+  constexpr double kTwoPi = 2.0 * M_PI;
   const int N = p.stages();
   Eigen::MatrixXd out(3, N);
-  const double span = p.final_tau();
   for (int k = 0; k < N; ++k) {
-    // The old stage containing the new stage's midpoint.
-    const double mid = 0.5 * (p.stage_start(k) + p.stage_start(k + 1)) / span;
-    const auto it = std::upper_bound(frac.begin(), frac.end(), mid);
+    // The new stage's midpoint, and the source anomaly at the same phase in the orbit
+    // (the same anomaly mod 2 pi) in the revolution nearest the proportional one
+    // (mid * scale): thrust arcs stay about the apsides they were optimized for, which
+    // the plain proportional map loses (a step of half a revolution in 10 would put
+    // apogee arcs at perigee by mid-transfer). With equal spans the shift is zero and
+    // the map is the proportional one.
+    const double mid = std::abs(0.5 * (p.stage_start(k) + p.stage_start(k + 1)));
+    const double shift = kTwoPi * std::round((mid * scale - mid) / kTwoPi);
+    const double at = std::clamp(mid + shift, 0.0, old_span);
+    const auto it = std::upper_bound(a.begin(), a.end(), at);
     const std::size_t i =
-        std::min(n0 - 1, static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, (it - frac.begin()) - 1)));
+        std::min(n0 - 1, static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, (it - a.begin()) - 1)));
     out.col(k) = u.col(static_cast<Eigen::Index>(i));
     if (p.forced_coast(k)) out(0, k) = 0.0;
   }
@@ -318,18 +332,17 @@ ddp::PhaseTrajectory manyrev_guess_from_json(const json& j, const std::string& s
   ddp::PhaseTrajectory g;
   Eigen::MatrixXd u(3, static_cast<Eigen::Index>(n0));
   for (std::size_t i = 0; i < n0; ++i) u.col(static_cast<Eigen::Index>(i)) << th[i], al[i], be[i];
-  // The solution's stage boundaries as fractions of its anomaly span (equal stages if
-  // the file has no tau).
-  std::vector<double> frac(n0 + 1);
+  // The solution's stage boundaries in its anomaly (equal stages over p's span if the
+  // file has no tau).
+  std::vector<double> tau(n0 + 1);
   if (tr.contains("tau")) {
-    const auto tau = field<std::vector<double>>(tr, "tau", src);
+    tau = field<std::vector<double>>(tr, "tau", src);
     if (tau.size() != n0 + 1 || !(tau.back() != tau.front()) || !std::isfinite(tau.back() - tau.front()))
       throw SolutionError(src + ": trajectory.tau does not match the controls");
-    for (std::size_t i = 0; i <= n0; ++i) frac[i] = (tau[i] - tau.front()) / (tau.back() - tau.front());
   } else {
-    for (std::size_t i = 0; i <= n0; ++i) frac[i] = static_cast<double>(i) / static_cast<double>(n0);
+    for (std::size_t i = 0; i <= n0; ++i) tau[i] = p.final_tau() * static_cast<double>(i) / static_cast<double>(n0);
   }
-  g.u = resample_manyrev_controls(frac, u, p);
+  g.u = resample_manyrev_controls(tau, u, p);
   if (!g.u.allFinite()) throw SolutionError(src + ": non-finite controls");
   g.w.resize(0);
   g.lambda.setZero(p.num_constraints());

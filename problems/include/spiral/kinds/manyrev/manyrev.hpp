@@ -263,13 +263,17 @@ nlohmann::json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::Phas
                                         const ddp::Summary& sum, const std::string& config_text);
 ManyRevSpec manyrev_spec_from_json(const nlohmann::json& j, const std::string& source);
 bool is_manyrev_solution(const nlohmann::json& j);
-// Controls and multipliers of a solution for `p`; each stage of `p` takes the controls of
-// the solution's stage that holds its midpoint, on the fraction of the anomaly span
-// (so a solution on another mesh, stage count or number of revolutions is resampled).
-// A stage `p` forces to coast gets throttle 0.
-// The controls u (3 x n) of a trajectory whose stage boundaries are at the fractions
-// `frac` (n + 1, from 0 to 1) of its anomaly span, on p's stages (as above).
-Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& frac, const Eigen::MatrixXd& u,
+// Controls and multipliers of a solution for `p` (so a solution on another mesh, stage
+// count or number of revolutions is resampled; see resample_manyrev_controls).
+// The controls u (3 x n) of a trajectory whose stage boundaries are at the anomalies
+// `tau` (n + 1, from its start), on p's stages: each stage of `p` takes the controls of
+// the source stage holding the anomaly at the same phase in the orbit as its midpoint
+// (equal mod 2 pi), in the source revolution nearest the proportional one. With the
+// same span (a new mesh or stage count) that is the source stage at the same fraction
+// of the span; with another number of revolutions, revolutions are dropped or repeated
+// where the proportional map crosses a half revolution, and the thrust arcs keep their
+// places about the apsides. A stage `p` forces to coast gets throttle 0.
+Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& tau, const Eigen::MatrixXd& u,
                                           const ManyRevProblem& p);
 ddp::PhaseTrajectory manyrev_guess_from_json(const nlohmann::json& j, const std::string& source,
                                              const ManyRevProblem& p);
