@@ -393,3 +393,43 @@ TEST_CASE("Every shipped config parses under its own schema", "[config]") {
   }
   CHECK(n >= 16);  // the configs shipped today (tops_p0 ... tops_p4 included)
 }
+
+TEST_CASE("Resampling to another number of revolutions keeps each control's phase in the orbit",
+          "[manyrev]") {
+  const auto cfg = problems::load_manyrev_config(data("manyrev_short_mee.toml"));
+  const int per_rev = cfg.spec.stages_per_revolution;
+  // A source of 5 revolutions whose control i records its stage's phase (i mod per_rev)
+  // and revolution (i / per_rev), on equal stages of 2 pi / per_rev.
+  const int n0 = 5 * per_rev;
+  Eigen::MatrixXd u(3, n0);
+  std::vector<double> tau(static_cast<std::size_t>(n0) + 1);
+  for (int i = 0; i <= n0; ++i) tau[static_cast<std::size_t>(i)] = 2.0 * M_PI * i / per_rev;
+  for (int i = 0; i < n0; ++i) u.col(i) << 0.5, i % per_rev, i / per_rev;
+  for (const double revs : {4.0, 5.0, 6.0, 9.0, 5.5}) {
+    INFO(revs << " revolutions");
+    auto spec = cfg.spec;
+    spec.revolutions = revs;
+    const problems::ManyRevProblem p(spec);
+    const Eigen::MatrixXd g = problems::resample_manyrev_controls(tau, u, p);
+    REQUIRE(g.cols() == p.stages());
+    for (int k = 0; k < p.stages(); ++k) {
+      INFO("stage " << k);
+      // The same phase, in the revolution nearest the proportional one (k's revolution
+      // scaled by 5 / revs): within half a revolution of it, or within one in the last
+      // revolution, where the nearest one may lie past the source's end.
+      CHECK(g(1, k) == k % per_rev);
+      const double proportional = (k + 0.5) / per_rev * 5.0 / revs;
+      const double at = g(2, k) + (k % per_rev + 0.5) / per_rev;
+      CHECK(std::abs(at - proportional) <= (proportional < 4.0 ? 0.5 : 1.0) + 1e-12);
+      CHECK(g(0, k) == 0.5);
+    }
+  }
+  // The same span on another mesh: the proportional map (each new stage in the old one
+  // holding its midpoint), here twice the stages per revolution.
+  auto spec = cfg.spec;
+  spec.revolutions = 5.0;
+  spec.stages_per_revolution = 2 * per_rev;
+  const problems::ManyRevProblem p(spec);
+  const Eigen::MatrixXd g = problems::resample_manyrev_controls(tau, u, p);
+  for (int k = 0; k < p.stages(); ++k) CHECK(g.col(k) == u.col(k / 2));
+}

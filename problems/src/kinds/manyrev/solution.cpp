@@ -311,7 +311,11 @@ Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& tau, const 
     // the map is the proportional one.
     const double mid = std::abs(0.5 * (p.stage_start(k) + p.stage_start(k + 1)));
     const double shift = kTwoPi * std::round((mid * scale - mid) / kTwoPi);
-    const double at = std::clamp(mid + shift, 0.0, old_span);
+    // Past either end, the nearest revolution at that phase that the source has.
+    double at = mid + shift;
+    if (at > old_span && at - kTwoPi >= 0.0) at -= kTwoPi;
+    if (at < 0.0 && at + kTwoPi <= old_span) at += kTwoPi;
+    at = std::clamp(at, 0.0, old_span);
     const auto it = std::upper_bound(a.begin(), a.end(), at);
     const std::size_t i =
         std::min(n0 - 1, static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, (it - a.begin()) - 1)));
