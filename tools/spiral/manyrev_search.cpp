@@ -10,9 +10,10 @@
 //   rounded to the grid revolutions_min + k revolution_step, and moved one grid step
 //   further when it would land on the incumbent's N_rev again (a solve it has done).
 // - Each hop warm-starts from the incumbent's solution, its controls and multipliers
-//   resampled on the fraction of the anomaly span to the new number of revolutions
-//   (manyrev_guess_from_json), and solves the fuel-optimal problem; the first solve
-//   starts from the config's first iterate with its [continuation].
+//   resampled to the new number of revolutions with each control at its phase in the
+//   orbit (manyrev_guess_from_json, resample_manyrev_controls), and solves the
+//   fuel-optimal problem; the first solve starts from the config's first iterate with
+//   its [continuation].
 // - A result is feasible when the solve converged and an independent re-integration
 //   (adaptive RK8(7), the transformed equations in the anomaly, rtol 1e-13, as `spiral
 //   verify`) meets ||psi|| <= 1e-7. The objective is the propellant.
