@@ -47,6 +47,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <string>
 #include <thread>
 
 namespace spiral::tool {
@@ -71,6 +72,21 @@ struct RevPayload {
   mutable std::shared_ptr<const ar::Ticket> ticket;  // coordinating thread only
 };
 const RevPayload* payload_of(const std::shared_ptr<const void>& p) { return static_cast<const RevPayload*>(p.get()); }
+
+// The independent re-integration of `out.solution` (`spiral verify`'s tighter pass): sets
+// verified_psi and feasible. Returns "" or what made the re-integration fail (then not
+// feasible: not verified).
+std::string verify_payload(RevPayload& out, const std::string& what) {
+  try {
+    const auto v = sp::verify_manyrev_solution(out.solution, what, kVerifyRtol, sp::VerifyDomain::anomaly);
+    out.verified_psi = v.psi_norm;
+    out.feasible = v.psi_norm <= kVerifyMaxPsi;
+    return {};
+  } catch (const std::exception& e) {
+    out.feasible = false;
+    return e.what();
+  }
+}
 
 struct RevGrid {
   double lo, hi, step;
@@ -183,15 +199,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
     r.iterations = sum.iterations;
     r.constraint_norm = sum.constraint_norm;
     r.objective = out->propellant_kg / m0;
-    if (sum.converged() && std::isfinite(r.objective)) {
-      try {
-        const auto v = sp::verify_manyrev_solution(out->solution, "the hop", kVerifyRtol, sp::VerifyDomain::anomaly);
-        out->verified_psi = v.psi_norm;
-        out->feasible = v.psi_norm <= kVerifyMaxPsi;
-      } catch (const std::exception&) {
-        out->feasible = false;  // the re-integration failed: not verified
-      }
-    }
+    if (sum.converged() && std::isfinite(r.objective)) verify_payload(*out, "the hop");  // a failure: not feasible
     r.feasible = out->feasible;
     r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     r.payload = std::move(out);
@@ -212,15 +220,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       r.constraint_norm = resumed->solution.value("constraint_norm", NAN);
       r.objective = resumed->propellant_kg / m0;
       const auto t0 = Clock::now();
-      try {
-        const auto v = sp::verify_manyrev_solution(resumed->solution, "the resumed solution", kVerifyRtol,
-                                                   sp::VerifyDomain::anomaly);
-        resumed->verified_psi = v.psi_norm;
-        resumed->feasible = v.psi_norm <= kVerifyMaxPsi;
-      } catch (const std::exception& e) {
-        resumed->feasible = false;
-        r.error = e.what();
-      }
+      r.error = verify_payload(*resumed, "the resumed solution");
       r.feasible = resumed->feasible;
       r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
       r.payload = std::move(resumed);

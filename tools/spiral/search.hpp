@@ -44,7 +44,7 @@ struct SearchArgs {
 // (the run is marked 'interrupted').
 int run_search(const SearchArgs& args);
 // --minutes, --hops and --seed in range (ToolBadInput naming the flag and the value);
-// every search checks them before it reads anything else.
+// every search checks them before it opens its archive or solves anything.
 void check_search_args(const SearchArgs& args);
 
 struct ArchiveArgs {

@@ -291,12 +291,14 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
 Eigen::MatrixXd resample_manyrev_controls(const std::vector<double>& tau, const Eigen::MatrixXd& u,
                                           const ManyRevProblem& p) {
   const std::size_t n0 = static_cast<std::size_t>(u.cols());
-  if (n0 == 0 || tau.size() != n0 + 1 || !(std::abs(tau.back()) > 0.0) || !std::isfinite(tau.back()))
-    throw std::invalid_argument("resample_manyrev_controls: tau must have n + 1 entries and a finite, non-zero span");
+  if (n0 == 0 || tau.size() != n0 + 1)
+    throw std::invalid_argument("resample_manyrev_controls: tau must have n + 1 entries");
   // Along |tau| (a backward solve's anomaly decreases): the source's boundaries from 0.
   std::vector<double> a(n0 + 1);
   for (std::size_t i = 0; i <= n0; ++i) a[i] = std::abs(tau[i] - tau.front());
   const double old_span = a.back();
+  if (!(old_span > 0.0) || !std::isfinite(old_span))
+    throw std::invalid_argument("resample_manyrev_controls: tau must span a finite, non-zero anomaly");
   const double new_span = std::abs(p.final_tau());
   const double scale = old_span / new_span;
   constexpr double kTwoPi = 2.0 * M_PI;
