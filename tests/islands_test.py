@@ -233,8 +233,11 @@ def main():
 
     # 5. Ctrl-C on mpirun: every rank stops, the run is marked interrupted.
     idb = os.path.join(out, "i.db")
-    # mpirun's defaults: SIGTERM to every rank 1 s after the SIGINT, SIGKILL 1 s later.
-    p = subprocess.Popen(mpirun_cmd(args) +
+    # mpirun sends every rank SIGTERM after the SIGINT and SIGKILL odls_base_sigkill_timeout
+    # later (1 s by default); rank 0 marks the run within half of it. On a loaded 2-core CI
+    # machine 0.5 s was once too short, so this run gives the 5 s that README "Searching on
+    # a cluster" tells users to set for the same reason (--mca odls_base_sigkill_timeout).
+    p = subprocess.Popen(mpirun_cmd(args, extra=("--mca", "odls_base_sigkill_timeout", "5")) +
                          ["search", "k.toml", "--archive", "i.db", "--quiet"], cwd=out, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
