@@ -426,3 +426,50 @@ TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
   CHECK_THAT(e.err, Catch::Contains("synodic"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("spiral solve sequences the mesh of a CRTBP cold start that fails", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_mesh_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string base = spiral_test::config_path("crtbp_daddy_lyapunov.toml");
+  // DADDy's Lyapunov transfer on 200 stages: from a coast every attempt ends locally
+  // infeasible (||psi|| 0.14, tools/bench/crtbp_stages.sh), the 50-stage mesh converges
+  // and the 200 converge from it (997.45 kg; DADDy 997.49 kg on 600). If a solver change
+  // makes the 200 stages converge directly, this case no longer exercises the fallback
+  // and needs another that does.
+  {
+    std::ofstream os(dir / "lyap.toml");
+    os << "extends = \"" << base << "\"\n[transfer]\nstages = 200\n";
+  }
+  const auto s = spiral_test::run_spiral("solve lyap.toml -o lyap.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  CHECK_THAT(s.out, Catch::Contains("solving on 50 stages from the first iterate, then on 200"));
+  CHECK_THAT(s.out, Catch::Contains("on 50 stages; solving on 200 stages from it"));
+  CHECK_THAT(s.out, Catch::Contains("final mass 997."));
+  const auto v = spiral_test::run_spiral("verify lyap.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "lyap.json"));
+  CHECK(j["stages"].get<int>() == 200);
+  // The iterations of every solve are counted: more than the 200-stage attempts alone.
+  CHECK(j["summary"]["iterations"].get<int>() > 1000);
+  // Bad input: a factor below 1, and a factor for a multi-phase transfer (exit 2, nothing written).
+  {
+    std::ofstream os(dir / "bad0.toml");
+    os << "extends = \"" << base << "\"\n[transfer]\ncoarse_mesh_factor = 0\n";
+  }
+  const auto b0 = spiral_test::run_spiral("solve bad0.toml -o bad0.json", dir);
+  CHECK(b0.code == 2);
+  CHECK_THAT(b0.err, Catch::Contains("transfer.coarse_mesh_factor") && Catch::Contains("0"));
+  CHECK_FALSE(fs::exists(dir / "bad0.json"));
+  {
+    std::ofstream os(dir / "bad2.toml");
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro_two_phase.toml")
+       << "\"\n[transfer]\ncoarse_mesh_factor = 2\n";
+  }
+  const auto b2 = spiral_test::run_spiral("solve bad2.toml -o bad2.json", dir);
+  CHECK(b2.code == 2);
+  CHECK_THAT(b2.err, Catch::Contains("transfer.coarse_mesh_factor") && Catch::Contains("single-phase"));
+  CHECK_FALSE(fs::exists(dir / "bad2.json"));
+  fs::remove_all(dir);
+}

@@ -1,12 +1,14 @@
 // `spiral solve` for CRTBP configs (see crtbp_cmd.hpp): a DDP solve from the first
 // iterate and, while the converged solution does not re-integrate (adaptive RK8(7) at
 // rtol 1e-12 to the solve's ||psi|| tolerance, kCrtbpSolveMaxPsi), a solve from it with
-// twice the RK8 steps per stage, up to transfer.max_steps_per_stage.
+// twice the RK8 steps per stage, up to transfer.max_steps_per_stage; a single-phase
+// cold start that no attempt solves is sequenced from a coarser mesh (solve_cold).
 #include "crtbp_cmd.hpp"
 
 #include "search.hpp"
 
 #include <spiral/ddp/solver.hpp>
+#include <spiral/io/json.hpp>
 #include <spiral/io/memory.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
 #include <spiral/kinds/crtbp/multi_phase.hpp>
@@ -102,6 +104,56 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
     if (r.summary.converged() && r.verified) break;
   }
   return r;
+}
+
+// A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
+// converges and re-integrates, mesh sequencing (CrtbpConfig::coarse_mesh_factor): the
+// same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
+// while coarser meshes are left), then the attempts on the full mesh from that solution
+// (its controls resampled piecewise constant in time, crtbp_guess_from_json, and its t_f
+// and tau). Returns the better of the two full-mesh results (converged and
+// re-integrating, then converged; the later on a tie), with the iterations and seconds
+// of every solve.
+template <class ToJson>
+SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& guess, const ToJson& to_json,
+                       const SolveArgs& args, dd::TablePrinter& printer) {
+  SolveResult res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  const int n = cfg.spec.stages;
+  const int coarse = std::max(sp::kCrtbpMinCoarseStages, n / std::max(1, cfg.coarse_mesh_factor));
+  if ((res.summary.converged() && res.verified) || cfg.coarse_mesh_factor <= 1 || coarse >= n) return res;
+  fmt::print("coarse mesh: no attempt on {} stages converged and re-integrated; solving on {} stages from the first "
+             "iterate, then on {} from that solution (transfer.coarse_mesh_factor = {})\n",
+             n, coarse, n, cfg.coarse_mesh_factor);
+  std::fflush(stdout);
+  sp::CrtbpConfig cc = cfg;
+  cc.spec.stages = coarse;
+  dd::PhaseTrajectory cg = guess;
+  cg.u = guess.u.leftCols(coarse);  // the cold start's controls are the same on every stage
+  const SolveResult rc = solve_cold(cc, cg, to_json, args, printer);
+  int iterations = res.summary.iterations + rc.summary.iterations;
+  double seconds = res.summary.total_seconds + rc.summary.total_seconds;
+  SolveResult out = std::move(res);
+  if (rc.summary.converged()) {
+    const sp::CrtbpTransferProblem full(cfg.spec);
+    dd::PhaseTrajectory fg = sp::crtbp_guess_from_json(rc.solution, "the coarse mesh's solution", full);
+    int i = 0;  // w = [t_f, tau] as the coarse solve found them
+    if (cfg.spec.free_tof) fg.w[i++] = full.units().days_nd(rc.solution["tof_days"].get<double>());
+    if (cfg.spec.free_phase) fg.w[i++] = full.units().days_nd(rc.solution["arrival"]["phase_days"].get<double>());
+    fmt::print("coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
+               rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
+    std::fflush(stdout);
+    SolveResult rf = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{fg}, to_json, args, printer);
+    iterations += rf.summary.iterations;
+    seconds += rf.summary.total_seconds;
+    const auto rank = [](const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; };
+    if (rank(rf) >= rank(out)) out = std::move(rf);
+  } else {
+    fmt::print("coarse mesh: the solve on {} stages did not converge either\n", coarse);
+  }
+  out.summary.iterations = iterations;
+  out.summary.total_seconds = seconds;
+  out.solution["summary"] = sp::summary_to_json(out.summary);
+  return out;
 }
 
 // Exit 0 converged (a warning when it does not re-integrate), 1 not converged.
@@ -224,16 +276,16 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   std::fflush(stdout);
 
   dd::TablePrinter printer(std::cout);
-  const SolveResult res = solve_attempts<sp::CrtbpTransferProblem>(
-      cfg, dd::Trajectory{guess},
-      [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
-        // The solution file is the fixed-time problem at the t_f and tau found (for verify).
-        const sp::CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
-        nlohmann::json out = sp::crtbp_solution_to_json(fixed, t[0], su, cfg.text);
-        out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
-        return out;
-      },
-      args, printer);
+  const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+    // The solution file is the fixed-time problem at the t_f and tau found (for verify).
+    const sp::CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
+    nlohmann::json out = sp::crtbp_solution_to_json(fixed, t[0], su, cfg.text);
+    out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
+    return out;
+  };
+  const SolveResult res = gfile.empty()
+                              ? solve_cold(cfg, guess, to_json, args, printer)
+                              : solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);

@@ -354,6 +354,9 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
   if (c.max_steps_per_stage < s.steps_per_stage)
     t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
   if (phases == 1) read_free_tof(t, s.tof_days, s.free_tof, s.tof_min_days, s.tof_max_days);
+  if (phases > 1 && t.contains("coarse_mesh_factor"))
+    t.fail("coarse_mesh_factor", "is for a single-phase transfer (transfer.phases = " + std::to_string(phases) + ")");
+  c.coarse_mesh_factor = t.integer_or("coarse_mesh_factor", c.coarse_mesh_factor, Bounds::closed(1, 64));
   t.reject_unknown();
 }
 

@@ -203,6 +203,13 @@ struct CrtbpConfig {
   std::string source, text;
   CrtbpSpec spec;
   int max_steps_per_stage = 8;  // re-solve with doubled steps until it re-integrates
+  // Mesh sequencing of a cold start (single phase): when every attempt from the
+  // config's first iterate fails, the transfer is solved on stages / coarse_mesh_factor
+  // stages (at least kCrtbpMinCoarseStages) from it, and the full mesh from that
+  // solution; 1 turns it off. Why (CHANGELOG.md): DADDy's 600-stage Lyapunov transfer
+  // (configs/crtbp_daddy_lyapunov.toml) ends locally infeasible from a coast in every
+  // attempt, and converges on 150 stages, from which the 600 converge.
+  int coarse_mesh_factor = 4;
   std::vector<double> mass_leaks;  // Cartesian thrust: eps_T of each solve in turn
   InitialGuessConfig initial_guess;
   ddp::Options solver = crtbp_default_solver_options();
@@ -214,8 +221,12 @@ struct CrtbpConfig {
 // The built-in alternatives to `solver`, in the order tried (crtbp.cpp says why).
 std::vector<PortfolioEntry> crtbp_builtin_portfolio(const ddp::Options& solver);
 
+// Fewest stages of the coarse mesh of CrtbpConfig::coarse_mesh_factor.
+inline constexpr int kCrtbpMinCoarseStages = 20;
+
 // [problem] kind = "crtbp", name; [system] mu, length_km, time_s (optional, Table 2.1);
-// [spacecraft]; [transfer] tof_days, stages, steps_per_stage, max_steps_per_stage;
+// [spacecraft]; [transfer] tof_days, stages, steps_per_stage, max_steps_per_stage,
+// coarse_mesh_factor;
 // [departure] and [arrival] state (6 numbers) and phase_days; [path]
 // earth_distance_min_km, moon_distance_min_km, weight; [initial_guess]; [solver].
 CrtbpConfig parse_crtbp_config(const ConfigDocument& doc);

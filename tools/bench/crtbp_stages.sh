@@ -1,0 +1,61 @@
+#!/usr/bin/env bash
+# Cold starts of single-phase CRTBP transfers on fine meshes, with and without the mesh
+# sequencing of transfer.coarse_mesh_factor (kinds/crtbp/crtbp.hpp): the thesis' and
+# DADDy's transfers at their own stage counts and at 4x them, and the DRO variants no
+# setting of tools/bench/crtbp_settings.sh converged on, each from its config's first
+# iterate with the kind's defaults (its [solver] and portfolio), one thread. Prints the
+# final mass, iterations and seconds with the default factor 4 and with 1 (off).
+# A case the attempts on the full mesh solve is solved the same in both columns.
+#   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release]
+set -uo pipefail
+here="$(cd "$(dirname "$0")/../.." && pwd)"
+build=${1:-$here/build/release}
+out=$(mktemp -d)
+c=$here/configs
+export OMP_NUM_THREADS=1
+# name | base config | overrides (TOML lines separated by ';')
+cases=(
+  "dro_80|crtbp_dro_dro|"
+  "dro_320|crtbp_dro_dro|[transfer];stages = 320"
+  "dro_35d_160|crtbp_dro_dro_35d|"
+  "dro_35d_640|crtbp_dro_dro_35d|[transfer];stages = 640"
+  "halo_120|crtbp_halo_l2_l1|"
+  "halo_480|crtbp_halo_l2_l1|[transfer];stages = 480"
+  "halo_25000km_480|crtbp_halo_l2_l1_moon_25000|[transfer];stages = 480"
+  "dro_dep+3.35d|crtbp_dro_dro|[departure];phase_days = 3.35"
+  "dro_arr-5d|crtbp_dro_dro|[arrival];phase_days = -5.0"
+  "dro_14d|crtbp_dro_dro|[transfer];tof_days = 14.0"
+  "daddy_halo_110|crtbp_daddy_halo|"
+  "daddy_halo_440|crtbp_daddy_halo|[transfer];stages = 440"
+  "daddy_dro_80|crtbp_daddy_dro|"
+  "daddy_dro_320|crtbp_daddy_dro|[transfer];stages = 320"
+  "daddy_lyap_150|crtbp_daddy_lyapunov|[transfer];stages = 150"
+  "daddy_lyap_600|crtbp_daddy_lyapunov|"
+)
+printf "%-18s %28s %28s\n" "case" "coarse_mesh_factor = 4" "coarse_mesh_factor = 1"
+printf "%-18s %12s %7s %7s %12s %7s %7s\n" "" "m_f (kg)" "iter" "s" "m_f (kg)" "iter" "s"
+declare -A ok
+for line in "${cases[@]}"; do
+  IFS='|' read -r name base over <<< "$line"
+  printf "%-18s" "$name"
+  for f in 4 1; do
+    t="$out/$name-$f.toml"
+    { echo "extends = \"$c/$base.toml\""; echo "$over" | tr ';' '\n'; } > "$t"
+    # the factor goes into [transfer], which the overrides may already have opened
+    if grep -q '^\[transfer\]' "$t"; then sed -i "/^\[transfer\]/a coarse_mesh_factor = $f" "$t"
+    else printf '[transfer]\ncoarse_mesh_factor = %s\n' "$f" >> "$t"; fi
+    s=$(date +%s.%N)
+    if "$build/spiral" solve "$t" -o "${t%.toml}.json" --quiet > "${t%.toml}.log" 2>&1; then
+      e=$(date +%s.%N)
+      it=$(grep -o '[0-9]* iterations, [0-9.]* s ->' "${t%.toml}.log" | awk '{print $1}')
+      printf " %12s %7s %7.1f" "$(grep -o 'final mass [0-9.]*' "${t%.toml}.log" | awk '{print $3}')" "$it" "$(echo "$e - $s" | bc)"
+      ok[$f]=$(( ${ok[$f]:-0} + 1 ))
+    else
+      e=$(date +%s.%N)
+      printf " %12s %7s %7.1f" "-" "" "$(echo "$e - $s" | bc)"
+    fi
+  done
+  echo
+done
+printf "%-18s %28s %28s\n" "converged" "${ok[4]:-0}/${#cases[@]}" "${ok[1]:-0}/${#cases[@]}"
+echo "(configs, logs and solutions in $out)"
