@@ -17,9 +17,11 @@
 #    free durations and tau (1970.62 kg in 27.0 d), also at the thesis' durations.
 # 5. The Lyapunov heteroclinic transfer (sec. 7.3.4), two phases, Cartesian thrust with
 #    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d.
-# 6. DADDy's halo case (configs/crtbp_daddy_halo.toml): DADDy 973.94 kg in 16.6 s.
+# 6. DADDy's cases (configs/crtbp_daddy_*.toml: its constants, 1000 kg, 0.5 N, Isp 2000 s),
+#    beside DADDy's final mass as issue 13 quotes it (halo 973.94 kg in 16.6 s, Lyapunov
+#    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg).
 # Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
-# otherwise idle machine: it prints wall times. About a minute on 2 cores.
+# otherwise idle machine: it prints wall times. About two minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${1:-$here/build/release}"
@@ -33,6 +35,8 @@ run dro_free "$c/crtbp_dro_dro_free_time.toml"
 printf 'extends = "%s/crtbp_dro_dro.toml"\n[transfer]\ntof_days = 17.6\n[arrival]\nphase_days = -0.45\n' "$c" > "$out/dro_thesis_tf_tau.toml"
 run dro_thesis_tf_tau "$out/dro_thesis_tf_tau.toml"
 run daddy_halo "$c/crtbp_daddy_halo.toml"
+run daddy_dro "$c/crtbp_daddy_dro.toml"
+run daddy_lyapunov "$c/crtbp_daddy_lyapunov.toml"
 run lyapunov "$c/crtbp_lyapunov_l1_l2.toml"
 run dro_two_phase "$c/crtbp_dro_dro_two_phase.toml"
 run halo_two_phase "$c/crtbp_halo_l2_l1_two_phase.toml"
@@ -87,7 +91,9 @@ rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
         ("halo_two_phase", "Halo two phases, 2 x 120, free dt and tau (7.3.6)", 1970.62, None),
         ("halo_two_phase_thesis_times", "  at the thesis' 14.4 + 12.6 d, tau 0.8 d", 1970.62, None),
         ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16 (7.3.4)", 1999.997, None),
-        ("daddy_halo", "DADDy's halo (1000 kg, 0.5 N; DADDy)", 973.94, None)]
+        ("daddy_halo", "DADDy's halo, 110 segments, 20 d (DADDy)", 973.94, None),
+        ("daddy_dro", "DADDy's DRO, 80 segments, 17.5 d (DADDy)", 996.3156, None),
+        ("daddy_lyapunov", "DADDy's Lyapunov, 600 segments, 12 d (DADDy)", 997.49, None)]
 print("%-72s %11s %9s %7s %8s %10s %10s  %s" % ("case", "m_f (kg)", "thesis", "iter", "wall s", "min r2 km", "thesis", "spiral verify (||psi||)"))
 for n, label, tm, tr in rows:
     try:
