@@ -52,6 +52,12 @@ struct Fixture {
 
 TEST_CASE("search hop: a converged hop is verified and carries its archive record", "[search][hop]") {
   Fixture f;
+  // From this start the variable-date solve ends near the 600-day bound after a long
+  // endgame: within the config's 600 iterations on one machine, while on another
+  // (-march=native, other floating-point contractions) the hop ended at 1200 iterations
+  // with ||psi|| 1.53e-8, just above the 1e-8 tolerance, and 3000 converged at 1420.
+  // What this case checks does not depend on that budget.
+  f.hop.solver.max_iterations = 3000;
   const mbh::LocalResult r = f.hop(f.start);
   REQUIRE(r.iterations > 0);
   REQUIRE(r.feasible);
