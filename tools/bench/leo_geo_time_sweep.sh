@@ -11,7 +11,9 @@
 #    the first from the minimum-time solution, each later one from the one before.
 # Every solution is checked by spiral verify. It prints a row per point beside the thesis'
 # ends and plots them (tools/plot/plot_tradeoff.py, OUT_DIR/leo_geo_tradeoff.png). A point
-# already solved in OUT_DIR is kept. About 45 minutes on 2 cores.
+# already solved in OUT_DIR is kept. On 2 cores the two ends took 15 minutes and the
+# first target time more than 30 (CHANGELOG.md): expect hours; run it again on the same
+# OUT_DIR to go on.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${1:-$here/build/release}"
