@@ -119,8 +119,9 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
                        const SolveArgs& args, dd::TablePrinter& printer) {
   SolveResult res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const int n = cfg.spec.stages;
-  const int coarse = std::max(sp::kCrtbpMinCoarseStages, n / std::max(1, cfg.coarse_mesh_factor));
-  if ((res.summary.converged() && res.verified) || cfg.coarse_mesh_factor <= 1 || coarse >= n) return res;
+  if ((res.summary.converged() && res.verified) || cfg.coarse_mesh_factor <= 1) return res;
+  const int coarse = std::max(sp::kCrtbpMinCoarseStages, n / cfg.coarse_mesh_factor);
+  if (coarse >= n) return res;
   fmt::print("coarse mesh: no attempt on {} stages converged and re-integrated; solving on {} stages from the first "
              "iterate, then on {} from that solution (transfer.coarse_mesh_factor = {})\n",
              n, coarse, n, cfg.coarse_mesh_factor);
@@ -134,11 +135,13 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
   double seconds = res.summary.total_seconds + rc.summary.total_seconds;
   SolveResult out = std::move(res);
   if (rc.summary.converged()) {
-    const sp::CrtbpTransferProblem full(cfg.spec);
-    dd::PhaseTrajectory fg = sp::crtbp_guess_from_json(rc.solution, "the coarse mesh's solution", full);
-    int i = 0;  // w = [t_f, tau] as the coarse solve found them
-    if (cfg.spec.free_tof) fg.w[i++] = full.units().days_nd(rc.solution["tof_days"].get<double>());
-    if (cfg.spec.free_phase) fg.w[i++] = full.units().days_nd(rc.solution["arrival"]["phase_days"].get<double>());
+    // The full mesh's problem at the t_f and tau the coarse solve found, so that the
+    // guess's w (initial_parameters) starts from them.
+    sp::CrtbpSpec at = cfg.spec;
+    at.tof_days = rc.solution["tof_days"].get<double>();
+    at.arrival_phase_days = rc.solution["arrival"]["phase_days"].get<double>();
+    const dd::PhaseTrajectory fg =
+        sp::crtbp_guess_from_json(rc.solution, "the coarse mesh's solution", sp::CrtbpTransferProblem(at));
     fmt::print("coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
                rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
     std::fflush(stdout);
