@@ -177,3 +177,34 @@ TEST_CASE("CRTBP, Cartesian controls: the mass leak and the Jacobi rate", "[crtb
   const Eigen::Vector3d v(x[3], x[4], x[5]);
   CHECK((m.jacobi(sp) - m.jacobi(sm)) / 2e-4 == Approx(-2.0 * v.dot(a)).epsilon(1e-6));
 }
+
+TEST_CASE("CRTBP, synodic-frame angles: the stated direction, and no jump where the RSW frame flips", "[crtbp]") {
+  const Units units = EarthMoonTable21::units(1000.0);
+  const double mu = EarthMoonTable21::mu;
+  const auto syn = CrtbpSynodicThrust::from_si(units, mu, 0.5, 2000.0);
+  const auto rsw = CrtbpThrust::from_si(units, mu, 0.5, 2000.0);
+  // A planar state moving straight away from the Moon: h = r2 x v = 0, the RSW frame's
+  // singularity. Either side of it (v_y -+ 1e-9) the RSW direction S = W x R flips.
+  const double x2 = 0.1;
+  const auto at = [&](double vy) { return std::array<double, 7>{1.0 - mu + x2, 0.0, 0.0, 0.2, vy, 0.0, 0.9}; };
+  const auto accel = [](const auto& m, const std::array<double, 7>& x, const std::array<double, 3>& u) {
+    std::array<double, 7> f, f0;
+    m.rhs(x, u, 0.0, f);
+    m.rhs(x, {0.0, 0.0, 0.0}, 0.0, f0);
+    return Eigen::Vector3d(f[3] - f0[3], f[4] - f0[4], f[5] - f0[5]);
+  };
+  const std::array<double, 3> u{0.8, 0.3, 0.2};  // alpha 0.3, beta 0.2
+  // Synodic: T u / m along cos(beta) [cos(alpha) x + sin(alpha) y] + sin(beta) z.
+  const Eigen::Vector3d d(std::cos(0.2) * std::cos(0.3), std::cos(0.2) * std::sin(0.3), std::sin(0.2));
+  const double k = syn.thrust * 0.8 / 0.9;
+  // (Tolerance 1e-14: the rounding of (gravity + thrust) - gravity, |gravity| ~ 2 here.)
+  CHECK((accel(syn, at(1e-9), u) - k * d).norm() < 1e-14);
+  // Across h = 0: the synodic direction does not move; the RSW one turns by more than
+  // a radian (its in-plane part S and out-of-plane part W both change sign).
+  CHECK((accel(syn, at(1e-9), u) - accel(syn, at(-1e-9), u)).norm() < 1e-14);
+  CHECK((accel(rsw, at(1e-9), u) - accel(rsw, at(-1e-9), u)).norm() > k);
+  // The mass flow is the throttle's, as with RSW angles (eq. 2.6).
+  std::array<double, 7> f;
+  syn.rhs(at(0.0), u, 0.0, f);
+  CHECK(f[6] == Approx(-syn.thrust / syn.exhaust_velocity * 0.8).epsilon(1e-15));
+}

@@ -473,3 +473,56 @@ TEST_CASE("spiral solve sequences the mesh of a CRTBP cold start that fails", "[
   CHECK_FALSE(fs::exists(dir / "bad2.json"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("spiral solve with angles in the synodic frame solves DADDy's Lyapunov transfer from a coast", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_synodic_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string base = spiral_test::config_path("crtbp_daddy_lyapunov.toml");
+  // On 300 stages the RSW controls converge in no attempt and on no coarser mesh
+  // (tools/bench/crtbp_stages.sh): the transfer's angular momentum about the Moon
+  // reverses, where the RSW frame flips. With the angles in the synodic frame the first
+  // attempt converges from the coast (997.47 kg, 1154 iterations on the 2-core machine).
+  {
+    std::ofstream os(dir / "syn.toml");
+    os << "extends = \"" << base << "\"\n[transfer]\nstages = 300\ncontrol = \"synodic\"\n";
+  }
+  const auto s = spiral_test::run_spiral("solve syn.toml -o syn.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  CHECK_THAT(s.out, !Catch::Contains("attempt 2") && !Catch::Contains("coarse mesh"));
+  CHECK_THAT(s.out, Catch::Contains("final mass 997."));
+  // `spiral verify` integrates the synodic-frame model.
+  const auto v = spiral_test::run_spiral("verify syn.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE") && !Catch::Contains("NOT FEASIBLE"));
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "syn.json"));
+  CHECK(j["control"] == "synodic");
+  CHECK_THAT(j["control_model"].get<std::string>(), Catch::Contains("synodic frame"));
+  // The file starts its own problem again (its controls read as synodic angles: the
+  // solve stays in the file's basin, within 10 g of it, where the other optima of this
+  // transfer found on 200 to 600 stages are 25 to 56 g away), and an RSW problem refuses it.
+  const auto again = spiral_test::run_spiral("solve syn.toml -o again.json --initial-guess syn.json --quiet", dir);
+  INFO(again.out << again.err);
+  CHECK(again.code == 0);
+  CHECK(nlohmann::json::parse(std::ifstream(dir / "again.json"))["final_mass_kg"].get<double>() ==
+        Approx(j["final_mass_kg"].get<double>()).margin(0.01));
+  {
+    std::ofstream os(dir / "rsw.toml");
+    os << "extends = \"" << base << "\"\n[transfer]\nstages = 300\n";
+  }
+  const auto r = spiral_test::run_spiral("solve rsw.toml -o rsw.json --initial-guess syn.json", dir);
+  CHECK(r.code == 2);
+  CHECK_THAT(r.err, Catch::Contains("\"synodic\"") && Catch::Contains("\"rsw\""));
+  CHECK_FALSE(fs::exists(dir / "rsw.json"));
+  // A misspelt control set is refused with the choices.
+  {
+    std::ofstream os(dir / "bad.toml");
+    os << "extends = \"" << base << "\"\n[transfer]\ncontrol = \"synodc\"\n";
+  }
+  const auto b = spiral_test::run_spiral("solve bad.toml -o bad.json", dir);
+  CHECK(b.code == 2);
+  CHECK_THAT(b.err, Catch::Contains("transfer.control") && Catch::Contains("synodic"));
+  CHECK_FALSE(fs::exists(dir / "bad.json"));
+  fs::remove_all(dir);
+}

@@ -70,6 +70,16 @@ std::vector<Case> every_stage_map() {
     cases.push_back(c);
   }
   {
+    // The same transfer with the angles in the synodic frame (CrtbpSynodicThrust).
+    auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_halo_l2_l1.toml")));
+    cfg.spec.synodic = true;
+    auto p = std::make_shared<const CrtbpTransferProblem>(cfg.spec);
+    Case c{"crtbp: CrtbpSynodicThrust (angles in the synodic frame)", p, VectorXd(7), VectorXd(3), VectorXd(0), 3};
+    c.x << p->departure_nd(), 0.97;
+    c.u << 0.6, 0.4, -0.3;
+    cases.push_back(c);
+  }
+  {
     // The Earth-Moon CRTBP with RSW thrust about the Moon (thesis ch. 7), at the halo
     // transfer's departure with a thrusting control.
     const auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_halo_l2_l1.toml")));
@@ -154,7 +164,7 @@ double scaled(const MatrixXd& a, const MatrixXd& b) {
 
 TEST_CASE("every stage map: STM and STT are the derivatives of the discrete transition", "[phase][stm]") {
   const auto cases = every_stage_map();
-  REQUIRE(cases.size() == 14);
+  REQUIRE(cases.size() == 15);
   std::mt19937 rng(20181);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (const Case& c : cases) {

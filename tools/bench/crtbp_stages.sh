@@ -1,15 +1,23 @@
 #!/usr/bin/env bash
-# Cold starts of single-phase CRTBP transfers on fine meshes, with and without the mesh
-# sequencing of transfer.coarse_mesh_factor (kinds/crtbp/crtbp.hpp): the thesis' and
-# DADDy's transfers at their own stage counts and at 4x them, and the DRO variants no
-# setting of tools/bench/crtbp_settings.sh converged on, each from its config's first
-# iterate with the kind's defaults (its [solver] and portfolio), one thread. Prints the
-# final mass, iterations and seconds with the default factor 4 and with 1 (off).
-# A case the attempts on the full mesh solve is solved the same in both columns.
-#   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release]
+# Cold starts of single-phase CRTBP transfers on fine meshes: the thesis' and DADDy's
+# transfers at their own stage counts and at 4x them, and the DRO variants no setting of
+# tools/bench/crtbp_settings.sh converged on, each from its config's first iterate with
+# the kind's defaults (its [solver] and portfolio), one thread, in two columns of
+# [transfer] settings. Prints the final mass, iterations and seconds of each.
+#   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release] [mesh|control]
+# mesh (the default): transfer.coarse_mesh_factor 4 (the default) against 1 (off); a
+# case the attempts on the full mesh solve is solved the same in both columns.
+# control: transfer.control "rsw" (RSW angles about the Moon, eq. 2.10) against
+# "synodic" (the angles in the synodic frame, dynamics/crtbp.hpp CrtbpSynodicThrust).
 set -uo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build=${1:-$here/build/release}
+mode=${2:-mesh}
+case "$mode" in
+  mesh) cols=("coarse_mesh_factor = 4" "coarse_mesh_factor = 1") ;;
+  control) cols=('control = "rsw"' 'control = "synodic"') ;;
+  *) echo "crtbp_stages.sh: mode '$mode': expected mesh or control" >&2; exit 2 ;;
+esac
 out=$(mktemp -d)
 c=$here/configs
 export OMP_NUM_THREADS=1
@@ -32,18 +40,19 @@ cases=(
   "daddy_lyap_150|crtbp_daddy_lyapunov|[transfer];stages = 150"
   "daddy_lyap_600|crtbp_daddy_lyapunov|"
 )
-printf "%-18s %28s %28s\n" "case" "coarse_mesh_factor = 4" "coarse_mesh_factor = 1"
+printf "%-18s %28s %28s\n" "case" "${cols[0]}" "${cols[1]}"
 printf "%-18s %12s %7s %7s %12s %7s %7s\n" "" "m_f (kg)" "iter" "s" "m_f (kg)" "iter" "s"
 declare -A ok
 for line in "${cases[@]}"; do
   IFS='|' read -r name base over <<< "$line"
   printf "%-18s" "$name"
-  for f in 4 1; do
+  for f in 0 1; do
+    col=${cols[$f]}
     t="$out/$name-$f.toml"
     { echo "extends = \"$c/$base.toml\""; echo "$over" | tr ';' '\n'; } > "$t"
-    # the factor goes into [transfer], which the overrides may already have opened
-    if grep -q '^\[transfer\]' "$t"; then sed -i "/^\[transfer\]/a coarse_mesh_factor = $f" "$t"
-    else printf '[transfer]\ncoarse_mesh_factor = %s\n' "$f" >> "$t"; fi
+    # the column's key goes into [transfer], which the overrides may already have opened
+    if grep -q '^\[transfer\]' "$t"; then sed -i "/^\[transfer\]/a $col" "$t"
+    else printf '[transfer]\n%s\n' "$col" >> "$t"; fi
     s=$(date +%s.%N)
     if "$build/spiral" solve "$t" -o "${t%.toml}.json" --quiet > "${t%.toml}.log" 2>&1; then
       e=$(date +%s.%N)
@@ -57,5 +66,5 @@ for line in "${cases[@]}"; do
   done
   echo
 done
-printf "%-18s %28s %28s\n" "converged" "${ok[4]:-0}/${#cases[@]}" "${ok[1]:-0}/${#cases[@]}"
+printf "%-18s %28s %28s\n" "converged" "${ok[0]:-0}/${#cases[@]}" "${ok[1]:-0}/${#cases[@]}"
 echo "(configs, logs and solutions in $out)"

@@ -19,7 +19,8 @@
 #    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d.
 # 6. DADDy's cases (configs/crtbp_daddy_*.toml: its constants, 1000 kg, 0.5 N, Isp 2000 s),
 #    beside DADDy's final mass as issue 13 quotes it (halo 973.94 kg in 16.6 s, Lyapunov
-#    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg).
+#    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg);
+#    the Lyapunov also with transfer.control = "synodic".
 # Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
 # otherwise idle machine: it prints wall times. About two minutes on 2 cores.
 set -u
@@ -37,6 +38,10 @@ run dro_thesis_tf_tau "$out/dro_thesis_tf_tau.toml"
 run daddy_halo "$c/crtbp_daddy_halo.toml"
 run daddy_dro "$c/crtbp_daddy_dro.toml"
 run daddy_lyapunov "$c/crtbp_daddy_lyapunov.toml"
+# The same with the angles in the synodic frame (transfer.control = "synodic"): the
+# transfer's angular momentum about the Moon reverses, where the RSW frame flips.
+printf 'extends = "%s/crtbp_daddy_lyapunov.toml"\n[transfer]\ncontrol = "synodic"\n' "$c" > "$out/daddy_lyapunov_synodic.toml"
+run daddy_lyapunov_synodic "$out/daddy_lyapunov_synodic.toml"
 run lyapunov "$c/crtbp_lyapunov_l1_l2.toml"
 run dro_two_phase "$c/crtbp_dro_dro_two_phase.toml"
 run halo_two_phase "$c/crtbp_halo_l2_l1_two_phase.toml"
@@ -93,7 +98,8 @@ rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
         ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16 (7.3.4)", 1999.997, None),
         ("daddy_halo", "DADDy's halo, 110 segments, 20 d (DADDy)", 973.94, None),
         ("daddy_dro", "DADDy's DRO, 80 segments, 17.5 d (DADDy)", 996.3156, None),
-        ("daddy_lyapunov", "DADDy's Lyapunov, 600 segments, 12 d (DADDy)", 997.49, None)]
+        ("daddy_lyapunov", "DADDy's Lyapunov, 600 segments, 12 d (DADDy)", 997.49, None),
+        ("daddy_lyapunov_synodic", "  the same, angles in the synodic frame", 997.49, None)]
 print("%-72s %11s %9s %7s %8s %10s %10s  %s" % ("case", "m_f (kg)", "thesis", "iter", "wall s", "min r2 km", "thesis", "spiral verify (||psi||)"))
 for n, label, tm, tr in rows:
     try:

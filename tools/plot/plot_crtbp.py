@@ -69,15 +69,20 @@ def read_solution(path):
         raise InputError("%s: bad solution (%s: %s)" % (path, type(e).__name__, e))
     if x.ndim != 2 or x.shape[1] != 6 or len(tr) < 2:
         raise InputError("%s: 'trajectory' rows need 6 state entries" % path)
-    return dict(j=j, mu=mu, L=L, t=t, x=x, u=u, yaw=yaw, pitch=pitch, uvec=uvec, tmax=tmax, rmin=rmin)
+    synodic = j.get("control", "rsw") == "synodic"
+    return dict(j=j, mu=mu, L=L, t=t, x=x, u=u, yaw=yaw, pitch=pitch, uvec=uvec, tmax=tmax, rmin=rmin,
+                synodic=synodic)
 
 
 def thrust_directions(s):
-    """Unit thrust directions of each stage: Cartesian components normalized, or the RSW
-    angles about the Moon (eq. 2.10)."""
+    """Unit thrust directions of each stage: Cartesian components normalized, the angles
+    in the synodic frame (control "synodic"), or the RSW angles about the Moon (eq. 2.10)."""
     if s["uvec"] is not None:
         n = np.linalg.norm(s["uvec"], axis=1)[:, None]
         return np.where(n > 0, s["uvec"] / np.where(n > 0, n, 1.0), 0.0)
+    if s.get("synodic"):
+        a, b = s["yaw"], s["pitch"]
+        return np.stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)], axis=1)
     r = s["x"][:-1, :3] - np.array([1.0 - s["mu"], 0.0, 0.0])
     v = s["x"][:-1, 3:]
     R = r / np.linalg.norm(r, axis=1)[:, None]

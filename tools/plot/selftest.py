@@ -319,6 +319,27 @@ def main():
     c.expect_pngs("plot_rendezvous.py", [rz], [os.path.join(d, "rendezvous_%s.png" % k)
                                                for k in ("trajectory", "thrust")])
     c.expect_pngs("plot_crtbp.py", [cr], [os.path.join(d, "crtbp_%s.png" % k) for k in ("trajectory", "moon", "thrust")])
+    # Angles in the synodic frame ("control": "synodic"): drawn along
+    # cos(pitch) [cos(yaw) x + sin(yaw) y] + sin(pitch) z, not in the RSW frame.
+    crs = os.path.join(d, "crtbp_synodic.json")
+    sol = crtbp_solution()
+    sol["control"] = "synodic"
+    with open(crs, "w") as f:
+        json.dump(sol, f)
+    c.expect_pngs("plot_crtbp.py", [crs], [os.path.join(d, "crtbp_synodic_%s.png" % k)
+                                           for k in ("trajectory", "moon", "thrust")])
+    # The directions themselves, from plot_crtbp in an interpreter with numpy (the
+    # system one when this one has none, as the scripts fall back to it).
+    py = sys.executable
+    if subprocess.run([py, "-c", "import numpy"], stderr=subprocess.DEVNULL).returncode != 0:
+        py = "/usr/bin/python3"
+    code = ("import sys, json; sys.path.insert(0, %r); import plot_crtbp as p; "
+            "print(json.dumps(p.thrust_directions(p.read_solution(%r)).tolist()))" % (HERE, crs))
+    q = subprocess.run([py, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, universal_newlines=True)
+    dirs = json.loads(q.stdout) if q.returncode == 0 else []
+    want = [math.cos(0.1) * math.cos(0.3), math.cos(0.1) * math.sin(0.3), math.sin(0.1)]
+    c.ok(len(dirs) == 60 and all(max(abs(a - b) for a, b in zip(row, want)) < 1e-12 for row in dirs),
+         "plot_crtbp.py draws synodic angles in the synodic frame" + ("" if q.returncode == 0 else ": " + q.stderr))
     pre = os.path.join(d, "search")
     c.expect_pngs("plot_search.py", [db, "--best"], [pre + "_%s.png" % k
                                                      for k in ("progress", "optima", "porkchop",

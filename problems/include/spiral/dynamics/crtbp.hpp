@@ -127,6 +127,56 @@ struct CrtbpThrust {
   }
 };
 
+// x and p as CrtbpThrust's, the angles measured in the synodic frame instead of RSW
+// about the Moon: d = cos(beta) [cos(alpha) x^ + sin(alpha) y^] + sin(beta) z^ (eq. 2.10
+// with R = y^, S = x^, W = z^, so that orient_coasting_steering's directions hold).
+// Why: the RSW frame of eq. 2.10 is undefined where h = r2 x v vanishes, and a planar
+// transfer whose angular momentum about the Moon changes sign (DADDy's Lyapunov L1 to
+// L2, configs/crtbp_daddy_lyapunov.toml) crosses h = 0: W flips from +z to -z, S with
+// it, and a stage across the crossing has a thrust direction that jumps mid-stage. This
+// frame has no singularity in the state (only the usual one of the angles at beta =
+// +-pi/2, in the controls).
+struct CrtbpSynodicThrust {
+  static constexpr int nx = 7;
+  static constexpr int np = 3;
+  static constexpr bool autonomous = true;
+  static constexpr bool generic_scalar = true;
+
+  double mu = EarthMoonTable21::mu;
+  double thrust = 0.0;
+  double exhaust_velocity = 1.0;
+
+  static CrtbpSynodicThrust from_si(const Units& u, double mu_ratio, double thrust_n, double isp_s) {
+    CrtbpSynodicThrust m;
+    m.mu = mu_ratio;
+    m.thrust = u.thrust_nd(thrust_n);
+    m.exhaust_velocity = u.exhaust_velocity_nd(isp_s);
+    return m;
+  }
+
+  template <class T>
+  void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/, std::array<T, nx>& dx) const {
+    using std::cos;
+    using std::sin;
+    std::array<T, 3> g;
+    crtbp_ballistic(x, mu, g);
+    const T k = (thrust * p[0]) / x[6];
+    const T kc = k * cos(p[2]);
+    dx[0] = x[3];
+    dx[1] = x[4];
+    dx[2] = x[5];
+    dx[3] = g[0] + kc * cos(p[1]);
+    dx[4] = g[1] + kc * sin(p[1]);
+    dx[5] = g[2] + k * sin(p[2]);
+    dx[6] = (-thrust / exhaust_velocity) * p[0];  // eq. 2.6
+  }
+
+  template <class V>
+  [[nodiscard]] double jacobi(const V& x) const {
+    return crtbp_jacobi(x, mu);
+  }
+};
+
 // x as above, p = [u_x, u_y, u_z] in the synodic frame (eq. 2.4); the mass flow of the
 // mass-leak norm (eq. 2.9), whose eps_T > 0 keeps its derivatives finite on coasts.
 struct CrtbpCartesianThrust {

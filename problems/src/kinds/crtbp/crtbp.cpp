@@ -225,6 +225,10 @@ std::vector<PortfolioEntry> crtbp_builtin_portfolio(const ddp::Options& solver) 
   return out;
 }
 
+CrtbpSynodicThrust crtbp_synodic_model(const CrtbpSpec& spec, const Units& units) {
+  return CrtbpSynodicThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s);
+}
+
 CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units) {
   return CrtbpCartesianThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s, spec.mass_leak);
 }
@@ -250,6 +254,9 @@ std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, cons
   if (spec.cartesian)
     return with_time_variables<CartesianThrustControls>(crtbp_cartesian_model(spec, units), stages,
                                                         spec.steps_per_stage, free_tof, free_phase);
+  if (spec.synodic)
+    return with_time_variables<RswSphericalControls>(crtbp_synodic_model(spec, units), stages, spec.steps_per_stage,
+                                                     free_tof, free_phase);
   return with_time_variables<RswSphericalControls>(CrtbpThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s),
                                                    stages, spec.steps_per_stage, free_tof, free_phase);
 }
@@ -338,9 +345,12 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
     s.tof_days = t.number("tof_days", Bounds::positive());
     s.stages = t.integer("stages", Bounds::at_least(1));
   }
-  // The control set; Cartesian thrust solves once per mass leak eps_T, in the order
+  // The control set (RSW angles about the Moon, angles in the synodic frame, or Cartesian
+  // components; crtbp.hpp, dynamics/crtbp.hpp); Cartesian thrust solves once per mass leak eps_T, in the order
   // given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
-  s.cartesian = t.one_of_or("control", "rsw", {"rsw", "cartesian"}) == "cartesian";
+  const std::string control = t.one_of_or("control", "rsw", {"rsw", "synodic", "cartesian"});
+  s.cartesian = control == "cartesian";
+  s.synodic = control == "synodic";
   if (!s.cartesian && t.contains("mass_leak")) t.fail("mass_leak", "only with transfer.control = \"cartesian\"");
   if (!s.cartesian && t.contains("thrust_norm_weight"))
     t.fail("thrust_norm_weight", "only with transfer.control = \"cartesian\"");

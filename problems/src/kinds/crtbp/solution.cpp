@@ -22,11 +22,11 @@ Eigen::Vector3d row_control(const json& row, bool cartesian, const std::string& 
   return {field<double>(row, "throttle", src), field<double>(row, "yaw_rad", src), field<double>(row, "pitch_rad", src)};
 }
 // The file's control set must be the problem's.
-void require_control(const json& j, bool cartesian, const std::string& src) {
-  const bool file_cartesian = j.value("control", std::string("rsw")) == "cartesian";
-  if (file_cartesian != cartesian)
-    throw SolutionError(src + ": its controls are " + (file_cartesian ? "Cartesian" : "RSW") + " and the problem's are " +
-                        (cartesian ? "Cartesian" : "RSW") + " (transfer.control)");
+void require_control(const json& j, const CrtbpSpec& s, const std::string& src) {
+  const std::string file = j.value("control", std::string("rsw"));
+  if (file != s.control_name())
+    throw SolutionError(src + ": its controls are \"" + file + "\" and the problem's are \"" + s.control_name() +
+                        "\" (transfer.control)");
 }
 // Controls within their bounds: a throttle in [0, 1], Cartesian components in [-1, 1].
 void clamp_controls(Eigen::Ref<Eigen::MatrixXd> u, bool cartesian) {
@@ -53,13 +53,16 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
   j["constants"] = {{"mu", s.mu}, {"length_km", s.length_km}, {"time_s", s.time_s}, {"g0_m_s2", kG0_m_s2},
                     {"day_s", kDay_s}};
   j["spacecraft"] = {{"mass_kg", s.mass_kg}, {"thrust_n", s.thrust_n}, {"isp_s", s.isp_s}};
-  j["control"] = s.cartesian ? "cartesian" : "rsw";
+  j["control"] = s.control_name();
   if (s.cartesian) {
     j["control_model"] = "thrust components ux, uy, uz over the maximum thrust in the synodic frame (thesis eq. 2.4), "
                          "|u| <= 1 by a stage penalty, mass flow of the mass-leak norm sqrt(u.u + eps_T) (eq. 2.9), "
                          "constant over each stage; 'throttle' is |u|";
     j["mass_leak"] = s.mass_leak;
     j["thrust_norm_weight"] = s.thrust_norm_weight;
+  } else if (s.synodic) {
+    j["control_model"] = "throttle u in [0,1], angles alpha and beta in the synodic frame, direction cos(beta) "
+                         "[cos(alpha) x + sin(alpha) y] + sin(beta) z, constant over each stage";
   } else {
     j["control_model"] = "throttle u in [0,1], yaw alpha and pitch beta in the RSW frame about the Moon (thesis eq. "
                          "2.10-2.11, R along the Moon-spacecraft line, W along r2 x v), constant over each stage";
@@ -192,9 +195,11 @@ CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
   s.steps_per_stage = field<int>(j, "steps_per_stage", src);
   s.name = field<json>(j, "problem", src).value("name", "");
   const std::string control = j.value("control", std::string("rsw"));
-  if (control != "rsw" && control != "cartesian")
-    throw SolutionError(src + ": field 'control' = \"" + control + "\": expected \"rsw\" or \"cartesian\"");
+  if (control != "rsw" && control != "synodic" && control != "cartesian")
+    throw SolutionError(src + ": field 'control' = \"" + control +
+                        "\": expected \"rsw\", \"synodic\" or \"cartesian\"");
   s.cartesian = control == "cartesian";
+  s.synodic = control == "synodic";
   if (s.cartesian) {
     s.mass_leak = field<double>(j, "mass_leak", src);
     s.thrust_norm_weight = field<double>(j, "thrust_norm_weight", src);
@@ -220,7 +225,7 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
   if (!tr.is_array() || tr.size() < 2) throw SolutionError(src + ": 'trajectory' must be an array of stages");
   const int n_src = static_cast<int>(tr.size()) - 1;
   const bool cart = p.spec().cartesian;
-  require_control(j, cart, src);
+  require_control(j, p.spec(), src);
   Eigen::MatrixXd usrc(3, n_src);
   for (int k = 0; k < n_src; ++k) usrc.col(k) = row_control(tr[static_cast<std::size_t>(k)], cart, src);
   if (!usrc.allFinite()) throw SolutionError(src + ": non-finite control in 'trajectory'");
@@ -251,7 +256,7 @@ ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, con
                         " phases to start this multi-phase problem from it");
   const json tr = field<json>(j, "trajectory", src);
   const bool cart = p.spec().cartesian;
-  require_control(j, cart, src);
+  require_control(j, p.spec(), src);
   ddp::Trajectory t = p.first_iterate();
   for (std::size_t i = 0; i < phases.size(); ++i) {
     const json& ph = j["phases"][i];
@@ -329,6 +334,7 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
   double continuity2 = 0.0;
   std::size_t seg = 0;
   const CrtbpCartesianThrust cart_model = crtbp_cartesian_model(s, un);
+  const CrtbpSynodicThrust synodic_model = crtbp_synodic_model(s, un);
   if (s.cartesian) r.max_thrust_norm = g.u.colwise().norm().maxCoeff();
   for (int k = 0; k < s.stages; ++k) {
     if (seg + 1 < starts.size() && k == starts[seg + 1]) {
@@ -345,6 +351,7 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
       const double t0 = tk[static_cast<std::size_t>(k)] + q * h / kSub, t1 = tk[static_cast<std::size_t>(k)] + (q + 1) * h / kSub;
       try {
         if (s.cartesian) rk87_adaptive(cart_model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
+        else if (s.synodic) rk87_adaptive(synodic_model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
         else rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
       } catch (const std::runtime_error& e) {
         r.steps += st.accepted;

@@ -86,6 +86,10 @@ struct CrtbpSpec {
   // components in the synodic frame (eq. 2.4) with the mass-leak norm of eq. 2.9 and
   // the stage penalty c (|u|^2 - 1)^2 where |u| > 1 (c = thrust_norm_weight).
   bool cartesian = false;
+  // RSW-style controls [throttle, alpha, beta] with the angles in the synodic frame
+  // (CrtbpSynodicThrust; not with cartesian): transfer.control = "synodic".
+  bool synodic = false;
+  [[nodiscard]] const char* control_name() const { return cartesian ? "cartesian" : synodic ? "synodic" : "rsw"; }
   double mass_leak = 1e-8;  // eps_T of eq. 2.9 (Cartesian only)
   double thrust_norm_weight = 1000.0;
   // Two or more: a multi-phase transfer (CrtbpMultiPhaseProblem, multi_phase.hpp), whose
@@ -152,6 +156,7 @@ class DistancePenaltyTerm final : public ScalarStageTerm<DistancePenaltyTerm, kC
 std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, const Units& units, int stages,
                                                      bool free_tof, bool free_phase);
 CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units);
+CrtbpSynodicThrust crtbp_synodic_model(const CrtbpSpec& spec, const Units& units);
 
 // |u| <= 1 of the Cartesian control set as the stage penalty L = c (u.u - 1)^2 for
 // u.u > 1 (zero inside the unit ball, with continuous first derivatives on it).
