@@ -71,8 +71,10 @@ template <class V>
          (x[3] * x[3] + x[4] * x[4] + x[5] * x[5]);
 }
 
-// x = [r (3), v (3), m] in the synodic frame, p = [u, alpha, beta]; tau = t.
-struct CrtbpThrust {
+// What the models with throttle and angles p = [u, alpha, beta] share: x = [r (3), v (3),
+// m] in the synodic frame, tau = t, the constants, and the Jacobi constant.
+template <class Derived>
+struct CrtbpThrottleModel {
   static constexpr int nx = 7;
   static constexpr int np = 3;
   static constexpr bool autonomous = true;
@@ -82,14 +84,22 @@ struct CrtbpThrust {
   double thrust = 0.0;            // T_max
   double exhaust_velocity = 1.0;  // I_sp g0
 
-  static CrtbpThrust from_si(const Units& u, double mu_ratio, double thrust_n, double isp_s) {
-    CrtbpThrust m;
+  static Derived from_si(const Units& u, double mu_ratio, double thrust_n, double isp_s) {
+    Derived m;
     m.mu = mu_ratio;
     m.thrust = u.thrust_nd(thrust_n);
     m.exhaust_velocity = u.exhaust_velocity_nd(isp_s);
     return m;
   }
 
+  template <class V>
+  [[nodiscard]] double jacobi(const V& x) const {
+    return crtbp_jacobi(x, mu);
+  }
+};
+
+// The angles in the RSW frame about the Moon (eq. 2.10-2.11).
+struct CrtbpThrust : CrtbpThrottleModel<CrtbpThrust> {
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/, std::array<T, nx>& dx) const {
     using std::pow;
@@ -120,11 +130,6 @@ struct CrtbpThrust {
     dx[5] = g[2] + c.r * x[2] + c.s * s[2] + c.w * h[2];
     dx[6] = (-thrust / exhaust_velocity) * p[0];  // eq. 2.6
   }
-
-  template <class V>
-  [[nodiscard]] double jacobi(const V& x) const {
-    return crtbp_jacobi(x, mu);
-  }
 };
 
 // x and p as CrtbpThrust's, the angles measured in the synodic frame instead of RSW
@@ -136,24 +141,7 @@ struct CrtbpThrust {
 // it, and a stage across the crossing has a thrust direction that jumps mid-stage. This
 // frame has no singularity in the state (only the usual one of the angles at beta =
 // +-pi/2, in the controls).
-struct CrtbpSynodicThrust {
-  static constexpr int nx = 7;
-  static constexpr int np = 3;
-  static constexpr bool autonomous = true;
-  static constexpr bool generic_scalar = true;
-
-  double mu = EarthMoonTable21::mu;
-  double thrust = 0.0;
-  double exhaust_velocity = 1.0;
-
-  static CrtbpSynodicThrust from_si(const Units& u, double mu_ratio, double thrust_n, double isp_s) {
-    CrtbpSynodicThrust m;
-    m.mu = mu_ratio;
-    m.thrust = u.thrust_nd(thrust_n);
-    m.exhaust_velocity = u.exhaust_velocity_nd(isp_s);
-    return m;
-  }
-
+struct CrtbpSynodicThrust : CrtbpThrottleModel<CrtbpSynodicThrust> {
   template <class T>
   void rhs(const std::array<T, nx>& x, const std::array<T, np>& p, double /*tau*/, std::array<T, nx>& dx) const {
     using std::cos;
@@ -169,11 +157,6 @@ struct CrtbpSynodicThrust {
     dx[4] = g[1] + kc * sin(p[1]);
     dx[5] = g[2] + k * sin(p[2]);
     dx[6] = (-thrust / exhaust_velocity) * p[0];  // eq. 2.6
-  }
-
-  template <class V>
-  [[nodiscard]] double jacobi(const V& x) const {
-    return crtbp_jacobi(x, mu);
   }
 };
 
