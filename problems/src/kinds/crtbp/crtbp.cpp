@@ -346,8 +346,8 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
     s.stages = t.integer("stages", Bounds::at_least(1));
   }
   // The control set (RSW angles about the Moon, angles in the synodic frame, or Cartesian
-  // components; crtbp.hpp, dynamics/crtbp.hpp); Cartesian thrust solves once per mass leak eps_T, in the order
-  // given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
+  // components; dynamics/crtbp.hpp). Cartesian thrust solves once per mass leak eps_T,
+  // in the order given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
   const std::string control = t.one_of_or("control", "rsw", {"rsw", "synodic", "cartesian"});
   s.cartesian = control == "cartesian";
   s.synodic = control == "synodic";
