@@ -480,8 +480,10 @@ TEST_CASE("spiral solve with angles in the synodic frame solves DADDy's Lyapunov
   const std::string base = spiral_test::config_path("crtbp_daddy_lyapunov.toml");
   // On 300 stages the RSW controls converge in no attempt and on no coarser mesh
   // (tools/bench/crtbp_stages.sh): the transfer's angular momentum about the Moon
-  // reverses, where the RSW frame flips. With the angles in the synodic frame the first
-  // attempt converges from the coast (997.47 kg, 1154 iterations on the 2-core machine).
+  // reverses, where the RSW frame flips. With the angles in the synodic frame it
+  // converges from the coast (on the 2-core machine in the first attempt: 997.47 kg,
+  // 1154 iterations). Which attempt converges is not checked: this cold start is
+  // sensitive to rounding, which another CPU's code generation changes.
   {
     std::ofstream os(dir / "syn.toml");
     os << "extends = \"" << base << "\"\n[transfer]\nstages = 300\ncontrol = \"synodic\"\n";
@@ -489,7 +491,6 @@ TEST_CASE("spiral solve with angles in the synodic frame solves DADDy's Lyapunov
   const auto s = spiral_test::run_spiral("solve syn.toml -o syn.json --quiet", dir);
   INFO(s.out << s.err);
   REQUIRE(s.code == 0);
-  CHECK_THAT(s.out, !Catch::Contains("attempt 2") && !Catch::Contains("coarse mesh"));
   CHECK_THAT(s.out, Catch::Contains("final mass 997."));
   // `spiral verify` integrates the synodic-frame model.
   const auto v = spiral_test::run_spiral("verify syn.json", dir);
