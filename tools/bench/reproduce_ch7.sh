@@ -22,7 +22,7 @@
 #    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg);
 #    the Lyapunov also with transfer.control = "synodic".
 # Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
-# otherwise idle machine: it prints wall times. About two minutes on 2 cores.
+# otherwise idle machine: it prints wall times. About four minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build="${1:-$here/build/release}"
