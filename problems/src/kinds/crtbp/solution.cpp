@@ -195,11 +195,9 @@ CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
   s.steps_per_stage = field<int>(j, "steps_per_stage", src);
   s.name = field<json>(j, "problem", src).value("name", "");
   const std::string control = j.value("control", std::string("rsw"));
-  if (control != "rsw" && control != "synodic" && control != "cartesian")
+  if (!s.set_control(control))
     throw SolutionError(src + ": field 'control' = \"" + control +
                         "\": expected \"rsw\", \"synodic\" or \"cartesian\"");
-  s.cartesian = control == "cartesian";
-  s.synodic = control == "synodic";
   if (s.cartesian) {
     s.mass_leak = field<double>(j, "mass_leak", src);
     s.thrust_norm_weight = field<double>(j, "thrust_norm_weight", src);

@@ -31,6 +31,7 @@
 
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace spiral::problems {
@@ -89,7 +90,15 @@ struct CrtbpSpec {
   // RSW-style controls [throttle, alpha, beta] with the angles in the synodic frame
   // (CrtbpSynodicThrust; not with cartesian): transfer.control = "synodic".
   bool synodic = false;
+  // The control set by name (transfer.control, a solution file's "control"): "rsw",
+  // "synodic" or "cartesian". set_control returns false, setting nothing, for another.
   [[nodiscard]] const char* control_name() const { return cartesian ? "cartesian" : synodic ? "synodic" : "rsw"; }
+  bool set_control(std::string_view name) {
+    if (name != "rsw" && name != "synodic" && name != "cartesian") return false;
+    cartesian = name == "cartesian";
+    synodic = name == "synodic";
+    return true;
+  }
   double mass_leak = 1e-8;  // eps_T of eq. 2.9 (Cartesian only)
   double thrust_norm_weight = 1000.0;
   // Two or more: a multi-phase transfer (CrtbpMultiPhaseProblem, multi_phase.hpp), whose
