@@ -16,10 +16,8 @@
 # OUT_DIR to go on.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-build="${1:-$here/build/release}"
-out="${2:-/tmp/spiral-leo-sweep}"
-mkdir -p "$out"
 source "$here/tools/bench/_reproduce.sh"
+reproduce_dirs /tmp/spiral-leo-sweep "$@"
 c="$here/configs"
 
 [ -f "$out/fuel_x1.json" ] || run fuel_x1 "$c/leo_geo_mee60_248_eclipse.toml"

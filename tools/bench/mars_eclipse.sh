@@ -12,10 +12,8 @@
 # wall times. A few minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-build="${1:-$here/build/release}"
-out="${2:-/tmp/spiral-mars}"
-mkdir -p "$out"
 source "$here/tools/bench/_reproduce.sh"
+reproduce_dirs /tmp/spiral-mars "$@"
 run free "$here/configs/mars_eclipse_40.toml"
 run limit94 "$here/configs/mars_eclipse_40_94min.toml" "$out/free.json"
 run limit94x2 "$here/configs/mars_eclipse_40x2_94min.toml" "$out/limit94.json"

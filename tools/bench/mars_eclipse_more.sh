@@ -13,10 +13,8 @@
 # solve is followed by spiral verify. About 25 minutes on an idle 2-core machine.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-build="${1:-$here/build/release}"
-out="${2:-/tmp/spiral-mars-more}"
-mkdir -p "$out"
 source "$here/tools/bench/_reproduce.sh"
+reproduce_dirs /tmp/spiral-mars-more "$@"
 cfg() {  # cfg NAME BASE [TOML lines...]: $out/NAME.toml extending BASE
   local name=$1 base=$2
   shift 2

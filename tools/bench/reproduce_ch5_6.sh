@@ -10,10 +10,8 @@
 # wall times. About 12 minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-build="${1:-$here/build/release}"
-out="${2:-/tmp/spiral-ch5-6}"
-mkdir -p "$out"
 source "$here/tools/bench/_reproduce.sh"
+reproduce_dirs /tmp/spiral-ch5-6 "$@"
 run leo_geo "$here/configs/leo_geo_mee60_248.toml"
 run leo_geo_eclipse "$here/configs/leo_geo_mee60_248_eclipse.toml"
 run case_e_090 "$here/configs/case_e_mee60.toml"

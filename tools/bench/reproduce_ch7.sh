@@ -25,11 +25,9 @@
 # otherwise idle machine: it prints wall times. About four minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-build="${1:-$here/build/release}"
-out="${2:-/tmp/spiral-ch7}"
-mkdir -p "$out"
 export OMP_NUM_THREADS=1
 source "$here/tools/bench/_reproduce.sh"
+reproduce_dirs /tmp/spiral-ch7 "$@"
 c="$here/configs"
 run dro "$c/crtbp_dro_dro.toml"
 run dro_free "$c/crtbp_dro_dro_free_time.toml"
