@@ -527,3 +527,31 @@ TEST_CASE("spiral solve with angles in the synodic frame solves DADDy's Lyapunov
   CHECK_FALSE(fs::exists(dir / "bad.json"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("the Lyapunov heteroclinic transfer (sec. 7.3.4) with its second duration free is nearly free and verifies",
+          "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_lyapunov_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // The shipped config: 2 x 80 stages from the two orbits' arcs, Cartesian thrust,
+  // eps_T 1e-8 -> 1e-12 -> 1e-16, phase 2's duration free (about 25 s on one core).
+  // Table 7.4 rounds the heteroclinic connection's durations to 0.1 d; fixed at them the
+  // best transfer found costs 47 g, so this checks the free duration as well as the mass.
+  const auto s = spiral_test::run_spiral(
+      "solve " + spiral_test::config_path("crtbp_lyapunov_l1_l2.toml") + " -o lyap.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "lyap.json"));
+  // Issue 13's target: at least 1999.99 kg (the thesis: 1999.997 kg in 41.5 d).
+  CHECK(j["final_mass_kg"].get<double>() >= 1999.99);
+  CHECK(j["final_mass_kg"].get<double>() <= 2000.0);
+  // Phase 1 keeps the table's 18.8 d; the total rounds to the thesis' 41.5 d.
+  REQUIRE(j["phases"].size() == 2);
+  CHECK(j["phases"][0]["tof_days"].get<double>() == Approx(18.8).margin(1e-12));
+  CHECK(j["tof_days"].get<double>() == Approx(41.5).margin(0.05));
+  CHECK(j["tof_days"].get<double>() != Approx(41.5).margin(1e-6));  // it moved
+  const auto v = spiral_test::run_spiral("verify lyap.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE") && !Catch::Contains("NOT FEASIBLE"));
+  fs::remove_all(dir);
+}

@@ -16,7 +16,8 @@
 #    second phase starts on the target (1991.54 kg), and the halo in 2 x 120 stages with
 #    free durations and tau (1970.62 kg in 27.0 d), also at the thesis' durations.
 # 5. The Lyapunov heteroclinic transfer (sec. 7.3.4), two phases, Cartesian thrust with
-#    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d.
+#    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d; the config frees the second phase's
+#    duration (Table 7.4 rounds it), and the table's 18.8 + 22.7 d fixed are solved too.
 # 6. DADDy's cases (configs/crtbp_daddy_*.toml: its constants, 1000 kg, 0.5 N, Isp 2000 s),
 #    beside DADDy's final mass as issue 13 quotes it (halo 973.94 kg in 16.6 s, Lyapunov
 #    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg);
@@ -41,6 +42,8 @@ run daddy_lyapunov "$c/crtbp_daddy_lyapunov.toml"
 printf 'extends = "%s/crtbp_daddy_lyapunov.toml"\n[transfer]\ncontrol = "synodic"\n' "$c" > "$out/daddy_lyapunov_synodic.toml"
 run daddy_lyapunov_synodic "$out/daddy_lyapunov_synodic.toml"
 run lyapunov "$c/crtbp_lyapunov_l1_l2.toml"
+sed -e 's/^free_tof = true$/free_tof = false/' "$c/crtbp_lyapunov_l1_l2.toml" > "$out/lyapunov_table_times.toml"
+run lyapunov_table_times "$out/lyapunov_table_times.toml"
 run dro_two_phase "$c/crtbp_dro_dro_two_phase.toml"
 run halo_two_phase "$c/crtbp_halo_l2_l1_two_phase.toml"
 # The two-phase halo at the thesis' durations and phase (12.7 + 1.7, 12.7 - 0.1, tau 0.8), fixed.
@@ -93,7 +96,8 @@ rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
         ("dro_two_phase", "DRO two phases, 2 x 40 stages (sec. 7.3.3)", 1991.54, None),
         ("halo_two_phase", "Halo two phases, 2 x 120, free dt and tau (7.3.6)", 1970.62, None),
         ("halo_two_phase_thesis_times", "  at the thesis' 14.4 + 12.6 d, tau 0.8 d", 1970.62, None),
-        ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16 (7.3.4)", 1999.997, None),
+        ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16, free dt_1 (7.3.4)", 1999.997, None),
+        ("lyapunov_table_times", "  fixed at Table 7.4's 18.8 + 22.7 d", 1999.997, None),
         ("daddy_halo", "DADDy's halo, 110 segments, 20 d (DADDy)", 973.94, None),
         ("daddy_dro", "DADDy's DRO, 80 segments, 17.5 d (DADDy)", 996.3156, None),
         ("daddy_lyapunov", "DADDy's Lyapunov, 600 segments, 12 d (DADDy)", 997.49, None),
