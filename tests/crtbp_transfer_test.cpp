@@ -420,10 +420,27 @@ TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
   const auto pc = spiral_test::run_spiral("solve conc.toml -o conc.json", dir);
   CHECK(pc.code == 2);
   CHECK_THAT(pc.err, Catch::Contains("portfolio.concurrent"));
-  // Export is refused with the reason (exit 2).
+  // Export: the CSV in the synodic frame with days since departure; an OEM is refused
+  // with the reason (exit 2, nothing written).
   const auto e = spiral_test::run_spiral("export dro.json --format csv -o dro.csv", dir);
-  CHECK(e.code == 2);
-  CHECK_THAT(e.err, Catch::Contains("synodic"));
+  INFO(e.out << e.err);
+  CHECK(e.code == 0);
+  {
+    std::ifstream is(dir / "dro.csv");
+    std::string line, header;
+    int rows = 0;
+    while (std::getline(is, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      if (header.empty()) header = line;
+      else ++rows;
+    }
+    CHECK(header.rfind("t_days,x_km,y_km,z_km,", 0) == 0);
+    CHECK(rows == 41);
+  }
+  const auto eo = spiral_test::run_spiral("export dro.json --format oem -o dro.oem", dir);
+  CHECK(eo.code == 2);
+  CHECK_THAT(eo.err, Catch::Contains("--format oem") && Catch::Contains("synodic"));
+  CHECK_FALSE(fs::exists(dir / "dro.oem"));
   fs::remove_all(dir);
 }
 

@@ -1,14 +1,18 @@
 // `spiral export` (io/state_table.hpp): CCSDS OEM 2.0 and CSV of solution files. The
 // OEM is read back by the KVN reader below, written for this test from CCSDS
 // 502.0-B-3 and independent of the writer, and compared with the solution file.
-// (No Debian package reads OEM: neither Orekit nor a Python reader is packaged.)
+// (No Debian package reads OEM: neither Orekit nor a Python reader is packaged.) A CRTBP
+// solution's CSV: synodic states and each control set's thrust direction; no OEM.
 #include <catch2/catch.hpp>
 
 #include "spiral_cli.hpp"
 #include "test_files.hpp"
 
 #include <spiral/astro/ephemeris.hpp>
+#include <spiral/ddp/solver.hpp>
 #include <spiral/io/state_table.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/solution.hpp>
 
 #include <nlohmann/json.hpp>
 
@@ -316,4 +320,114 @@ TEST_CASE("export: bad arguments are refused with exit 2, naming the value, and 
     CHECK_FALSE(fs::exists(dir / "out"));
   }
   fs::remove_all(dir);
+}
+
+namespace {
+
+// A CRTBP solution file of the DRO transfer (Table 7.1) on 20 stages with varied,
+// not optimal, controls of the given set: export reads any solution file.
+json crtbp_file(const std::string& control, int steps_per_stage) {
+  auto cfg = sp::parse_crtbp_config(sp::load_config_document(spiral_test::config_path("crtbp_dro_dro.toml")));
+  REQUIRE(cfg.spec.set_control(control));
+  cfg.spec.stages = 20;
+  cfg.spec.steps_per_stage = steps_per_stage;
+  const sp::CrtbpTransferProblem p(cfg.spec);
+  spiral::ddp::PhaseTrajectory g;
+  g.u.resize(3, 20);
+  for (int k = 0; k < 20; ++k) {
+    if (cfg.spec.cartesian) g.u.col(k) << 0.3 * std::cos(0.7 * k), 0.2 * std::sin(0.4 * k), 0.1 - 0.01 * k;
+    else g.u.col(k) << 0.05 * k, 0.3 * k - 2.0, 0.5 * std::sin(0.9 * k);
+  }
+  g.w.resize(0);
+  g.lambda.setZero(6);
+  spiral::ddp::Trajectory t{g};
+  spiral::ddp::forward_simulate(p, t);
+  spiral::ddp::Summary sum;
+  return sp::crtbp_solution_to_json(p, t[0], sum, cfg.text);
+}
+
+}  // namespace
+
+TEST_CASE("export: a CRTBP solution's rows are its synodic states with each control set's thrust direction",
+          "[export][crtbp]") {
+  for (const std::string control : {"rsw", "synodic", "cartesian"}) {
+    INFO(control);
+    const json j = crtbp_file(control, 1);
+    const sp::StateTable t = sp::crtbp_state_table(j, "dro.json", 1, 1e-12);
+    const double L = j["constants"]["length_km"].get<double>(), T = j["constants"]["time_s"].get<double>();
+    const double mu = j["constants"]["mu"].get<double>();
+    const Eigen::Vector3d moon_km((1.0 - mu) * L, 0.0, 0.0);
+    CHECK_FALSE(t.has_epochs);
+    CHECK_FALSE(t.oem_refusal.empty());
+    REQUIRE(t.rows.size() == 21);
+    const auto& tr = j["trajectory"];
+    for (std::size_t k = 0; k <= 20; ++k) {
+      const sp::StateRow& row = t.rows[k];
+      const auto x = tr[k]["x"].get<std::vector<double>>();
+      CHECK(row.t_days == Approx(tr[k]["t_days"].get<double>()).margin(1e-12));
+      for (int i = 0; i < 3; ++i) {
+        CHECK(row.r_km[i] == Approx(x[static_cast<std::size_t>(i)] * L).margin(1e-9));
+        CHECK(row.v_kms[i] == Approx(x[static_cast<std::size_t>(3 + i)] * L / T).margin(1e-15));
+      }
+      CHECK(row.mass_kg == Approx(tr[k]["mass_kg"].get<double>()).margin(1e-9));
+      CHECK(row.stage == static_cast<int>(k));
+      if (k == 20) {
+        CHECK(std::isnan(row.throttle));
+        CHECK(std::isnan(row.direction.x()));
+        continue;
+      }
+      // The direction from the model's thrust acceleration against each control set's
+      // own formula at the row's state (to rounding: |d| = 1).
+      Eigen::Vector3d d;
+      if (control == "cartesian") {
+        const Eigen::Vector3d u(tr[k]["ux"].get<double>(), tr[k]["uy"].get<double>(), tr[k]["uz"].get<double>());
+        CHECK(row.throttle == Approx(u.norm()).epsilon(1e-14));
+        CHECK(std::isnan(row.alpha_rad));
+        d = u.normalized();
+      } else {
+        const double th = tr[k]["throttle"].get<double>(), a = tr[k]["yaw_rad"].get<double>(),
+                     b = tr[k]["pitch_rad"].get<double>();
+        CHECK(row.throttle == th);
+        CHECK(row.alpha_rad == a);
+        CHECK(row.beta_rad == b);
+        if (control == "rsw")  // eq. 2.10 about the Moon: R along r2, W along r2 x v (synodic v)
+          d = sp::rsw_direction(row.r_km - moon_km, row.v_kms, a, b);
+        else
+          d = Eigen::Vector3d(std::cos(b) * std::cos(a), std::cos(b) * std::sin(a), std::sin(b));
+      }
+      if (k == 0 && control != "cartesian") {
+        CHECK(row.direction.norm() == 0.0);  // throttle 0: no thrust, no direction
+        continue;
+      }
+      CHECK((row.direction - d).norm() < 1e-12);
+    }
+    // An OEM needs epochs and an inertial frame: refused, naming the file and why.
+    std::ostringstream os;
+    CHECK_THROWS_WITH(sp::write_oem(os, t, "2026-01-01T00:00:00"),
+                      Catch::Contains("dro.json") && Catch::Contains("no epochs"));
+    CHECK(os.str().empty());
+  }
+}
+
+TEST_CASE("export: a CRTBP solution re-integrated per stage ends where its stage points do", "[export][crtbp]") {
+  // 8 RK8 steps per stage in the file (0.11 d each), so that its stage points are the
+  // flow to ~1e-13 and the comparison tests the re-integration, not the solve's steps.
+  const json j = crtbp_file("rsw", 8);
+  const sp::StateTable s = sp::crtbp_state_table(j, "dro.json", 1, 1e-12);
+  const sp::StateTable d = sp::crtbp_state_table(j, "dro.json", 3, 1e-12);
+  REQUIRE(d.rows.size() == 3 * 20 + 1);
+  CHECK_THAT(d.provenance, Catch::Contains("rtol 1e-12, 3 per stage"));
+  double worst = 0.0;
+  for (std::size_t k = 0; k <= 20; ++k) {
+    const sp::StateRow &a = s.rows[k], &b = d.rows[3 * k];
+    CHECK(b.stage == static_cast<int>(k));
+    CHECK(b.t_days == Approx(a.t_days).margin(1e-12));
+    worst = std::max(worst, (a.r_km - b.r_km).norm());
+  }
+  INFO("largest position difference " << worst << " km");
+  // Measured 6e-8 km: both are the flow to ~1e-12 relative, 0.4 million km from the origin.
+  CHECK(worst < 1e-4);
+  // Inside a stage the rows hold that stage's control, the direction at their own state.
+  CHECK(d.rows[4].throttle == s.rows[1].throttle);
+  CHECK((d.rows[4].direction - d.rows[3].direction).norm() > 0.0);
 }

@@ -2,6 +2,7 @@
 #include "spiral/io/state_table.hpp"
 
 #include "spiral/astro/exchange.hpp"
+#include "spiral/io/json.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -36,6 +37,13 @@ Eigen::Vector3d rsw_direction(const Eigen::Vector3d& r, const Eigen::Vector3d& v
   return std::cos(beta) * std::sin(alpha) * rh + std::cos(beta) * std::cos(alpha) * sh + std::sin(beta) * wh;
 }
 
+std::string reintegrated_provenance(std::string_view how, double rtol, int per_stage, std::string_view tail) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.3g, %d per stage", rtol, per_stage);
+  return "rows: the solution's controls re-integrated " + std::string(how) + " by adaptive RK8(7), rtol " + buf +
+         std::string(tail);
+}
+
 void sort_rows_in_time(StateTable& t) {
   auto& rows = t.rows;
   if (rows.size() < 2) return;
@@ -55,15 +63,18 @@ void sort_rows_in_time(StateTable& t) {
     rows[i].throttle = rows[i - 1].throttle;
     rows[i].alpha_rad = rows[i - 1].alpha_rad;
     rows[i].beta_rad = rows[i - 1].beta_rad;
+    rows[i].direction = rows[i - 1].direction;
     rows[i].stage = rows[i - 1].stage;
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   rows[0].throttle = rows[0].alpha_rad = rows[0].beta_rad = nan;
+  rows[0].direction.setConstant(nan);
   rows[0].stage = std::max(stages, rows[1].stage + 1);
   std::reverse(rows.begin(), rows.end());
 }
 
 void write_oem(std::ostream& os, const StateTable& t, const std::string& creation_utc) {
+  if (!t.oem_refusal.empty()) throw SolutionError(t.source + ": --format oem: " + t.oem_refusal);
   if (t.rows.empty()) throw std::invalid_argument("OEM: no states to write");
   if (t.oem_frame.empty() || t.center.empty()) throw std::invalid_argument("OEM: the table names no frame or centre");
   os << "CCSDS_OEM_VERS = 2.0\n";
@@ -97,26 +108,33 @@ void write_oem(std::ostream& os, const StateTable& t, const std::string& creatio
 
 void write_csv(std::ostream& os, const StateTable& t) {
   os << "# Spiral trajectory of " << (t.object_name.empty() ? "?" : t.object_name) << " from " << t.source << "\n";
-  os << "# frame: " << t.frame << "; centre: " << t.center << "; time scale: TDB\n";
+  os << "# frame: " << t.frame << "; centre: " << t.center;
+  os << (t.has_epochs ? "; time scale: TDB\n" : "; time: days since departure\n");
   if (!t.provenance.empty()) os << "# " << t.provenance << "\n";
-  os << "# throttle, alpha_rad, beta_rad (RSW angles, thesis eq. 2.10-2.11) and ux, uy, uz (the unit thrust "
-        "direction in the frame) are held until the next row; empty on the last\n";
-  os << "epoch_tdb,jd_tdb,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s,mass_kg,throttle,alpha_rad,beta_rad,ux,uy,uz,stage\n";
+  os << "# throttle, alpha_rad, beta_rad (" << t.angles
+     << ") and ux, uy, uz (the unit thrust direction in the frame) are held until the next row; empty on the "
+        "last\n";
+  os << (t.has_epochs ? "epoch_tdb,jd_tdb" : "t_days")
+     << ",x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s,mass_kg,throttle,alpha_rad,beta_rad,ux,uy,uz,stage\n";
+  // A number, or an empty cell for NaN (no control on the last row, no angles).
+  auto cell = [&os](double v) {
+    if (std::isfinite(v)) put(os, ",%.9f", v);
+    else os << ",";
+  };
   for (const StateRow& row : t.rows) {
-    os << format_epoch_tdb(row.t, 6);
-    put(os, ",%.9f", row.t.jd());  // to ~40 us (the epoch column is exact to the microsecond)
+    if (t.has_epochs) {
+      os << format_epoch_tdb(row.t, 6);
+      put(os, ",%.9f", row.t.jd());  // to ~40 us (the epoch column is exact to the microsecond)
+    } else {
+      put(os, "%.9f", row.t_days);  // to ~0.1 ms
+    }
     for (int i = 0; i < 3; ++i) put(os, ",%.6f", row.r_km[i]);
     for (int i = 0; i < 3; ++i) put(os, ",%.9f", row.v_kms[i]);
     put(os, ",%.6f", row.mass_kg);
-    if (std::isfinite(row.throttle)) {
-      put(os, ",%.9f", row.throttle);
-      put(os, ",%.9f", row.alpha_rad);
-      put(os, ",%.9f", row.beta_rad);
-      const Eigen::Vector3d d = rsw_direction(row.r_km, row.v_kms, row.alpha_rad, row.beta_rad);
-      for (int i = 0; i < 3; ++i) put(os, ",%.9f", d[i]);
-    } else {
-      os << ",,,,,,";
-    }
+    cell(row.throttle);
+    cell(row.alpha_rad);
+    cell(row.beta_rad);
+    for (int i = 0; i < 3; ++i) cell(row.direction[i]);
     os << "," << row.stage << "\n";
   }
 }

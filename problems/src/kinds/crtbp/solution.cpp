@@ -4,8 +4,12 @@
 #include <spiral/dynamics/rk8.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
+#include <stdexcept>
+#include <vector>
 
 namespace spiral::problems {
 
@@ -284,51 +288,105 @@ ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, con
   return t;
 }
 
-CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, double rtol) {
-  const CrtbpSpec s = crtbp_spec_from_json(j, src);
-  const json& tr = field<json>(j, "trajectory", src);
-  if (!tr.is_array() || tr.size() != static_cast<std::size_t>(s.stages) + 1)
-    throw SolutionError(src + ": 'trajectory' has " + std::to_string(tr.is_array() ? tr.size() : 0) +
-                        " entries; 'stages' = " + std::to_string(s.stages) + " needs stages + 1");
-  const CrtbpTransferProblem p(s);
-  const ddp::PhaseTrajectory g = crtbp_guess_from_json(j, src, p);
-  CrtbpVerifyReport r;
-  r.rtol = rtol;
-  r.claimed_final_mass_kg = j.value("final_mass_kg", 0.0);
-  r.claimed_psi_norm = j.value("constraint_norm", 0.0);
-  Eigen::Matrix<double, 7, 1> x;
-  x << p.departure_nd(), 1.0;
-  double min_e = distance(x, -s.mu), min_m = distance(x, 1.0 - s.mu);
-  const Units& un = p.units();
-  // The stage times from the rows (uniform for one phase; per phase for several).
-  std::vector<double> tk(static_cast<std::size_t>(s.stages) + 1);
-  for (std::size_t k = 0; k < tk.size(); ++k) {
-    tk[k] = un.days_nd(field<double>(tr[k], "t_days", src));
-    if (!std::isfinite(tk[k]) || (k > 0 && !(tk[k] > tk[k - 1])))
-      throw SolutionError(src + ": 'trajectory' row " + std::to_string(k) + ": t_days must increase");
-  }
-  if (std::abs(un.time_days(tk.back()) - s.tof_days) > 1e-9 * s.tof_days)
-    throw SolutionError(src + ": the last row's t_days is not 'tof_days'");
-  // A multi-phase solution is verified phase by phase: each from its recorded initial
-  // state, its end against the next phase's (the continuity psi_i of eq. 7.6d, mass
-  // included), the last against the target.
+namespace {
+
+using State7 = Eigen::Matrix<double, 7, 1>;
+
+// What a re-integration of a solution file needs, as verify_crtbp_solution and
+// crtbp_state_table read it: the problem of its header (one phase of all its stages),
+// the stage controls, the rows' stage times, and each phase's first stage and initial
+// state (the departure for the first).
+struct CrtbpFileTransfer {
+  CrtbpSpec spec;
+  CrtbpTransferProblem problem;
+  ddp::PhaseTrajectory controls;
+  std::vector<double> tk;  // stage k starts at tk[k], nondimensional; tk[N] the end
   std::vector<int> starts{0};
-  std::vector<Eigen::Matrix<double, 7, 1>> initial{x};
-  if (j.contains("phases")) {
+  std::vector<State7> initial;
+
+  CrtbpFileTransfer(const json& j, const std::string& src)
+      : spec(crtbp_spec_from_json(j, src)), problem(checked(j, src, spec)) {
+    controls = crtbp_guess_from_json(j, src, problem);
+    const json& tr = j["trajectory"];
+    const Units& un = problem.units();
+    // The stage times from the rows (uniform for one phase; per phase for several).
+    tk.resize(static_cast<std::size_t>(spec.stages) + 1);
+    for (std::size_t k = 0; k < tk.size(); ++k) {
+      tk[k] = un.days_nd(field<double>(tr[k], "t_days", src));
+      if (!std::isfinite(tk[k]) || (k > 0 && !(tk[k] > tk[k - 1])))
+        throw SolutionError(src + ": 'trajectory' row " + std::to_string(k) + ": t_days must increase");
+    }
+    if (std::abs(un.time_days(tk.back()) - spec.tof_days) > 1e-9 * spec.tof_days)
+      throw SolutionError(src + ": the last row's t_days is not 'tof_days'");
+    State7 x0;
+    x0 << problem.departure_nd(), 1.0;
+    initial.push_back(x0);
+    if (!j.contains("phases")) return;
     const json& ph = j["phases"];
     if (!ph.is_array() || ph.empty()) throw SolutionError(src + ": 'phases' must be a non-empty array");
     for (std::size_t i = 1; i < ph.size(); ++i) {
       const int k0 = field<int>(ph[i], "first_stage", src);
-      const auto x0 = field<std::vector<double>>(ph[i], "initial_state", src);
-      if (k0 <= starts.back() || k0 >= s.stages || x0.size() != 7)
+      const auto xs = field<std::vector<double>>(ph[i], "initial_state", src);
+      if (k0 <= starts.back() || k0 >= spec.stages || xs.size() != 7)
         throw SolutionError(src + ": 'phases' entry " + std::to_string(i) + " has a bad first_stage or initial_state");
-      Eigen::Matrix<double, 7, 1> xi;
-      for (int a = 0; a < 7; ++a) xi[a] = x0[static_cast<std::size_t>(a)];
+      State7 xi;
+      for (int a = 0; a < 7; ++a) xi[a] = xs[static_cast<std::size_t>(a)];
       if (!xi.allFinite()) throw SolutionError(src + ": non-finite 'initial_state' in 'phases'");
       starts.push_back(k0);
       initial.push_back(xi);
     }
   }
+
+  // Calls f(model) with the dynamics of the file's control set.
+  template <class F>
+  void with_model(F&& f) const {
+    if (spec.cartesian) f(crtbp_cartesian_model(spec, problem.units()));
+    else if (spec.synodic) f(crtbp_synodic_model(spec, problem.units()));
+    else f(problem.model());
+  }
+
+ private:
+  static const CrtbpSpec& checked(const json& j, const std::string& src, const CrtbpSpec& s) {
+    const json& tr = field<json>(j, "trajectory", src);
+    if (!tr.is_array() || tr.size() != static_cast<std::size_t>(s.stages) + 1)
+      throw SolutionError(src + ": 'trajectory' has " + std::to_string(tr.is_array() ? tr.size() : 0) +
+                          " entries; 'stages' = " + std::to_string(s.stages) + " needs stages + 1");
+    return s;
+  }
+};
+
+// The thrust acceleration of `model` at x with the stage control u (nondimensional): its
+// right-hand side less the ballistic part (eq. 2.31-2.33), so whatever the control set.
+template <class Model>
+Eigen::Vector3d thrust_acceleration(const Model& model, const State7& x, const Eigen::Vector3d& u) {
+  std::array<double, 7> xa{}, dx{};
+  std::array<double, 3> pa{u[0], u[1], u[2]}, g{};
+  for (int i = 0; i < 7; ++i) xa[static_cast<std::size_t>(i)] = x[i];
+  model.rhs(xa, pa, 0.0, dx);
+  crtbp_ballistic(xa, model.mu, g);
+  return {dx[3] - g[0], dx[4] - g[1], dx[5] - g[2]};
+}
+
+}  // namespace
+
+CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, double rtol) {
+  const CrtbpFileTransfer f(j, src);
+  const CrtbpSpec& s = f.spec;
+  const CrtbpTransferProblem& p = f.problem;
+  const ddp::PhaseTrajectory& g = f.controls;
+  const std::vector<double>& tk = f.tk;
+  CrtbpVerifyReport r;
+  r.rtol = rtol;
+  r.claimed_final_mass_kg = j.value("final_mass_kg", 0.0);
+  r.claimed_psi_norm = j.value("constraint_norm", 0.0);
+  State7 x = f.initial.front();
+  double min_e = distance(x, -s.mu), min_m = distance(x, 1.0 - s.mu);
+  const Units& un = p.units();
+  // A multi-phase solution is verified phase by phase: each from its recorded initial
+  // state, its end against the next phase's (the continuity psi_i of eq. 7.6d, mass
+  // included), the last against the target.
+  const std::vector<int>& starts = f.starts;
+  const std::vector<State7>& initial = f.initial;
   double continuity2 = 0.0;
   std::size_t seg = 0;
   const CrtbpCartesianThrust cart_model = crtbp_cartesian_model(s, un);
@@ -375,11 +433,90 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
   return r;
 }
 
-StateTable crtbp_state_table(const json& j, const std::string& src, int, double) {
-  (void)crtbp_spec_from_json(j, src);
-  throw SolutionError(src + ": a CRTBP solution cannot be exported yet: its states are in the rotating synodic frame "
-                            "and it has no epochs, which OEM and the CSV's epoch columns need (its JSON 'trajectory' "
-                            "has the states and controls)");
+StateTable crtbp_state_table(const json& j, const std::string& src, int per_stage, double rtol) {
+  if (per_stage < 1) throw std::invalid_argument("crtbp_state_table: per_stage must be at least 1");
+  const CrtbpFileTransfer f(j, src);
+  const CrtbpSpec& s = f.spec;
+  const Units& un = f.problem.units();
+  const json& tr = j["trajectory"];
+  const auto N = static_cast<std::size_t>(s.stages);
+  StateTable t;
+  t.object_name = s.name.empty() ? "SPACECRAFT" : s.name;
+  t.source = src;
+  t.center = "EARTH-MOON BARYCENTER";
+  char units[160];
+  std::snprintf(units, sizeof units, "length unit %.17g km, time unit %.17g s, mu %.17g", s.length_km, s.time_s, s.mu);
+  t.frame = std::string("Earth-Moon synodic frame (thesis sec. 2.3): barycentric, rotating with the primaries, x from "
+                        "the Earth to the Moon, z along the frame's angular velocity; ") +
+            units;
+  t.has_epochs = false;
+  t.oem_refusal = "a CRTBP solution has no epochs and its synodic frame rotates with the primaries, where an OEM "
+                  "needs TDB epochs and an inertial frame; --format csv writes its states in the synodic frame";
+  t.angles = s.cartesian ? "empty: the controls are thrust components, thesis eq. 2.4, and throttle is their norm"
+             : s.synodic ? "alpha and beta in the synodic frame: direction cos(beta) [cos(alpha) x + sin(alpha) y] + "
+                           "sin(beta) z"
+                         : "yaw and pitch in the RSW frame about the Moon, thesis eq. 2.10-2.11";
+  auto push = [&](const State7& x, double tau, std::size_t k, bool with_control) {
+    StateRow row;
+    row.t_days = un.time_days(tau);
+    for (int i = 0; i < 3; ++i) {
+      row.r_km[i] = un.length_km(x[i]);
+      row.v_kms[i] = un.speed_km_s(x[3 + i]);
+    }
+    row.mass_kg = un.mass_kg(x[6]);
+    row.stage = static_cast<int>(k);
+    if (with_control) {
+      const Eigen::Vector3d u = f.controls.u.col(static_cast<Eigen::Index>(k));
+      // The direction of the model's own thrust acceleration at this state; the
+      // throttle is |a| m / T_max, which is the stage's throttle (or |u|, Cartesian).
+      Eigen::Vector3d a = Eigen::Vector3d::Zero();
+      f.with_model([&](const auto& model) { a = thrust_acceleration(model, x, u); });
+      const double an = a.norm();
+      row.throttle = s.cartesian ? u.norm() : u[0];
+      if (!s.cartesian) {
+        row.alpha_rad = u[1];
+        row.beta_rad = u[2];
+      }
+      row.direction = an > 0.0 ? Eigen::Vector3d(a / an) : Eigen::Vector3d::Zero();
+    }
+    t.rows.push_back(row);
+  };
+  if (per_stage == 1) {
+    t.provenance = "rows: the solution's stage boundaries (a row that starts a phase holds that phase's initial state)";
+    for (std::size_t k = 0; k <= N; ++k) {
+      const auto xs = field<std::vector<double>>(tr[k], "x", src);
+      if (xs.size() != 6) throw SolutionError(src + ": 'trajectory' row " + std::to_string(k) + ": 'x' has 6 entries");
+      State7 x;
+      for (int i = 0; i < 6; ++i) x[i] = xs[static_cast<std::size_t>(i)];
+      x[6] = un.mass_nd(field<double>(tr[k], "mass_kg", src));
+      if (!x.allFinite()) throw SolutionError(src + ": non-finite state in 'trajectory' row " + std::to_string(k));
+      push(x, f.tk[k], k, k < N);
+    }
+    return t;
+  }
+  t.provenance =
+      reintegrated_provenance("in the CRTBP", rtol, per_stage, ", each phase from its own initial state (as spiral verify does)");
+  State7 x = f.initial.front();
+  std::size_t seg = 0;
+  for (std::size_t k = 0; k < N; ++k) {
+    if (seg + 1 < f.starts.size() && static_cast<int>(k) == f.starts[seg + 1]) x = f.initial[++seg];
+    const Eigen::Vector3d u = f.controls.u.col(static_cast<Eigen::Index>(k));
+    const double a = f.tk[k], b = f.tk[k + 1];
+    for (int i = 0; i < per_stage; ++i) {
+      const double t0 = a + (b - a) * i / per_stage, t1 = a + (b - a) * (i + 1) / per_stage;
+      push(x, t0, k, true);
+      State7 x1;
+      try {
+        f.with_model([&](const auto& model) { rk87_adaptive(model, x, u, t0, t1, rtol, rtol * 1e-2, x1); });
+      } catch (const std::runtime_error& e) {
+        throw ReintegrationFailure(src + ": the re-integration in the CRTBP failed in stage " + std::to_string(k) +
+                                   ": " + e.what());
+      }
+      x = x1;
+    }
+  }
+  push(x, f.tk[N], N, false);
+  return t;
 }
 
 }  // namespace spiral::problems

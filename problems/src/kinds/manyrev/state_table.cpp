@@ -39,6 +39,7 @@ StateTable manyrev_state_table(const json& j, const std::string& src, int per_st
     row.throttle = p.forced_coast(static_cast<int>(k)) ? 0.0 : th[k];
     row.alpha_rad = al[k];
     row.beta_rad = be[k];
+    row.direction = rsw_direction(row.r_km, row.v_kms, row.alpha_rad, row.beta_rad);
   };
 
   if (per_stage == 1) {
@@ -54,8 +55,7 @@ StateTable manyrev_state_table(const json& j, const std::string& src, int per_st
       t.rows.push_back(row);
     }
   } else {
-    t.provenance = "rows: the solution's controls re-integrated in the anomaly (eq. 4.13) by adaptive RK8(7), rtol " +
-                   std::to_string(rtol) + ", " + std::to_string(per_stage) + " per stage";
+    t.provenance = reintegrated_provenance("in the anomaly (eq. 4.13)", rtol, per_stage);
     // From the spec's initial orbit in Cartesian form, as spiral verify does.
     const geo::CartesianSundman& model = p.cartesian_model();
     Eigen::Matrix<double, 8, 1> x, x1;

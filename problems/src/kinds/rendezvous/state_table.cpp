@@ -40,6 +40,7 @@ StateTable rendezvous_state_table(const json& j, const std::string& src, int per
     row.throttle = ctrl[k][0];
     row.alpha_rad = ctrl[k][1];
     row.beta_rad = ctrl[k][2];
+    row.direction = rsw_direction(row.r_km, row.v_kms, row.alpha_rad, row.beta_rad);
   };
 
   if (per_stage == 1) {
@@ -59,8 +60,7 @@ StateTable rendezvous_state_table(const json& j, const std::string& src, int per
     return t;
   }
 
-  t.provenance = "rows: the solution's controls re-integrated from the departure state by adaptive RK8(7), rtol " +
-                 std::to_string(rtol) + ", " + std::to_string(per_stage) + " per stage";
+  t.provenance = reintegrated_provenance("from the departure state", rtol, per_stage);
   const RendezvousProblem p(s);
   const auto& un = p.units();
   Eigen::Matrix<double, 7, 1> x, x1;

@@ -55,8 +55,14 @@ struct CrtbpVerifyReport {
 // their initial states say), independent of the fixed-step map of the solve.
 CrtbpVerifyReport verify_crtbp_solution(const nlohmann::json& j, const std::string& source, double rtol = 1e-12);
 
-// `spiral export`: refused for now with a SolutionError saying why (the synodic frame
-// rotates and the problem has no epochs, which OEM and the CSV's epochs need).
+// `spiral export`: the solution's states in the synodic frame, in km and km/s, with days
+// since departure in place of epochs (the CRTBP has none), the stage controls and the
+// unit thrust direction in the synodic frame at each row (the direction of the model's
+// own thrust acceleration, whatever the control set). per_stage 1: the rows are the
+// file's stage points; more: its controls re-integrated by adaptive RK8(7) at rtol,
+// per_stage rows a stage, each phase from its own initial state. An OEM is refused
+// (oem_refusal: no epochs, no inertial frame). SolutionError for a malformed file,
+// ReintegrationFailure if the integration cannot end.
 StateTable crtbp_state_table(const nlohmann::json& j, const std::string& source, int per_stage, double rtol);
 
 }  // namespace spiral::problems
