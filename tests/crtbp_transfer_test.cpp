@@ -311,7 +311,7 @@ TEST_CASE("a DRO transfer with Cartesian thrust and a mass-leak continuation con
   // The 40-stage DRO transfer with the controls of eq. 2.4 and eps_T 1e-8 then 1e-12.
   CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
   cfg.spec.stages = 40;
-  cfg.spec.cartesian = true;
+  REQUIRE(cfg.spec.set_control("cartesian"));
   cfg.solver.control_scaling = {1.0};  // eq. 7.8
   spiral::ddp::PhaseTrajectory g;
   g.u.setZero(3, 40);

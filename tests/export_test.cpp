@@ -335,7 +335,7 @@ json crtbp_file(const std::string& control, int steps_per_stage) {
   spiral::ddp::PhaseTrajectory g;
   g.u.resize(3, 20);
   for (int k = 0; k < 20; ++k) {
-    if (cfg.spec.cartesian) g.u.col(k) << 0.3 * std::cos(0.7 * k), 0.2 * std::sin(0.4 * k), 0.1 - 0.01 * k;
+    if (cfg.spec.cartesian()) g.u.col(k) << 0.3 * std::cos(0.7 * k), 0.2 * std::sin(0.4 * k), 0.1 - 0.01 * k;
     else g.u.col(k) << 0.05 * k, 0.3 * k - 2.0, 0.5 * std::sin(0.9 * k);
   }
   g.w.resize(0);

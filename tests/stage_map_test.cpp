@@ -72,7 +72,7 @@ std::vector<Case> every_stage_map() {
   {
     // The same transfer with the angles in the synodic frame (CrtbpSynodicThrust).
     auto cfg = parse_crtbp_config(load_config_document(config_path("crtbp_halo_l2_l1.toml")));
-    cfg.spec.synodic = true;
+    REQUIRE(cfg.spec.set_control("synodic"));
     auto p = std::make_shared<const CrtbpTransferProblem>(cfg.spec);
     Case c{"crtbp: CrtbpSynodicThrust (angles in the synodic frame)", p, VectorXd(7), VectorXd(3), VectorXd(0), 3};
     c.x << p->departure_nd(), 0.97;

@@ -115,7 +115,7 @@ for n, label, tm, tr in rows:
         label += " [%s d, tau %+.2f]" % (" + ".join("%.2f" % p["tof_days"] for p in j["phases"]), j["arrival"]["phase_days"])
     elif tv.get("free_tof") or tv.get("free_phase"):
         label += " [t_f %.3f d, tau %+.3f d]" % (j["tof_days"], j["arrival"]["phase_days"])
-    print("%-72s %11.4f %9.2f %7d %8.2f %10.0f %10s  %s (%s)%s" % (label, j["final_mass_kg"], tm, j["summary"]["iterations"], wall(n),
+    print("%-72s %11.4f %9s %7d %8.2f %10.0f %10s  %s (%s)%s" % (label, j["final_mass_kg"], ("%.3f" if round(tm, 2) != tm else "%.2f") % tm, j["summary"]["iterations"], wall(n),
           moon, "" if tr is None else "{:,}".format(tr), ok, psi, "" if conv == "converged" else "  [" + conv + "]"))
 PY
 echo "(solutions, logs and verify reports in $out)"

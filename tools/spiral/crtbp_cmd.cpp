@@ -88,7 +88,7 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       const int steps = problem->spec().steps_per_stage;
       if (r.verified || 2 * steps > cfg.max_steps_per_stage) {
         // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
-        if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian) break;
+        if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian()) break;
         cfg.spec.mass_leak = cfg.mass_leaks[++leak];
         fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
                    cfg.mass_leaks[leak - 1], r.solution["final_mass_kg"].get<double>(), cfg.spec.mass_leak);

@@ -72,7 +72,7 @@ void check_crtbp_spec(const CrtbpSpec& spec, const char* who) {
   if (spec.free_phase &&
       !(spec.phase_min_days <= spec.arrival_phase_days && spec.arrival_phase_days <= spec.phase_max_days))
     fail("a free phase needs phase_min_days <= phase_days <= phase_max_days");
-  if (spec.cartesian && !(spec.mass_leak > 0.0)) fail("the mass leak eps_T must be positive");
+  if (spec.cartesian() && !(spec.mass_leak > 0.0)) fail("the mass leak eps_T must be positive");
 }
 
 CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
@@ -82,7 +82,7 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
   if (spec.free_tof && !(spec.tof_min_days > 0 && spec.tof_min_days <= spec.tof_days && spec.tof_days <= spec.tof_max_days))
     throw std::invalid_argument("CrtbpTransferProblem: a free t_f needs 0 < tof_min_days <= tof_days <= tof_max_days");
   if (!spec.phases.empty()) throw std::invalid_argument("CrtbpTransferProblem: one phase (CrtbpMultiPhaseProblem for more)");
-  model_ = CrtbpThrust::from_si(units_, spec.mu, spec.thrust_n, spec.isp_s);
+  model_ = crtbp_rsw_model(spec, units_);
   nw_ = spec.time_variables();
   set_stages(make_crtbp_stage_map(spec, units_, spec.stages, spec.free_tof, spec.free_phase),
              spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages);
@@ -92,7 +92,7 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
 }
 
 void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
-  if (spec.cartesian) cost.add<ThrustNormPenaltyTerm>(spec.thrust_norm_weight);
+  if (spec.cartesian()) cost.add<ThrustNormPenaltyTerm>(spec.thrust_norm_weight);
   // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
   cost.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units.length_nd(spec.earth_distance_min_km),
                                 spec.distance_penalty);
@@ -225,6 +225,10 @@ std::vector<PortfolioEntry> crtbp_builtin_portfolio(const ddp::Options& solver) 
   return out;
 }
 
+CrtbpThrust crtbp_rsw_model(const CrtbpSpec& spec, const Units& units) {
+  return CrtbpThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s);
+}
+
 CrtbpSynodicThrust crtbp_synodic_model(const CrtbpSpec& spec, const Units& units) {
   return CrtbpSynodicThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s);
 }
@@ -251,14 +255,10 @@ std::shared_ptr<const StageMap> with_time_variables(const Model& model, int stag
 
 std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, const Units& units, int stages,
                                                      bool free_tof, bool free_phase) {
-  if (spec.cartesian)
-    return with_time_variables<CartesianThrustControls>(crtbp_cartesian_model(spec, units), stages,
-                                                        spec.steps_per_stage, free_tof, free_phase);
-  if (spec.synodic)
-    return with_time_variables<RswSphericalControls>(crtbp_synodic_model(spec, units), stages, spec.steps_per_stage,
-                                                     free_tof, free_phase);
-  return with_time_variables<RswSphericalControls>(CrtbpThrust::from_si(units, spec.mu, spec.thrust_n, spec.isp_s),
-                                                   stages, spec.steps_per_stage, free_tof, free_phase);
+  return visit_crtbp_model(spec, units, [&](const auto& model, auto controls) {
+    return with_time_variables<typename decltype(controls)::type>(model, stages, spec.steps_per_stage, free_tof,
+                                                                  free_phase);
+  });
 }
 
 void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
@@ -349,8 +349,8 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
   // components; dynamics/crtbp.hpp). Cartesian thrust solves once per mass leak eps_T,
   // in the order given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
   s.set_control(t.one_of_or("control", "rsw", {"rsw", "synodic", "cartesian"}));
-  if (!s.cartesian && t.contains("mass_leak")) t.fail("mass_leak", "only with transfer.control = \"cartesian\"");
-  if (!s.cartesian && t.contains("thrust_norm_weight"))
+  if (!s.cartesian() && t.contains("mass_leak")) t.fail("mass_leak", "only with transfer.control = \"cartesian\"");
+  if (!s.cartesian() && t.contains("thrust_norm_weight"))
     t.fail("thrust_norm_weight", "only with transfer.control = \"cartesian\"");
   if (const auto leak = t.optional_number_or_numbers("mass_leak", Bounds{0.0, 1.0, true, false})) c.mass_leaks = *leak;
   if (c.mass_leaks.empty()) c.mass_leaks = {s.mass_leak};
@@ -429,7 +429,7 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
       for (const char* key : {"throttle", "yaw_deg", "pitch_deg"})
         if (g->contains(key)) g->fail(key, "with transfer.phases > 1 each [phase_N] has its own first iterate");
   }
-  if (c.spec.cartesian) {
+  if (c.spec.cartesian()) {
     // Eq. 7.8: the Cartesian components are scaled alike (1: they are thrust over its maximum).
     c.solver.control_scaling = {1.0};
     if (c.initial_guess.throttle != 0.0)

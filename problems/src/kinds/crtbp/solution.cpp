@@ -58,13 +58,13 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
                     {"day_s", kDay_s}};
   j["spacecraft"] = {{"mass_kg", s.mass_kg}, {"thrust_n", s.thrust_n}, {"isp_s", s.isp_s}};
   j["control"] = s.control_name();
-  if (s.cartesian) {
+  if (s.cartesian()) {
     j["control_model"] = "thrust components ux, uy, uz over the maximum thrust in the synodic frame (thesis eq. 2.4), "
                          "|u| <= 1 by a stage penalty, mass flow of the mass-leak norm sqrt(u.u + eps_T) (eq. 2.9), "
                          "constant over each stage; 'throttle' is |u|";
     j["mass_leak"] = s.mass_leak;
     j["thrust_norm_weight"] = s.thrust_norm_weight;
-  } else if (s.synodic) {
+  } else if (s.synodic()) {
     j["control_model"] = "throttle u in [0,1], angles alpha and beta in the synodic frame, direction cos(beta) "
                          "[cos(alpha) x + sin(alpha) y] + sin(beta) z, constant over each stage";
   } else {
@@ -87,7 +87,7 @@ json crtbp_solution_to_json(const CrtbpTransferProblem& p, const ddp::PhaseTraje
   for (int k = 0; k <= N; ++k) {
     json row = {{"k", k}, {"t_days", k * h_days}, {"x", vec(t.x.col(k).head(6))}, {"mass_kg", u.mass_kg(t.x(6, k))}};
     if (k < N) {
-      if (s.cartesian) {
+      if (s.cartesian()) {
         row["ux"] = t.u(0, k);
         row["uy"] = t.u(1, k);
         row["uz"] = t.u(2, k);
@@ -202,7 +202,7 @@ CrtbpSpec crtbp_spec_from_json(const json& j, const std::string& src) {
   if (!s.set_control(control))
     throw SolutionError(src + ": field 'control' = \"" + control +
                         "\": expected \"rsw\", \"synodic\" or \"cartesian\"");
-  if (s.cartesian) {
+  if (s.cartesian()) {
     s.mass_leak = field<double>(j, "mass_leak", src);
     s.thrust_norm_weight = field<double>(j, "thrust_norm_weight", src);
     if (!(s.mass_leak > 0 && s.mass_leak < 1) || !(s.thrust_norm_weight > 0))
@@ -226,7 +226,7 @@ ddp::PhaseTrajectory crtbp_guess_from_json(const json& j, const std::string& src
   const json tr = field<json>(j, "trajectory", src);
   if (!tr.is_array() || tr.size() < 2) throw SolutionError(src + ": 'trajectory' must be an array of stages");
   const int n_src = static_cast<int>(tr.size()) - 1;
-  const bool cart = p.spec().cartesian;
+  const bool cart = p.spec().cartesian();
   require_control(j, p.spec(), src);
   Eigen::MatrixXd usrc(3, n_src);
   for (int k = 0; k < n_src; ++k) usrc.col(k) = row_control(tr[static_cast<std::size_t>(k)], cart, src);
@@ -257,7 +257,7 @@ ddp::Trajectory crtbp_guess_from_json(const json& j, const std::string& src, con
     throw SolutionError(src + ": 'phases' must list " + std::to_string(phases.size()) +
                         " phases to start this multi-phase problem from it");
   const json tr = field<json>(j, "trajectory", src);
-  const bool cart = p.spec().cartesian;
+  const bool cart = p.spec().cartesian();
   require_control(j, p.spec(), src);
   ddp::Trajectory t = p.first_iterate();
   for (std::size_t i = 0; i < phases.size(); ++i) {
@@ -340,9 +340,7 @@ struct CrtbpFileTransfer {
   // Calls f(model) with the dynamics of the file's control set.
   template <class F>
   void with_model(F&& f) const {
-    if (spec.cartesian) f(crtbp_cartesian_model(spec, problem.units()));
-    else if (spec.synodic) f(crtbp_synodic_model(spec, problem.units()));
-    else f(problem.model());
+    visit_crtbp_model(spec, problem.units(), [&](const auto& model, auto) { f(model); });
   }
 
  private:
@@ -389,9 +387,7 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
   const std::vector<State7>& initial = f.initial;
   double continuity2 = 0.0;
   std::size_t seg = 0;
-  const CrtbpCartesianThrust cart_model = crtbp_cartesian_model(s, un);
-  const CrtbpSynodicThrust synodic_model = crtbp_synodic_model(s, un);
-  if (s.cartesian) r.max_thrust_norm = g.u.colwise().norm().maxCoeff();
+  if (s.cartesian()) r.max_thrust_norm = g.u.colwise().norm().maxCoeff();
   for (int k = 0; k < s.stages; ++k) {
     if (seg + 1 < starts.size() && k == starts[seg + 1]) {
       continuity2 += (x - initial[seg + 1]).squaredNorm();
@@ -406,9 +402,7 @@ CrtbpVerifyReport verify_crtbp_solution(const json& j, const std::string& src, d
       AdaptiveStats st;
       const double t0 = tk[static_cast<std::size_t>(k)] + q * h / kSub, t1 = tk[static_cast<std::size_t>(k)] + (q + 1) * h / kSub;
       try {
-        if (s.cartesian) rk87_adaptive(cart_model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
-        else if (s.synodic) rk87_adaptive(synodic_model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
-        else rk87_adaptive(p.model(), x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st);
+        f.with_model([&](const auto& model) { rk87_adaptive(model, x, uk, t0, t1, rtol, rtol * 1e-2, x1, &st); });
       } catch (const std::runtime_error& e) {
         r.steps += st.accepted;
         r.integration_error = "stage " + std::to_string(k) + " of " + std::to_string(s.stages) + ": " + e.what();
@@ -452,8 +446,8 @@ StateTable crtbp_state_table(const json& j, const std::string& src, int per_stag
   t.has_epochs = false;
   t.oem_refusal = "a CRTBP solution has no epochs and its synodic frame rotates with the primaries, where an OEM "
                   "needs TDB epochs and an inertial frame; --format csv writes its states in the synodic frame";
-  t.angles = s.cartesian ? "empty: the controls are thrust components, thesis eq. 2.4, and throttle is their norm"
-             : s.synodic ? "alpha and beta in the synodic frame: direction cos(beta) [cos(alpha) x + sin(alpha) y] + "
+  t.angles = s.cartesian() ? "empty: the controls are thrust components, thesis eq. 2.4, and throttle is their norm"
+             : s.synodic() ? "alpha and beta in the synodic frame: direction cos(beta) [cos(alpha) x + sin(alpha) y] + "
                            "sin(beta) z"
                          : "yaw and pitch in the RSW frame about the Moon, thesis eq. 2.10-2.11";
   auto push = [&](const State7& x, double tau, std::size_t k, bool with_control) {
@@ -472,8 +466,8 @@ StateTable crtbp_state_table(const json& j, const std::string& src, int per_stag
       Eigen::Vector3d a = Eigen::Vector3d::Zero();
       f.with_model([&](const auto& model) { a = thrust_acceleration(model, x, u); });
       const double an = a.norm();
-      row.throttle = s.cartesian ? u.norm() : u[0];
-      if (!s.cartesian) {
+      row.throttle = s.cartesian() ? u.norm() : u[0];
+      if (!s.cartesian()) {
         row.alpha_rad = u[1];
         row.beta_rad = u[2];
       }

@@ -24,19 +24,35 @@
 #include <spiral/ddp/options.hpp>
 #include <spiral/dynamics/crtbp.hpp>
 #include <spiral/io/config.hpp>
+#include <spiral/phase/cartesian_controls.hpp>
 #include <spiral/phase/integrated_phase.hpp>
 #include <spiral/phase/stage_terms.hpp>
 
 #include <Eigen/Core>
 
+#include <array>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace spiral::problems {
 
 using CrtbpVec6 = Eigen::Matrix<double, 6, 1>;
+
+// The control sets of a CRTBP transfer, by their names in transfer.control:
+// - rsw: throttle and the angles of eq. 2.10-2.11 in the RSW frame about the Moon
+//   (CrtbpThrust);
+// - synodic: throttle and two angles in the synodic frame (CrtbpSynodicThrust), which
+//   has no singularity where r2 x v vanishes;
+// - cartesian: thrust components in the synodic frame (eq. 2.4) with the mass-leak norm
+//   of eq. 2.9 (CrtbpCartesianThrust) and the stage penalty c (|u|^2 - 1)^2 where
+//   |u| > 1 (c = thrust_norm_weight).
+enum class CrtbpControl { rsw, synodic, cartesian };
+inline constexpr std::array<std::pair<const char*, CrtbpControl>, 3> kCrtbpControls{
+    {{"rsw", CrtbpControl::rsw}, {"synodic", CrtbpControl::synodic}, {"cartesian", CrtbpControl::cartesian}}};
 
 // One phase of a multi-phase transfer (sec. 7.3.3-7.3.6; CrtbpSpec::phases): its time
 // of flight, free or not (its duration is then the first of its parameters), its
@@ -83,21 +99,24 @@ struct CrtbpSpec {
   bool free_phase = false;
   double phase_min_days = 0.0, phase_max_days = 0.0;
   [[nodiscard]] int time_variables() const { return (free_tof ? 1 : 0) + (free_phase ? 1 : 0); }
-  // The control set: RSW spherical about the Moon (eq. 2.10-2.11), or Cartesian thrust
-  // components in the synodic frame (eq. 2.4) with the mass-leak norm of eq. 2.9 and
-  // the stage penalty c (|u|^2 - 1)^2 where |u| > 1 (c = thrust_norm_weight).
-  bool cartesian = false;
-  // RSW-style controls [throttle, alpha, beta] with the angles in the synodic frame
-  // (CrtbpSynodicThrust; not with cartesian): transfer.control = "synodic".
-  bool synodic = false;
+  // The control set (visit_crtbp_model maps it to its dynamics).
+  CrtbpControl control = CrtbpControl::rsw;
+  [[nodiscard]] bool cartesian() const { return control == CrtbpControl::cartesian; }
+  [[nodiscard]] bool synodic() const { return control == CrtbpControl::synodic; }
   // The control set by name (transfer.control, a solution file's "control"): "rsw",
   // "synodic" or "cartesian". set_control returns false, setting nothing, for another.
-  [[nodiscard]] const char* control_name() const { return cartesian ? "cartesian" : synodic ? "synodic" : "rsw"; }
+  [[nodiscard]] const char* control_name() const {
+    for (const auto& [name, c] : kCrtbpControls)
+      if (c == control) return name;
+    return "rsw";
+  }
   bool set_control(std::string_view name) {
-    if (name != "rsw" && name != "synodic" && name != "cartesian") return false;
-    cartesian = name == "cartesian";
-    synodic = name == "synodic";
-    return true;
+    for (const auto& [n, c] : kCrtbpControls)
+      if (name == n) {
+        control = c;
+        return true;
+      }
+    return false;
   }
   double mass_leak = 1e-8;  // eps_T of eq. 2.9 (Cartesian only)
   double thrust_norm_weight = 1000.0;
@@ -164,8 +183,25 @@ class DistancePenaltyTerm final : public ScalarStageTerm<DistancePenaltyTerm, kC
 // free duration (stages scaled by it) and a free target phase (not in the rhs).
 std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, const Units& units, int stages,
                                                      bool free_tof, bool free_phase);
+CrtbpThrust crtbp_rsw_model(const CrtbpSpec& spec, const Units& units);
 CrtbpCartesianThrust crtbp_cartesian_model(const CrtbpSpec& spec, const Units& units);
 CrtbpSynodicThrust crtbp_synodic_model(const CrtbpSpec& spec, const Units& units);
+
+// The one place a control set becomes its dynamics: f(model, std::type_identity<Controls>{})
+// with the spec's model (its constants and spacecraft) and the control bounds that go
+// with it; what f returns. The stage map, spiral verify and export all go through it.
+template <class F>
+decltype(auto) visit_crtbp_model(const CrtbpSpec& spec, const Units& units, F&& f) {
+  switch (spec.control) {
+    case CrtbpControl::cartesian:
+      return f(crtbp_cartesian_model(spec, units), std::type_identity<CartesianThrustControls>{});
+    case CrtbpControl::synodic:
+      return f(crtbp_synodic_model(spec, units), std::type_identity<RswSphericalControls>{});
+    case CrtbpControl::rsw:
+      break;
+  }
+  return f(crtbp_rsw_model(spec, units), std::type_identity<RswSphericalControls>{});
+}
 
 // |u| <= 1 of the Cartesian control set as the stage penalty L = c (u.u - 1)^2 for
 // u.u > 1 (zero inside the unit ball, with continuous first derivatives on it).
