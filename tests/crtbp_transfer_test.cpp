@@ -244,6 +244,14 @@ TEST_CASE("a two-phase CRTBP problem: its stages' STMs, initial functions and li
   p.parameter_bounds(1, lo, hi);
   CHECK(hi[8] == 1.0);
   CHECK(lo[8] > 0.0);
+  // Its trust-region entry is the config's 0.1 (sec. 7.3.6), every other one 1.
+  CHECK(cfg.spec.mass_parameter_scaling == 0.1);
+  spiral::ddp::VectorXd d0(1), d1(9);
+  p.parameter_scaling(0, d0);
+  p.parameter_scaling(1, d1);
+  CHECK(d0[0] == 1.0);
+  CHECK(d1[8] == 0.1);
+  CHECK(d1.head(8) == spiral::ddp::VectorXd::Ones(8));
 }
 
 TEST_CASE("the two-phase DRO transfer (sec. 7.3.3) converges from its discontinuous first iterate and verifies",
@@ -374,6 +382,9 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(two + "\n[phase_3]\ntof_days = 1.0\nstages = 4\n", "phase_3");
   refused(replace(two, "[phase_1]\n", "[phase_1]\ninitial_state = \"target\"\n"), "phase_1.initial_state");
   refused(replace(two, "initial_state = \"target\"", "initial_state = \"previous\""), "phase_2.initial_state");
+  // The trust-region scaling of a later phase's initial mass: positive, multi-phase only.
+  refused(replace(two, "phases = 2", "phases = 2\nmass_parameter_scaling = 0.0"), "transfer.mass_parameter_scaling");
+  refused(replace(base, "[transfer]\n", "[transfer]\nmass_parameter_scaling = 0.1\n"), "transfer.mass_parameter_scaling");
   const CrtbpConfig ok = parse(base);
   CHECK(ok.spec.stages == 80);
   CHECK(ok.solver.control_scaling.size() == 3);  // eq. 7.7 by default

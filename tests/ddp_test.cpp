@@ -32,11 +32,16 @@ class TwoPhaseToy final : public Problem {
   Eigen::Vector2d target{1.0, 0.0};
   bool two_phases = true;
   DoubleIntegrator di{0.2};
+  Eigen::Vector2d w1_scaling{1.0, 1.0};  // Problem::parameter_scaling of phase 1's w
 
   int num_phases() const override { return two_phases ? 2 : 1; }
   PhaseDims dims(int i) const override {
     if (!two_phases) return PhaseDims{2, 1, 1, 2, N0};
     return i == 0 ? PhaseDims{2, 1, 1, 2, N0} : PhaseDims{2, 1, 2, 2, N1};
+  }
+  void parameter_scaling(int i, Eigen::Ref<VectorXd> d) const override {
+    if (i == 1) d = w1_scaling;
+    else d.setOnes();
   }
   void initial_state(int i, const VectorXd& w, VectorExpansion& out, bool derivs) const override {
     const int nw = static_cast<int>(w.size());
@@ -220,15 +225,19 @@ TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)"
 }
 
 TEST_CASE("two-phase problem with static parameters reaches the known optimum", "[ddp]") {
-  // Also with a scaled control trust region (eq. 3.38, D = 0.2 and 5): D
-  // shapes the trust region and so the path, never the stationary point.
+  // Also with a scaled control trust region (eq. 3.38, D = 0.2 and 5) and a scaled
+  // parameter one (phase 1's w: D = diag(0.1, 1) and diag(1, 10)): D shapes the trust
+  // region and so the path, never the stationary point.
   struct Case {
     double c;
     std::vector<double> scaling;
+    Eigen::Vector2d wscale{1.0, 1.0};
   };
-  for (const Case& cs : {Case{0.0, {}}, Case{0.8, {}}, Case{0.8, {0.2}}, Case{0.8, {5.0}}}) {
+  for (const Case& cs : {Case{0.0, {}}, Case{0.8, {}}, Case{0.8, {0.2}}, Case{0.8, {5.0}},
+                         Case{0.8, {}, {0.1, 1.0}}, Case{0.8, {}, {1.0, 10.0}}}) {
     TwoPhaseToy p;
     p.c = cs.c;
+    p.w1_scaling = cs.wscale;
     Options o;
     o.trust_region_initial = 1.0;
     o.trust_region_max = 100.0;
@@ -240,7 +249,8 @@ TEST_CASE("two-phase problem with static parameters reaches the known optimum", 
     Trajectory t = toy_guess(p);
     Solver s(p, o);
     const Summary sum = s.solve(t);
-    INFO("c = " << cs.c << ", D = " << (cs.scaling.empty() ? 1.0 : cs.scaling[0]) << ": " << sum.brief_report());
+    INFO("c = " << cs.c << ", D = " << (cs.scaling.empty() ? 1.0 : cs.scaling[0]) << ", D_w = "
+                << cs.wscale.transpose() << ": " << sum.brief_report());
     REQUIRE(sum.converged());
     const double w0 = toy_reference_w0(p);
     Eigen::VectorXd v;
@@ -261,6 +271,12 @@ TEST_CASE("a control scaling of the wrong length is refused when the solver is b
   Options o;
   o.control_scaling = {1.0, 2.0};
   CHECK_THROWS_WITH(Solver(p, o), Catch::Matchers::Contains("control_scaling has 2 entries"));
+}
+
+TEST_CASE("a parameter scaling that is not positive is refused when the solver is built", "[ddp]") {
+  TwoPhaseToy p;
+  p.w1_scaling = {1.0, 0.0};
+  CHECK_THROWS_WITH(Solver(p, Options{}), Catch::Matchers::Contains("parameter_scaling: phase 1"));
 }
 
 TEST_CASE("control bounds are honoured in the backward sweep and the forward pass", "[ddp]") {

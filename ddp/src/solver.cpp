@@ -20,6 +20,7 @@
 #include <limits>
 #include <ostream>
 #include <stdexcept>
+#include <string>
 
 namespace spiral::ddp {
 
@@ -256,6 +257,7 @@ struct Solver::Impl {
     MatrixXd ulo, uhi;  // control bounds, nu x N
     VectorXd wlo, whi;
     VectorXd uscale;     // trust-region scaling D of the controls (eq. 3.38); empty: identity
+    VectorXd wscale;     // the parameters' (Problem::parameter_scaling)
     MatrixXd Lg;    // nz x N stage-cost gradients (if any)
     MatrixXd LH;    // nz x (nz N) stage-cost Hessians (if any)
     MatrixXd vx;    // nx x N: V_x at x_{k+1} of the last backward sweep (for orient_idle_controls)
@@ -310,6 +312,11 @@ struct Solver::Impl {
       P.wlo.resize(d.nw);
       P.whi.resize(d.nw);
       prob.parameter_bounds(i, P.wlo, P.whi);
+      P.wscale.resize(d.nw);
+      prob.parameter_scaling(i, P.wscale);
+      if (!(P.wscale.array() > 0.0).all() || !P.wscale.allFinite())
+        throw std::invalid_argument("Problem::parameter_scaling: phase " + std::to_string(i) +
+                                    " has a scaling entry that is not positive and finite");
       if (!opt.control_scaling.empty()) {
         if (opt.control_scaling.size() == 1)
           P.uscale.setConstant(d.nu, opt.control_scaling[0]);
@@ -573,7 +580,8 @@ struct Solver::Impl {
       }
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
-      if (!eliminate_block(R1, nw, false, &wlo, &whi, nullptr, delta, opt.max_feedback_gain, P.par, V, er, ews)) return false;
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, &P.wscale, delta, opt.max_feedback_gain, P.par, V, er, ews))
+        return false;
       er.radius_active = er.radius_active || (nw > 0 && P.par.nu > 0.0);
       if (nw == 0) {
         P.par.A.resize(0);

@@ -117,6 +117,11 @@ class Problem {
     lower.setConstant(-std::numeric_limits<double>::infinity());
     upper.setConstant(std::numeric_limits<double>::infinity());
   }
+  // Trust-region scaling D of the phase's parameter step (eq. 3.38 applied to dw in
+  // eq. 3.37: ||D dw|| <= Delta), positive entries. Default: the identity, as the
+  // thesis has it "unless otherwise noted" (sec. 7.3; sec. 7.3.6 reduces the entry of
+  // a phase's initial mass tenfold, so that it takes larger steps).
+  virtual void parameter_scaling(int phase, Eigen::Ref<VectorXd> d) const { d.setOnes(); }
 };
 
 }  // namespace spiral::ddp

@@ -341,7 +341,10 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
       s.tof_days += p.tof_days;
       s.stages += p.stages;
     }
+    s.mass_parameter_scaling = t.number_or("mass_parameter_scaling", 1.0, Bounds::positive());
   } else {
+    if (t.contains("mass_parameter_scaling"))
+      t.fail("mass_parameter_scaling", "only with transfer.phases > 1 (a later phase's initial mass)");
     s.tof_days = t.number("tof_days", Bounds::positive());
     s.stages = t.integer("stages", Bounds::at_least(1));
   }

@@ -96,6 +96,11 @@ void CrtbpMultiPhaseProblem::parameter_bounds(int i, Eigen::Ref<ddp::VectorXd> l
   }
 }
 
+void CrtbpMultiPhaseProblem::parameter_scaling(int i, Eigen::Ref<ddp::VectorXd> d) const {
+  d.setOnes();
+  if (i > 0) d[time_variables(i) + 6] = spec_.mass_parameter_scaling;  // m_{i,0} in x_{i,0} (eq. 7.5)
+}
+
 ddp::Trajectory CrtbpMultiPhaseProblem::first_iterate() const {
   ddp::Trajectory t(spec_.phases.size());
   for (int i = 0; i <= last(); ++i) {

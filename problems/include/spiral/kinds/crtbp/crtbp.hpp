@@ -120,6 +120,10 @@ struct CrtbpSpec {
   }
   double mass_leak = 1e-8;  // eps_T of eq. 2.9 (Cartesian only)
   double thrust_norm_weight = 1000.0;
+  // The trust-region scaling of each later phase's initial mass in its parameters
+  // (transfer.mass_parameter_scaling; sec. 7.3.6: 0.1, an order of magnitude below the
+  // identity's, for larger steps in m_{1,0}). Multi-phase transfers only.
+  double mass_parameter_scaling = 1.0;
   // Two or more: a multi-phase transfer (CrtbpMultiPhaseProblem, multi_phase.hpp), whose
   // phases replace tof_days, stages and free_tof (tof_days is then their sum and stages
   // theirs); empty: one phase.

@@ -47,6 +47,8 @@ class CrtbpMultiPhaseProblem final : public MultiIntegratedPhase {
   void phase_objective(int i, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const override;
   void phase_constraints(int i, const ddp::VectorXd& y, ddp::VectorExpansion& out, bool derivs) const override;
   void parameter_bounds(int i, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi) const override;
+  // The identity but for a later phase's initial mass: spec.mass_parameter_scaling.
+  void parameter_scaling(int i, Eigen::Ref<ddp::VectorXd> d) const override;
 
  private:
   [[nodiscard]] int last() const { return static_cast<int>(spec_.phases.size()) - 1; }
