@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <variant>
 #include <vector>
 
 namespace spiral::problems {
@@ -294,18 +295,21 @@ using State7 = Eigen::Matrix<double, 7, 1>;
 
 // What a re-integration of a solution file needs, as verify_crtbp_solution and
 // crtbp_state_table read it: the problem of its header (one phase of all its stages),
-// the stage controls, the rows' stage times, and each phase's first stage and initial
-// state (the departure for the first).
+// the dynamics of its control set, the stage controls, the rows' stage times, and each
+// phase's first stage and initial state (the departure for the first).
 struct CrtbpFileTransfer {
   CrtbpSpec spec;
   CrtbpTransferProblem problem;
+  std::variant<CrtbpThrust, CrtbpSynodicThrust, CrtbpCartesianThrust> model;
   ddp::PhaseTrajectory controls;
   std::vector<double> tk;  // stage k starts at tk[k], nondimensional; tk[N] the end
   std::vector<int> starts{0};
   std::vector<State7> initial;
 
   CrtbpFileTransfer(const json& j, const std::string& src)
-      : spec(crtbp_spec_from_json(j, src)), problem(checked(j, src, spec)) {
+      : spec(crtbp_spec_from_json(j, src)),
+        problem(checked(j, src, spec)),
+        model(visit_crtbp_model(spec, problem.units(), [](const auto& m, auto) { return decltype(model)(m); })) {
     controls = crtbp_guess_from_json(j, src, problem);
     const json& tr = j["trajectory"];
     const Units& un = problem.units();
@@ -337,10 +341,10 @@ struct CrtbpFileTransfer {
     }
   }
 
-  // Calls f(model) with the dynamics of the file's control set.
+  // Calls f(model) with the dynamics of the file's control set (built once, above).
   template <class F>
   void with_model(F&& f) const {
-    visit_crtbp_model(spec, problem.units(), [&](const auto& model, auto) { f(model); });
+    std::visit([&](const auto& m) { f(m); }, model);
   }
 
  private:
@@ -461,8 +465,7 @@ StateTable crtbp_state_table(const json& j, const std::string& src, int per_stag
     row.stage = static_cast<int>(k);
     if (with_control) {
       const Eigen::Vector3d u = f.controls.u.col(static_cast<Eigen::Index>(k));
-      // The direction of the model's own thrust acceleration at this state; the
-      // throttle is |a| m / T_max, which is the stage's throttle (or |u|, Cartesian).
+      // The direction of the model's own thrust acceleration at this state.
       Eigen::Vector3d a = Eigen::Vector3d::Zero();
       f.with_model([&](const auto& model) { a = thrust_acceleration(model, x, u); });
       const double an = a.norm();
