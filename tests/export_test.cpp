@@ -409,6 +409,21 @@ TEST_CASE("export: a CRTBP solution's rows are its synodic states with each cont
   }
 }
 
+TEST_CASE("export: a CRTBP coast has no thrust direction at any re-integrated row", "[export][crtbp]") {
+  // Stage 0 of crtbp_file coasts (throttle 0; Cartesian u = 0.3, 0, 0.1 thrusts). Its
+  // rows at 16 states inside the stage must say so: a direction of exactly zero, not
+  // the normalised rounding residue of a zero acceleration.
+  for (const std::string control : {"rsw", "synodic"}) {
+    INFO(control);
+    const sp::StateTable d = sp::crtbp_state_table(crtbp_file(control, 1), "dro.json", 16, 1e-12);
+    for (int i = 0; i < 16; ++i) {
+      INFO("row " << i);
+      CHECK(d.rows[static_cast<std::size_t>(i)].throttle == 0.0);
+      CHECK(d.rows[static_cast<std::size_t>(i)].direction.norm() == 0.0);
+    }
+  }
+}
+
 TEST_CASE("export: a CRTBP solution re-integrated per stage ends where its stage points do", "[export][crtbp]") {
   // 8 RK8 steps per stage in the file (0.11 d each), so that its stage points are the
   // flow to ~1e-13 and the comparison tests the re-integration, not the solve's steps.

@@ -358,15 +358,18 @@ struct CrtbpFileTransfer {
 };
 
 // The thrust acceleration of `model` at x with the stage control u (nondimensional): its
-// right-hand side less the ballistic part (eq. 2.31-2.33), so whatever the control set.
+// right-hand side less the same right-hand side at zero control (no thrust in every
+// control set), so whatever the control set. Both evaluations share the ballistic part
+// to the last bit, so a coast gives exactly zero; against crtbp_ballistic's own
+// evaluation, rounding left a residue whose direction was noise.
 template <class Model>
 Eigen::Vector3d thrust_acceleration(const Model& model, const State7& x, const Eigen::Vector3d& u) {
-  std::array<double, 7> xa{}, dx{};
-  std::array<double, 3> pa{u[0], u[1], u[2]}, g{};
+  std::array<double, 7> xa{}, dx{}, dx0{};
+  const std::array<double, 3> pa{u[0], u[1], u[2]}, p0{};
   for (int i = 0; i < 7; ++i) xa[static_cast<std::size_t>(i)] = x[i];
   model.rhs(xa, pa, 0.0, dx);
-  crtbp_ballistic(xa, model.mu, g);
-  return {dx[3] - g[0], dx[4] - g[1], dx[5] - g[2]};
+  model.rhs(xa, p0, 0.0, dx0);
+  return {dx[3] - dx0[3], dx[4] - dx0[4], dx[5] - dx0[5]};
 }
 
 }  // namespace
