@@ -346,7 +346,7 @@ std::string ConfigReader::to_string(std::string_view key, const toml::node& n) c
 }
 
 void ConfigReader::check_choice(std::string_view key, const std::string& v,
-                                std::initializer_list<std::string_view> choices) const {
+                                std::span<const std::string_view> choices) const {
   if (std::find(choices.begin(), choices.end(), v) != choices.end()) return;
   std::string list;
   for (auto c : choices) list += (list.empty() ? "" : ", ") + std::string(c);
@@ -402,11 +402,15 @@ std::optional<std::string> ConfigReader::optional_string(std::string_view key) c
 std::string ConfigReader::one_of(std::string_view key,
                                  std::initializer_list<std::string_view> choices) const {
   std::string v = string(key);
-  check_choice(key, v, choices);
+  check_choice(key, v, std::span<const std::string_view>(choices.begin(), choices.size()));
   return v;
 }
 std::string ConfigReader::one_of_or(std::string_view key, std::string fallback,
                                     std::initializer_list<std::string_view> choices) const {
+  return one_of_or(key, std::move(fallback), std::span<const std::string_view>(choices.begin(), choices.size()));
+}
+std::string ConfigReader::one_of_or(std::string_view key, std::string fallback,
+                                    std::span<const std::string_view> choices) const {
   const toml::node* n = node(key);
   if (!n) return fallback;
   std::string v = to_string(key, *n);
@@ -425,7 +429,7 @@ std::vector<std::string> ConfigReader::choices_or_empty(std::string_view key,
     const auto* s = e.as_string();
     if (!s) type_error(key, "expected an array of strings");
     std::string v = s->get();
-    check_choice(key, v, choices);
+    check_choice(key, v, std::span<const std::string_view>(choices.begin(), choices.size()));
     if (std::find(out.begin(), out.end(), v) != out.end()) fail(key, "lists \"" + v + "\" twice");
     out.push_back(std::move(v));
   }

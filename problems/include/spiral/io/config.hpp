@@ -18,6 +18,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -136,6 +137,8 @@ class ConfigReader {
   std::string one_of(std::string_view key, std::initializer_list<std::string_view> choices) const;
   std::string one_of_or(std::string_view key, std::string fallback,
                         std::initializer_list<std::string_view> choices) const;
+  // The same over a table of names (a kind's registry, e.g. kCrtbpControlNames).
+  std::string one_of_or(std::string_view key, std::string fallback, std::span<const std::string_view> choices) const;
 
   // An array of strings, each one of `choices`, none twice; empty when the key is absent.
   std::vector<std::string> choices_or_empty(std::string_view key,
@@ -180,8 +183,7 @@ class ConfigReader {
   std::vector<double> to_numbers(std::string_view key, const toml::node& n, std::size_t length,
                                  Bounds b) const;
   std::string to_string(std::string_view key, const toml::node& n) const;
-  void check_choice(std::string_view key, const std::string& v,
-                    std::initializer_list<std::string_view> choices) const;
+  void check_choice(std::string_view key, const std::string& v, std::span<const std::string_view> choices) const;
 
   std::shared_ptr<State> state_;
   const toml::table* table_ = nullptr;

@@ -351,7 +351,7 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
   // The control set (RSW angles about the Moon, angles in the synodic frame, or Cartesian
   // components; dynamics/crtbp.hpp). Cartesian thrust solves once per mass leak eps_T,
   // in the order given, each from the previous solution (sec. 7.3.4: 1e-8, 1e-12, 1e-16).
-  s.set_control(t.one_of_or("control", "rsw", {"rsw", "synodic", "cartesian"}));
+  s.set_control(t.one_of_or("control", "rsw", kCrtbpControlNames));
   if (!s.cartesian() && t.contains("mass_leak")) t.fail("mass_leak", "only with transfer.control = \"cartesian\"");
   if (!s.cartesian() && t.contains("thrust_norm_weight"))
     t.fail("thrust_norm_weight", "only with transfer.control = \"cartesian\"");

@@ -53,6 +53,12 @@ using CrtbpVec6 = Eigen::Matrix<double, 6, 1>;
 enum class CrtbpControl { rsw, synodic, cartesian };
 inline constexpr std::array<std::pair<const char*, CrtbpControl>, 3> kCrtbpControls{
     {{"rsw", CrtbpControl::rsw}, {"synodic", CrtbpControl::synodic}, {"cartesian", CrtbpControl::cartesian}}};
+// Their names alone, for the config reader (transfer.control).
+inline constexpr auto kCrtbpControlNames = [] {
+  std::array<std::string_view, kCrtbpControls.size()> names{};
+  for (std::size_t i = 0; i < names.size(); ++i) names[i] = kCrtbpControls[i].first;
+  return names;
+}();
 
 // One phase of a multi-phase transfer (sec. 7.3.3-7.3.6; CrtbpSpec::phases): its time
 // of flight, free or not (its duration is then the first of its parameters), its
