@@ -1,5 +1,5 @@
 # Sourced by the reproduction scripts (reproduce_ch5_6.sh, reproduce_ch7.sh,
-# mars_eclipse*.sh, leo_geo_time_sweep.sh), with $here the repository's root:
+# mars_eclipse*.sh, leo_geo_time_sweep*.sh via _time_sweep.sh), with $here the repository's root:
 #   reproduce_dirs DEFAULT_OUT "$@"
 # sets $build (the script's first argument, by default $here/build/release) and $out (its
 # second, by default DEFAULT_OUT) and creates $out; then
