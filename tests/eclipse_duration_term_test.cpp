@@ -6,6 +6,8 @@
 
 #include "test_files.hpp"
 
+#include <spiral/astro/elements.hpp>
+#include <spiral/ddp/solver.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/phase/eclipse_duration_term.hpp>
 
@@ -92,6 +94,55 @@ TEST_CASE("Eclipse-duration penalty: exact derivatives, the Sun's motion include
   }
 }
 
+// The Cartesian state x = [t, r, v, m]: the term forms the osculating MEE over T, so it
+// must give the MEE term's duration on the same orbit, and its own exact derivatives.
+TEST_CASE("Eclipse-duration penalty on the Cartesian state: the MEE term's value, exact derivatives",
+          "[eclipse_duration][stage_terms]") {
+  using CartTerm = EclipseDurationTerm<geo::CartesianSundman>;
+  for (const auto stages : {EclipseStages::in_shadow, EclipseStages::eclipse_season}) {
+    for (const auto& [p, f, g] : {std::tuple{2.0, 0.2, 0.1}, std::tuple{1.2, 0.01, -0.3}, std::tuple{3.0, 1e-4, 0.0}}) {
+      const std::array<double, 8> xm = shadowed_state(p, f, g);
+      geo::State8 xm8;
+      for (int a = 0; a < 8; ++a) xm8[a] = xm[static_cast<std::size_t>(a)];
+      const geo::State8 xc8 = geo::mee_state_to_cartesian(xm8, kMu);
+      std::array<double, 8> x;
+      for (int a = 0; a < 8; ++a) x[static_cast<std::size_t>(a)] = xc8[a];
+      const EclipseDurationTerm mee_probe(sun(), kRb, kMu, kTuMin, 1.0, 1.0, stages);
+      const CartTerm probe(sun(), kRb, kMu, kTuMin, 1.0, 1.0, stages);
+      const double d = mee_probe.duration_minutes(xm);
+      INFO("p " << p << " f " << f << " g " << g << " duration " << d << " min");
+      REQUIRE(d > 30.0);
+      // The round trip MEE -> Cartesian -> MEE loses ~1e-16 relative; the duration (the
+      // quartic's roots and Kepler's equation) ~1e-13 of its ~130 minutes.
+      CHECK(probe.duration_minutes(x) == Approx(d).epsilon(1e-11));
+      const CartTerm term(sun(), kRb, kMu, kTuMin, d - 10.0, 1e4, stages);
+      const Eval e0 = eval(term, x, true), v0 = eval(term, x, false);
+      // c g^2 with g = 10 min: the value to 1e-9 (g amplifies the duration's ~1e-13 13x).
+      CHECK(e0.value == Approx(1e4 * (10.0 / kTuMin) * (10.0 / kTuMin)).epsilon(1e-9));
+      CHECK(std::abs(e0.value - v0.value) <= 1e-10 * e0.value);
+      // Central differences as for the MEE state, step 1e-6 of max(1, |x_a|) (r ~ 1-4 DU,
+      // v ~ 0.5-1 DU/TU): tolerance 1e-6 of the largest entry, as there.
+      const double sg = std::max(1.0, e0.grad.cwiseAbs().maxCoeff());
+      const double sh = std::max(1.0, e0.hess.cwiseAbs().maxCoeff());
+      for (int a = 0; a < 8; ++a) {
+        const double h = 1e-6 * std::max(1.0, std::abs(x[static_cast<std::size_t>(a)]));
+        auto xp = x, xq = x;
+        xp[static_cast<std::size_t>(a)] += h;
+        xq[static_cast<std::size_t>(a)] -= h;
+        const Eval ep = eval(term, xp, true), eq = eval(term, xq, true);
+        INFO("x[" << a << "]: analytic " << e0.grad[a] << ", difference " << (ep.value - eq.value) / (2 * h));
+        CHECK(std::abs((ep.value - eq.value) / (2 * h) - e0.grad[a]) <= 1e-6 * sg);
+        CHECK(((ep.grad - eq.grad) / (2 * h) - e0.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-6 * sh);
+      }
+      // Every position and velocity component moves the duration of this inclined orbit.
+      for (int a = 1; a <= 6; ++a) CHECK(e0.grad[a] != 0.0);
+      CHECK(e0.grad[0] != 0.0);
+      CHECK(e0.grad[7] == 0.0);
+      CHECK(e0.grad.tail<3>().isZero());
+    }
+  }
+}
+
 TEST_CASE("Eclipse-duration penalty: zero when sunlit or short enough", "[eclipse_duration][stage_terms]") {
   std::array<double, 8> x = shadowed_state(2.0, 0.2, 0.1);
   const EclipseDurationTerm shadow_only(sun(), kRb, kMu, kTuMin, 1.0, 1.0, EclipseStages::in_shadow);
@@ -142,8 +193,52 @@ TEST_CASE("Eclipse-duration constraint: config keys and refusals", "[eclipse_dur
            {replace(text, "free = [\"h\", \"k\"]", "free = [\"h\", \"k\"]\neclipse_duration_max_min = 9.0"),
             "target.eclipse_duration_max_min"}})
     check_refused(parse, bad, mention);
-  // The duration is written for the MEE state: a Cartesian LEO raise asking for it is refused.
+  // The Cartesian state takes it too (the term converts to the osculating MEE).
   const std::string leo = read_text(spiral_test::data("leo_raise_eclipse_short.toml"));
-  check_refused(parse, replace(replace(leo, "state = \"mee\"", "state = \"cartesian\""), "[transfer]", limit + "[transfer]"),
-                "path_constraints.eclipse_duration_max_min");
+  const auto cart = parse_manyrev_config(
+      replace(replace(leo, "state = \"mee\"", "state = \"cartesian\""), "[transfer]", limit + "[transfer]"), "cart.toml");
+  REQUIRE(cart.spec.state == StateRep::cartesian);
+  const ManyRevProblem pc(cart.spec);
+  found = false;
+  for (const auto& t : pc.stage_terms().terms()) found = found || t->name() == "eclipse_duration_max";
+  CHECK(found);
+}
+
+// A solution file reports the beta angle, the passage at every boundary and the eclipses
+// from the osculating MEE of either state: the same transfer (the short eclipsed LEO
+// raise at half throttle, rolled out, not solved) on the two representations.
+TEST_CASE("Solution files report the eclipses of a Cartesian transfer as of an MEE one", "[eclipse_duration][solution]") {
+  const std::string mee_text = read_text(spiral_test::data("leo_raise_eclipse_short.toml"));
+  const std::string cart_text = replace(mee_text, "state = \"mee\"", "state = \"cartesian\"");
+  std::vector<nlohmann::json> js;
+  for (const std::string* text : {&mee_text, &cart_text}) {
+    const auto cfg = parse_manyrev_config(*text, "leo.toml");
+    const ManyRevProblem p(cfg.spec);
+    std::vector<spiral::ddp::VectorXd> u{spiral::ddp::VectorXd::Zero(3)}, w{spiral::ddp::VectorXd::Zero(0)};
+    u[0][0] = 0.5;
+    const spiral::ddp::Trajectory t = spiral::ddp::make_trajectory(p, u, w);
+    js.push_back(manyrev_solution_to_json(p, t[0], spiral::ddp::Summary{}, cfg.text));
+  }
+  const auto& em = js[0]["eclipses"];
+  const auto& ec = js[1]["eclipses"];
+  REQUIRE(em.size() >= 20);  // one a revolution
+  REQUIRE(ec.size() == em.size());
+  const auto bm = js[0]["trajectory"]["beta_deg"].get<std::vector<double>>();
+  const auto bc = js[1]["trajectory"]["beta_deg"].get<std::vector<double>>();
+  const auto pm = js[0]["trajectory"]["shadow_passage_min"].get<std::vector<double>>();
+  const auto pc = js[1]["trajectory"]["shadow_passage_min"].get<std::vector<double>>();
+  REQUIRE(bc.size() == bm.size());
+  // The two representations' RK8 stages differ by ~1e-10 of the state over 20
+  // revolutions; the durations (~35 min) and beta angles agree to 1e-6 of a minute and
+  // of a degree.
+  for (std::size_t k = 0; k < bm.size(); ++k) {
+    CHECK(bc[k] == Approx(bm[k]).margin(1e-6));
+    CHECK(pc[k] == Approx(pm[k]).margin(1e-6));
+  }
+  for (std::size_t i = 0; i < em.size(); ++i) {
+    CHECK(ec[i]["first_stage"] == em[i]["first_stage"]);
+    CHECK(ec[i]["cylinder_passage_min"].get<double>() ==
+          Approx(em[i]["cylinder_passage_min"].get<double>()).margin(1e-6));
+    CHECK(em[i]["cylinder_passage_min"].get<double>() > 30.0);
+  }
 }

@@ -12,9 +12,11 @@
 // x[0], so the penalty's derivatives include its time dependence. The limit is given in
 // minutes; g is in the problem's time unit, as the apsis penalties' g is in its length
 // unit, so c weighs the nondimensional excess (the thesis' c = 1000 of sec. 6.2.6 binds
-// the limit to about a minute in mars_eclipse_40_94min.toml's units). The state is the
-// MEE one, x = [t, p, f, g, h, k, L, m] (nondimensional, gravitational parameter mu, time
-// unit tu_minutes).
+// the limit to about a minute in mars_eclipse_40_94min.toml's units). `Model` is the
+// state representation (phase/stage_terms.hpp): geo::MeeSundman, x = [t, p, f, g, h, k,
+// L, m], or geo::CartesianSundman, x = [t, r, v, m], whose osculating MEE (eq. 2.14-2.15,
+// the inverse of eq. 2.22) are formed over T first, so the derivatives chain through the
+// conversion (nondimensional, gravitational parameter mu, time unit tu_minutes).
 #pragma once
 
 #include <array>
@@ -30,7 +32,38 @@ namespace spiral::problems {
 
 enum class EclipseStages { in_shadow, eclipse_season };
 
-class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kManyRevNx, kManyRevNu>,
+namespace detail {
+// The osculating MEE [p, f, g, h, k, L] of a many-revolution state, over T.
+template <class T>
+std::array<T, 6> osculating_mee(const geo::MeeSundman*, double, const std::array<T, kManyRevNx>& x) {
+  return {x[1], x[2], x[3], x[4], x[5], x[6]};
+}
+// geo::cartesian_to_mee written over T: h_vec = r x v, p = |h|^2/mu, w_hat = h_vec/|h| =
+// [2k, -2h, 1 - h^2 - k^2]/s^2 (k = w_x/(1 + w_z), h = -w_y/(1 + w_z); singular at
+// i = 180 deg only), f and g the eccentricity vector e = v x h_vec/mu - r_hat on f_hat and
+// g_hat, L = atan2(r.g_hat, r.f_hat) in (-pi, pi] (the duration depends on L mod 2 pi).
+template <class T>
+std::array<T, 6> osculating_mee(const geo::CartesianSundman*, double mu, const std::array<T, kManyRevNx>& x) {
+  using std::sqrt;
+  const T &rx = x[1], &ry = x[2], &rz = x[3], &vx = x[4], &vy = x[5], &vz = x[6];
+  const T hx = ry * vz - rz * vy, hy = rz * vx - rx * vz, hz = rx * vy - ry * vx;
+  const T hn2 = hx * hx + hy * hy + hz * hz, hn = sqrt(hn2);
+  const T den = hn + hz;  // |h| (1 + w_z)
+  const T k = hx / den, h = -hy / den;
+  const T is2 = 1.0 / (1.0 + h * h + k * k);
+  const std::array<T, 3> fh{(1.0 - k * k + h * h) * is2, 2.0 * h * k * is2, -2.0 * k * is2};
+  const std::array<T, 3> gh{2.0 * h * k * is2, (1.0 + k * k - h * h) * is2, 2.0 * h * is2};
+  const T ir = 1.0 / sqrt(rx * rx + ry * ry + rz * rz);
+  const T ex = (vy * hz - vz * hy) / mu - rx * ir, ey = (vz * hx - vx * hz) / mu - ry * ir,
+          ez = (vx * hy - vy * hx) / mu - rz * ir;
+  const T f = ex * fh[0] + ey * fh[1] + ez * fh[2], g = ex * gh[0] + ey * gh[1] + ez * gh[2];
+  const T L = geo::shadow_detail::atan2_t(rx * gh[0] + ry * gh[1] + rz * gh[2], rx * fh[0] + ry * fh[1] + rz * fh[2]);
+  return {hn2 / mu, f, g, h, k, L};
+}
+}  // namespace detail
+
+template <class Model = geo::MeeSundman>
+class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm<Model>, kManyRevNx, kManyRevNu>,
                                   public PenaltyWeightControl {
  public:
   // body_radius, mu: nondimensional; tu_minutes: the time unit in minutes; limit in minutes.
@@ -58,7 +91,8 @@ class EclipseDurationTerm final : public ScalarStageTerm<EclipseDurationTerm, kM
     const T sz = time_function(x[0], k.r[2], k.v[2], k.a[2]);
     const T is = rpow(sq(sx) + sq(sy) + sq(sz), -0.5);
     const std::array<T, 3> s_hat{sx * is, sy * is, sz * is};
-    const auto d = geo::cylindrical_eclipse_duration(x[1], x[2], x[3], x[4], x[5], x[6], s_hat, rb_, mu_);
+    const std::array<T, 6> e = detail::osculating_mee(static_cast<const Model*>(nullptr), mu_, x);
+    const auto d = geo::cylindrical_eclipse_duration(e[0], e[1], e[2], e[3], e[4], e[5], s_hat, rb_, mu_);
     return stages_ == EclipseStages::in_shadow ? d.current : d.longest;
   }
 

@@ -252,11 +252,7 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   read_initial_orbit(root.table("initial_orbit"), s);
   read_target_table(root.table("target"), s);
   if (auto u = root.optional_table("units")) read_units_table(*u, s);
-  if (auto pc = root.optional_table("path_constraints")) {
-    read_path_constraints(*pc, s.path);
-    if (s.path.eclipse_duration() && s.state != StateRep::mee)
-      pc->fail("eclipse_duration_max_min", "the cylindrical-shadow duration is written for transfer.state = \"mee\"");
-  }
+  if (auto pc = root.optional_table("path_constraints")) read_path_constraints(*pc, s.path);
   if (auto g = root.optional_table("initial_guess")) {
     read_guess_controls(*g, c.initial_guess);
     c.pitch_law = g->one_of_or("pitch_law", "constant", {"constant", "decrease_inclination", "increase_inclination"});

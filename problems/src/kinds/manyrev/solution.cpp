@@ -133,7 +133,7 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     tr["sunlight"] = gam;
   }
   const geo::Perturbations& pert = p.perturbations();
-  if ((shadow.enabled || s.path.eclipse_duration()) && s.state == StateRep::mee) {
+  if (shadow.enabled || s.path.eclipse_duration()) {
     // Sec. 6.2: the beta angle (eq. 6.9) and the cylindrical-shadow passage of the
     // osculating orbit (sec. 6.2.4) at every stage boundary, and the eclipses: runs of
     // boundaries with gamma_L <= 0.5 (the thesis' test, Fig. 6.12) or in the cylinder.
@@ -141,7 +141,9 @@ json manyrev_solution_to_json(const ManyRevProblem& p, const ddp::PhaseTrajector
     std::vector<char> dark(N + 1);
     const double tu_min = u.tu_s / 60.0;
     for (int k = 0; k <= N; ++k) {
-      const ManyRevProblem::State x = t.x.col(k);
+      // The osculating MEE of the boundary state, whatever the representation.
+      const ManyRevProblem::State x =
+          s.state == StateRep::mee ? ManyRevProblem::State(t.x.col(k)) : geo::cartesian_state_to_mee(t.x.col(k), p.mu());
       const Eigen::Vector3d sun = pert.sun_orbit.kinematics(x[0]).r.normalized();
       const std::array<double, 3> sh{sun[0], sun[1], sun[2]};
       const double hh = x[4], kk = x[5], s2 = 1.0 + hh * hh + kk * kk;

@@ -12,8 +12,6 @@
 #include <spiral/phase/eclipse_duration_term.hpp>
 #include <spiral/phase/stage_terms.hpp>
 
-#include <stdexcept>
-#include <type_traits>
 #include <vector>
 
 namespace spiral::problems {
@@ -23,8 +21,8 @@ struct PathConstraints {
   // leaves the bound out.
   double periapsis_min_km = 0.0, periapsis_weight = 0.0;
   double apoapsis_max_km = 0.0, apoapsis_weight = 0.0;
-  // Delta t_eclipse <= eclipse_duration_max_min (eq. 6.6), cylindrical shadow, the MEE
-  // state only (phase/eclipse_duration_term.hpp); c weighs g^2 with g in the time unit.
+  // Delta t_eclipse <= eclipse_duration_max_min (eq. 6.6), cylindrical shadow, on either
+  // state (phase/eclipse_duration_term.hpp); c weighs g^2 with g in the time unit.
   double eclipse_duration_max_min = 0.0, eclipse_duration_weight = 0.0;
   EclipseStages eclipse_stages = EclipseStages::in_shadow;
   // Penalty continuation (PenaltyWeightControl): the factors s of successive solves with
@@ -52,14 +50,10 @@ void read_path_constraints(const ConfigReader& table, PathConstraints& pc);
 template <class Model>
 void add_path_terms(const PathConstraints& pc, double mu, const Units& units, const geo::Perturbations& pert,
                     ManyRevStageCost& cost, std::vector<PenaltyWeightControl*>& weights) {
-  if (pc.eclipse_duration()) {
-    if constexpr (std::is_same_v<Model, geo::MeeSundman>)
-      weights.push_back(&cost.add<EclipseDurationTerm>(pert.sun_orbit, pert.r_earth, mu, units.tu_s / 60.0,
-                                                       pc.eclipse_duration_max_min, pc.eclipse_duration_weight,
-                                                       pc.eclipse_stages));
-    else
-      throw std::invalid_argument("ManyRevSpec: the eclipse-duration constraint needs the MEE state");
-  }
+  if (pc.eclipse_duration())
+    weights.push_back(&cost.add<EclipseDurationTerm<Model>>(pert.sun_orbit, pert.r_earth, mu, units.tu_s / 60.0,
+                                                            pc.eclipse_duration_max_min, pc.eclipse_duration_weight,
+                                                            pc.eclipse_stages));
   if (pc.periapsis_weight > 0.0)
     weights.push_back(&cost.add<ApsisPenaltyTerm<Model>>(Apsis::periapsis_min, mu,
                                                          units.length_nd(pc.periapsis_min_km), pc.periapsis_weight));
