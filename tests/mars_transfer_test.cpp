@@ -8,6 +8,7 @@
 #include <spiral/astro/ephemeris.hpp>
 #include <spiral/ddp/solver.hpp>
 #include <spiral/dynamics/rk8.hpp>
+#include <spiral/kinds/manyrev/eclipse_mesh.hpp>
 #include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/kinds/manyrev/state_table.hpp>
@@ -83,7 +84,7 @@ TEST_CASE("Mars configs: refused with the key named", "[mars][config]") {
            {replace(text, "free = [\"h\", \"k\"]", "free = [\"h\"]"), "target.k"},
            {replace(text, "direction = \"backward\"", "direction = \"sideways\""), "transfer.direction"},
            {replace(text, "direction = \"backward\"", "direction = \"forward\""), "sun.time"},
-           {replace(text, "transition = 1.0", "transition = 1.0\nmesh_updates = 2"), "eclipse.mesh_updates"}})
+           {replace(text, "transition = 1.0", "transition = 1.0\nmesh_updates = 21"), "eclipse.mesh_updates"}})
     check_refused(parse, bad, mention);
   // An Earth-centred config keeps its constants and frame.
   const auto leo = load_manyrev_config(config_path("leo_geo_mee60_248_eclipse.toml"));
@@ -253,4 +254,85 @@ TEST_CASE("A short eclipse-season transfer: the duration limit shortens the ecli
     const auto rep = verify_manyrev_solution(*j, "short.json", 1e-11, VerifyDomain::anomaly);
     CHECK(rep.psi_norm < 1e-7);
   }
+}
+
+// Penumbra mesh updates (sec. 5.5) backward in time: the stages run the anomaly down, so
+// the refined mesh is the anomaly travelled |tau| and the problem's stages run over -mesh;
+// "entry" is towards the shadow along the stages, which is an exit in time. The short
+// eclipse-season transfer above on one RK8 step per stage: five passages, each found as
+// a terminator pair; after two updates the eclipse stages coast, the re-solve converges
+// and the solution verifies in both domains, and the mesh survives the solution file.
+TEST_CASE("Penumbra mesh updates on a transfer backward in time", "[mars][backward][eclipse][mesh]") {
+  std::string text = short_mars_config();
+  text = replace(text, "epoch = \"2024-01-01T00:00:00\"", "epoch = \"2024-03-02T00:00:00\"");
+  const auto cfg = parse(text, "short.toml");
+  ManyRevProblem p(cfg.spec);
+  ddp::Trajectory t{manyrev_first_iterate(p, cfg.initial_guess, PitchLaw::constant)};
+  const ddp::Summary sum = ddp::Solver(p, cfg.solver).solve(t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  const auto j0 = manyrev_solution_to_json(p, t[0], sum, cfg.text);
+  const double psi0 = verify_manyrev_solution(j0, "uniform", 1e-13, VerifyDomain::anomaly).psi_norm;
+
+  const auto cr = find_penumbra_crossings(p, t[0]);
+  std::vector<PenumbraCrossing> term;
+  for (const auto& x : cr)
+    if (x.terminator) term.push_back(x);
+  // One passage a revolution (the test above counts five), two terminators each.
+  CHECK(term.size() == 10);
+  for (std::size_t i = 0; i < term.size(); ++i) {
+    INFO("crossing " << i << " at tau " << term[i].tau);
+    CHECK(term[i].tau < 0.0);
+    if (i > 0) {
+      CHECK(term[i].entry != term[i - 1].entry);
+      CHECK(term[i].tau < term[i - 1].tau);  // stage order: tau falls
+    }
+    const int k = term[i].stage;
+    CHECK(term[i].tau <= p.stage_start(k));
+    CHECK(term[i].tau >= p.stage_start(k + 1));
+    ddp::VectorXd xk = t[0].x.col(k), uk = t[0].u.col(k), xe(8);
+    p.stage_map().propagate(xk, uk, ddp::VectorXd(0), p.stage_start(k), term[i].tau, xe);
+    CHECK(std::abs(penumbra_margin(p, xe)) < 1e-9);
+  }
+
+  auto up1 = update_eclipse_mesh(p.spec(), p, t[0], cfg.solver);
+  INFO(up1.summary.brief_report());
+  REQUIRE(up1.summary.converged());
+  auto up2 = update_eclipse_mesh(p.spec(), *up1.problem, up1.trajectory[0], cfg.solver);
+  INFO(up2.summary.brief_report());
+  REQUIRE(up2.summary.converged());
+  const ManyRevProblem& q = *up2.problem;
+  CHECK(q.stages() > p.stages());
+  CHECK(up2.coast_stages > 0);
+  for (int k = 0; k < q.stages(); ++k) {
+    CHECK(q.stage_start(k + 1) < q.stage_start(k));
+    if (q.forced_coast(k)) {
+      CHECK(up2.trajectory[0].u(0, k) == 0.0);
+      // A forced coast lies in the shadow: its midpoint is past the terminator.
+      ddp::VectorXd xk = up2.trajectory[0].x.col(k), uk = up2.trajectory[0].u.col(k), xm(8);
+      q.stage_map().propagate(xk, uk, ddp::VectorXd(0), q.stage_start(k),
+                              0.5 * (q.stage_start(k) + q.stage_start(k + 1)), xm);
+      CHECK(penumbra_margin(q, xm) < 0.0);
+    }
+  }
+  CHECK(q.stage_start(q.stages()) == Approx(p.final_tau()).epsilon(1e-15));
+  const auto j = manyrev_solution_to_json(q, up2.trajectory[0], up2.summary, cfg.text);
+  // One RK8 step per 12-degree stage does not resolve the c_s = 100 ramp (measured
+  // ||psi|| 4.6e-5 on re-integration); the refined mesh does (below). The optimum coasts
+  // through the shadow anyway: forcing it changes the mass by 1.5e-5 kg (measured).
+  CHECK(psi0 > 1e-6);
+  CHECK(std::abs(j["final_mass_kg"].get<double>() - j0["final_mass_kg"].get<double>()) < 1e-3);
+  for (const auto dom : {VerifyDomain::anomaly, VerifyDomain::time}) {
+    INFO("domain " << to_string(dom));
+    const auto r = verify_manyrev_solution(j, "refined", 1e-13, dom);
+    CHECK(r.psi_norm <= 1e-7);  // measured 9.0e-8 (anomaly) and 8.4e-8 (time)
+    CHECK(r.final_mass_kg == Approx(j["final_mass_kg"].get<double>()).margin(1e-3));
+  }
+  const ManyRevSpec back = manyrev_spec_from_json(j, "refined");
+  CHECK(back.mesh == q.spec().mesh);
+  CHECK(back.forced_coast == q.spec().forced_coast);
+  const ManyRevProblem q2(back);
+  for (int k = 0; k <= q.stages(); ++k) CHECK(q2.stage_start(k) == q.stage_start(k));
+  const ddp::PhaseTrajectory g = manyrev_guess_from_json(j, "refined", q2);
+  CHECK((g.u - up2.trajectory[0].u).cwiseAbs().maxCoeff() == 0.0);
 }

@@ -87,7 +87,7 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   if (s.eclipse.enabled && s.eclipse.mesh_updates > 0) {
     const auto row = [&](int i, const sp::ManyRevProblem& p, const dd::PhaseTrajectory& t, const dd::Summary& su,
                          int crossings, int coasts) {
-      const double mf = p.units().mass_kg(t.x(7, p.stages())), tof = p.units().time_days(t.x(0, p.stages()));
+      const double mf = p.units().mass_kg(t.x(7, p.stages())), tof = std::abs(p.units().time_days(t.x(0, p.stages())));
       fmt::print("  {:>6} {:>9} {:>7} {:>7} {:>12.4f} {:>10.4f} {:>10.2e} {:>6} {:>9.1f}  {}\n", i, crossings,
                  p.stages(), coasts, mf, tof, su.constraint_norm, su.iterations, su.total_seconds,
                  dd::to_string(su.termination));

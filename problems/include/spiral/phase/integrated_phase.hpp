@@ -142,7 +142,7 @@ std::shared_ptr<const StageMap> make_stage_map(Model model, int steps) {
 // ---------------------------------------------------------------------------
 // A one-phase ddp::Problem whose stages are a StageMap on a mesh of the independent
 // variable: uniform, tau_k = k dtau, or (after a mesh refinement, sec. 5.5) any
-// increasing tau_0 < ... < tau_N, with stages that may be forced to coast. The kind
+// monotone tau_0 < ... < tau_N (> for dtau < 0), with stages that may be forced to coast. The kind
 // supplies the rest of the ddp::Problem interface.
 class IntegratedPhase : public ddp::Problem {
  public:
@@ -182,12 +182,15 @@ class IntegratedPhase : public ddp::Problem {
     map_ = std::move(map);
     dtau_ = dtau;
   }
-  // A non-uniform mesh (N + 1 strictly increasing points, finite) and per-stage forced
+  // A non-uniform mesh (N + 1 strictly monotone points, finite) and per-stage forced
   // coasts (N flags, or empty for none); an empty mesh restores the uniform one.
   void set_mesh(std::vector<double> mesh, std::vector<char> coast) {
+    // Strictly monotone: increasing, or decreasing for a phase whose independent
+    // variable runs down (a transfer backward in time, dtau < 0).
+    const bool down = mesh.size() > 1 && mesh[1] < mesh[0];
     for (std::size_t i = 0; i < mesh.size(); ++i)
-      if (!std::isfinite(mesh[i]) || (i > 0 && !(mesh[i] > mesh[i - 1])))
-        throw std::invalid_argument("IntegratedPhase: the mesh must be finite and strictly increasing");
+      if (!std::isfinite(mesh[i]) || (i > 0 && !(down ? mesh[i] < mesh[i - 1] : mesh[i] > mesh[i - 1])))
+        throw std::invalid_argument("IntegratedPhase: the mesh must be finite and strictly monotone");
     if (mesh.size() == 1) throw std::invalid_argument("IntegratedPhase: a mesh needs at least one stage");
     const std::size_t n = mesh.empty() ? 0 : mesh.size() - 1;
     if (!coast.empty() && coast.size() != n)

@@ -127,8 +127,6 @@ void read_eclipse_table(const ConfigReader& t, ManyRevSpec& s) {
   s.eclipse.sharpness = t.number("sharpness", Bounds::positive());
   s.eclipse.transition = t.number_or("transition", 1.0, Bounds::positive());
   s.eclipse.mesh_updates = t.integer_or("mesh_updates", 0, Bounds::closed(0, 20));
-  if (s.eclipse.mesh_updates > 0 && s.backward)
-    t.fail("mesh_updates", "penumbra mesh updates are for transfers forward in time (transfer.direction)");
   t.reject_unknown();
 }
 

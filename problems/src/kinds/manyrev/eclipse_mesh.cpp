@@ -59,7 +59,7 @@ std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, c
         // Bisection to 1e-12 of the stage: the margin is smooth but only sampled here.
         double lo = a, hi = b;
         const bool lo_positive = fa[which] > 0.0;
-        for (int it = 0; it < 80 && hi - lo > 1e-12 * (t1 - t0); ++it) {
+        for (int it = 0; it < 80 && std::abs(hi - lo) > 1e-12 * std::abs(t1 - t0); ++it) {
           const double mid = 0.5 * (lo + hi);
           if ((margins(mid)[which] > 0.0) == lo_positive) lo = mid;
           else hi = mid;
@@ -70,7 +70,9 @@ std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, c
       fa = fb;
     }
   }
-  std::sort(found.begin(), found.end(), [](const PenumbraCrossing& x, const PenumbraCrossing& y) { return x.tau < y.tau; });
+  // In stage order: along |tau| (backward in time tau runs down).
+  std::sort(found.begin(), found.end(),
+            [](const PenumbraCrossing& x, const PenumbraCrossing& y) { return std::abs(x.tau) < std::abs(y.tau); });
   return found;
 }
 
@@ -80,10 +82,14 @@ ManyRevSpec eclipse_refined_spec(const ManyRevSpec& base, const std::vector<Penu
   s.forced_coast.clear();
   const int n0 = s.stages();
   const double end = 2.0 * M_PI * s.revolutions, dtau = end / n0, tol = snap * dtau;
-  // The crossings strictly inside (0, end) and away from each other by more than tol.
+  // The crossings strictly inside (0, end) and away from each other by more than tol, in
+  // the anomaly travelled |tau| (the spec's mesh; backward in time tau runs down), so that
+  // an entry is towards the shadow along the stages.
   std::vector<PenumbraCrossing> c;
-  for (const auto& x : crossings)
+  for (PenumbraCrossing x : crossings) {
+    x.tau = std::abs(x.tau);
     if (x.tau > tol && x.tau < end - tol && (c.empty() || x.tau - c.back().tau > tol)) c.push_back(x);
+  }
   // Uniform points, less those within tol of a crossing, and the crossings.
   std::vector<double> pts;
   std::size_t j = 0;

@@ -66,8 +66,6 @@ void ManyRevSpec::validate() const {
   if (central_body != "earth" && central_body != "mars") bad("unknown central body '" + central_body + "'");
   if (moon && central_body != "earth") bad("the Moon perturbs an Earth-centred transfer only");
   if (sun_time_mirrored && !backward) bad("a mirrored Sun is for transfers backward in time");
-  if (backward && (!mesh.empty() || eclipse.mesh_updates > 0))
-    bad("penumbra mesh updates are for transfers forward in time");
   if (!(std::isfinite(J2) && std::isfinite(J3) && std::isfinite(J4))) bad("zonal coefficients must be finite");
   path.validate();
   if (!mesh.empty()) {
@@ -268,8 +266,11 @@ ManyRevProblem::ManyRevProblem(const ManyRevSpec& spec) : spec_(spec) {
   if (!rep_) throw std::invalid_argument("ManyRevProblem: no such state representation");
   rep_->build(*this, cart_);
   if (!spec_.mesh.empty()) {
+    // The spec's mesh is the anomaly travelled, |tau|; backward in time tau runs down.
     std::vector<double> mesh = spec_.mesh;
     mesh.back() = 2.0 * M_PI * spec_.revolutions;
+    if (spec_.backward)
+      for (double& m : mesh) m = -m;
     set_mesh(std::move(mesh), spec_.forced_coast);
   }
   r_target_ = units_.length_nd(spec_.target_radius_km);

@@ -277,6 +277,8 @@ ManyRevSpec manyrev_spec_from_json(const json& j, const std::string& src) {
     if (mesh == "refined") {
       const json tr = field<json>(j, "trajectory", src);
       s.mesh = field<std::vector<double>>(tr, "tau", src);
+      if (s.backward)  // the spec's mesh is |tau| (ManyRevSpec::mesh)
+        for (double& m : s.mesh) m = -m;
       if (tr.contains("forced_coast")) {
         for (const int f : field<std::vector<int>>(tr, "forced_coast", src)) s.forced_coast.push_back(f != 0 ? 1 : 0);
       }

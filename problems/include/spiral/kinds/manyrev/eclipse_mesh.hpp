@@ -30,8 +30,9 @@ namespace spiral::problems {
 inline constexpr double kSunlitBand = 8.0;
 
 struct PenumbraCrossing {
-  double tau = 0.0;        // the independent variable at the crossing
-  bool entry = false;      // towards the shadow (else towards the sunlight)
+  double tau = 0.0;        // the independent variable at the crossing (< 0 backward in time)
+  bool entry = false;      // towards the shadow along the stages (else towards the sunlight);
+                           // backward in time the stages run back in time
   bool terminator = true;  // the penumbra's boundary (else the sunlit edge of the logistic's band)
   int stage = 0;           // the stage of the trajectory it was found in
 };
@@ -39,7 +40,7 @@ struct PenumbraCrossing {
 // aD - (aSR + aBR) in radians at a state of p (eq. 5.4-5.7): positive in sunlight.
 double penumbra_margin(const ManyRevProblem& p, const ManyRevProblem::State& x);
 
-// The crossings along a trajectory of p, in order of tau: each stage is sampled at
+// The crossings along a trajectory of p, in stage order (of |tau|): each stage is sampled at
 // `samples` equal sub-intervals (so that an eclipse shorter than a stage is not missed)
 // and every sign change is bracketed and refined. Requires p's eclipse model.
 std::vector<PenumbraCrossing> find_penumbra_crossings(const ManyRevProblem& p, const ddp::PhaseTrajectory& t,

@@ -119,6 +119,7 @@ struct ManyRevSpec {
   std::optional<double> target_time_days;
   // A refined mesh (sec. 5.5, eclipse_mesh.hpp): tau_0 = 0 < ... < tau_N = 2 pi N_rev and
   // one forced-coast flag per stage. Empty: N_rev x stages_per_revolution equal stages.
+  // It is the anomaly travelled: backward in time the stages run over -mesh.
   std::vector<double> mesh;
   std::vector<char> forced_coast;
 
