@@ -46,6 +46,25 @@ Eval eval(const ManyRevStageTerm& t, const std::array<double, 8>& x, bool derivs
   return {out.value, out.grad, out.hess};
 }
 
+// Central differences of the gradient and Hessian of a term at x (the value's and the
+// gradient's), step 1e-6 of max(1, |x_a|), against the analytic e0: the duration's third
+// derivatives are O(d / (e-scale)^3) so truncation stays below 1e-8 of the entries;
+// rounding ~1e-16 / 1e-6. Tolerance 1e-6 of the largest entry.
+void check_central_differences(const ManyRevStageTerm& term, const std::array<double, 8>& x, const Eval& e0) {
+  const double sg = std::max(1.0, e0.grad.cwiseAbs().maxCoeff());
+  const double sh = std::max(1.0, e0.hess.cwiseAbs().maxCoeff());
+  for (int a = 0; a < 8; ++a) {
+    const double h = 1e-6 * std::max(1.0, std::abs(x[static_cast<std::size_t>(a)]));
+    auto xp = x, xm = x;
+    xp[static_cast<std::size_t>(a)] += h;
+    xm[static_cast<std::size_t>(a)] -= h;
+    const Eval ep = eval(term, xp, true), em = eval(term, xm, true);
+    INFO("x[" << a << "]: analytic " << e0.grad[a] << ", difference " << (ep.value - em.value) / (2 * h));
+    CHECK(std::abs((ep.value - em.value) / (2 * h) - e0.grad[a]) <= 1e-6 * sg);
+    CHECK(((ep.grad - em.grad) / (2 * h) - e0.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-6 * sh);
+  }
+}
+
 // An eccentric, inclined orbit at the anti-Sun longitude (in the shadow) at t = 0.3 TU.
 std::array<double, 8> shadowed_state(double p_du, double f, double g) {
   return {0.3, p_du, f, g, 0.02, -0.01, M_PI, 0.9};
@@ -70,21 +89,7 @@ TEST_CASE("Eclipse-duration penalty: exact derivatives, the Sun's motion include
       // steps more: the durations agree to ~1e-13 relative, which g = d - limit (10 of
       // ~130 minutes) amplifies ~13x and the square doubles.
       CHECK(std::abs(e0.value - v0.value) <= 1e-10 * e0.value);
-      // Central differences, step 1e-6 of each coordinate's scale (1 for t, f, g, h, k, L;
-      // p): the duration's third derivatives are O(d / (e-scale)^3) so truncation stays
-      // below 1e-8 of the entries; rounding ~1e-16 / 1e-6. Tolerance 1e-6 of the largest.
-      const double sg = std::max(1.0, e0.grad.cwiseAbs().maxCoeff());
-      const double sh = std::max(1.0, e0.hess.cwiseAbs().maxCoeff());
-      for (int a = 0; a < 8; ++a) {
-        const double h = 1e-6 * std::max(1.0, std::abs(x[static_cast<std::size_t>(a)]));
-        auto xp = x, xm = x;
-        xp[static_cast<std::size_t>(a)] += h;
-        xm[static_cast<std::size_t>(a)] -= h;
-        const Eval ep = eval(term, xp, true), em = eval(term, xm, true);
-        INFO("x[" << a << "]: analytic " << e0.grad[a] << ", difference " << (ep.value - em.value) / (2 * h));
-        CHECK(std::abs((ep.value - em.value) / (2 * h) - e0.grad[a]) <= 1e-6 * sg);
-        CHECK(((ep.grad - em.grad) / (2 * h) - e0.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-6 * sh);
-      }
+      check_central_differences(term, x, e0);
       // The Sun moves: the duration depends on the time (the penalty's t-derivative).
       CHECK(e0.grad[0] != 0.0);
       // No dependence on the mass or the controls.
@@ -120,20 +125,8 @@ TEST_CASE("Eclipse-duration penalty on the Cartesian state: the MEE term's value
       // c g^2 with g = 10 min: the value to 1e-9 (g amplifies the duration's ~1e-13 13x).
       CHECK(e0.value == Approx(1e4 * (10.0 / kTuMin) * (10.0 / kTuMin)).epsilon(1e-9));
       CHECK(std::abs(e0.value - v0.value) <= 1e-10 * e0.value);
-      // Central differences as for the MEE state, step 1e-6 of max(1, |x_a|) (r ~ 1-4 DU,
-      // v ~ 0.5-1 DU/TU): tolerance 1e-6 of the largest entry, as there.
-      const double sg = std::max(1.0, e0.grad.cwiseAbs().maxCoeff());
-      const double sh = std::max(1.0, e0.hess.cwiseAbs().maxCoeff());
-      for (int a = 0; a < 8; ++a) {
-        const double h = 1e-6 * std::max(1.0, std::abs(x[static_cast<std::size_t>(a)]));
-        auto xp = x, xq = x;
-        xp[static_cast<std::size_t>(a)] += h;
-        xq[static_cast<std::size_t>(a)] -= h;
-        const Eval ep = eval(term, xp, true), eq = eval(term, xq, true);
-        INFO("x[" << a << "]: analytic " << e0.grad[a] << ", difference " << (ep.value - eq.value) / (2 * h));
-        CHECK(std::abs((ep.value - eq.value) / (2 * h) - e0.grad[a]) <= 1e-6 * sg);
-        CHECK(((ep.grad - eq.grad) / (2 * h) - e0.hess.col(a)).cwiseAbs().maxCoeff() <= 1e-6 * sh);
-      }
+      // As for the MEE state (r ~ 1-4 DU, v ~ 0.5-1 DU/TU).
+      check_central_differences(term, x, e0);
       // Every position and velocity component moves the duration of this inclined orbit.
       for (int a = 1; a <= 6; ++a) CHECK(e0.grad[a] != 0.0);
       CHECK(e0.grad[0] != 0.0);
