@@ -6,7 +6,8 @@
 #    53.93 kg over 125.6 days, eclipses of 87.8, 104.4, 102.5 and 75.1 minutes.
 # 2. configs/mars_eclipse_40_94min.toml from solution 1: at most 94 minutes (c = 1000):
 #    54.1 kg over 117.5 days, eclipses of 84.7, 94.0, 94.0 and 84.5 minutes.
-#    configs/mars_eclipse_40x2_94min.toml re-solves it with two RK8 steps per stage.
+#    configs/mars_eclipse_40x2_94min.toml and mars_eclipse_40x4_94min.toml re-solve it
+#    with two and four RK8 steps per stage (one and two do not verify).
 # 3. configs/mars_eclipse_40_physical.toml: the Sun where it really is before the epoch.
 # Each solve is followed by spiral verify. Run it on an otherwise idle machine: it prints
 # wall times. A few minutes on 2 cores.
@@ -17,6 +18,7 @@ reproduce_dirs /tmp/spiral-mars "$@"
 run free "$here/configs/mars_eclipse_40.toml"
 run limit94 "$here/configs/mars_eclipse_40_94min.toml" "$out/free.json"
 run limit94x2 "$here/configs/mars_eclipse_40x2_94min.toml" "$out/limit94.json"
+run limit94x4 "$here/configs/mars_eclipse_40x4_94min.toml" "$out/limit94.json"
 run physical "$here/configs/mars_eclipse_40_physical.toml"
 python3 - "$out" "$here" <<'PY'
 import re, sys
@@ -33,6 +35,7 @@ print("%-34s %12s %12s %6s %8s  %s" % ("case", "Spiral", "thesis", "iter", "wall
 for name, label, tm, tt, te in (("free", "no limit", 53.93, 125.6, "87.8, 104.4, 102.5, 75.1"),
                                 ("limit94", "<= 94 min, c = 1000", 54.1, 117.5, "84.7, 94.0, 94.0, 84.5"),
                                 ("limit94x2", "  the same, 2 RK8 steps per stage", 54.1, 117.5, "84.7, 94.0, 94.0, 84.5"),
+                                ("limit94x4", "  the same, 4 RK8 steps per stage", 54.1, 117.5, "84.7, 94.0, 94.0, 84.5"),
                                 ("physical", "no limit, Sun before the epoch", None, None, "")):
     j = sol(name)
     print("%-34s %9.3f kg %9s kg %6d %8.1f  %s" % (label + ": propellant", j["propellant_kg"],
