@@ -185,7 +185,7 @@ TEST_CASE("Beta angle over Dual2: asin and acos by one chain step", "[shadow]") 
   const std::array<D3, 3> sd{D3::variable(0.6, 0), D3::variable(0.0, 1), D3::variable(0.8, 2)};
   const D3 b = geo::beta_angle(wd, sd);
   const double x = 0.36 * 0.6 + 0.8 * 0.8, cb = std::sqrt(1.0 - x * x);
-  const D3 a = geo::shadow_detail::acos_t(wd[0] * sd[0] + wd[1] * sd[1] + wd[2] * sd[2]);
+  const D3 a = scalar::acos_t(wd[0] * sd[0] + wd[1] * sd[1] + wd[2] * sd[2]);
   // d asin(w.s)/ds = w/sqrt(1 - x^2), d^2 = w w^T x/(1 - x^2)^(3/2); acos: the negatives.
   for (int i = 0; i < 3; ++i) {
     CHECK(b.g[i] == Approx(w[static_cast<std::size_t>(i)] / cb).epsilon(1e-14));

@@ -1,6 +1,9 @@
 // Orbital elements (thesis sec. 2.2): classical elements, modified equinoctial elements
 // (eq. 2.14-2.22) and Cartesian states, conversions between them, the RSW basis and
-// apsis radii. Double precision; nondimensional or not, as the caller chooses mu.
+// apsis radii. Double precision; nondimensional or not, as the caller chooses mu. The
+// Cartesian-to-MEE conversion is also written over any scalar type T with arithmetic and
+// an ADL-found sqrt (double, ad::Dual2, jets), so that stage terms on the Cartesian state
+// chain their derivatives through it.
 #pragma once
 
 #include <Eigen/Core>
@@ -8,7 +11,9 @@
 
 #include <array>
 #include <cmath>
+#include <cstddef>
 #include <numbers>
+#include <stdexcept>
 
 namespace spiral::problems::geo {
 
@@ -52,34 +57,62 @@ inline void mee_to_cartesian(const Mee& x, double mu, Vec3& r, Vec3& v) {
       2.0 * sm * (h * (cL + f) + k * (sL + g));
 }
 
-// Inverse of eq. 2.22 (prograde MEE): h_vec = r x v, p = |h|^2/mu, w_hat =
-// h_vec/|h| = [2k, -2h, 1 - h^2 - k^2]/s^2 gives k = w_x/(1 + w_z), h =
-// -w_y/(1 + w_z) (singular at i = 180 deg, w_z = -1); f, g are the
-// eccentricity vector's components on f_hat, g_hat, and L = atan2(r.g_hat,
-// r.f_hat), returned in (-pi, pi].
+// The angular momentum h = r x v and the eccentricity vector of the osculating orbit,
+// over T: e = ((v^2 - mu/r) r - (r.v) v)/mu (= v x h/mu - r_hat). Near a circle e's
+// components lose ~1e-16 mu/r absolutely, where e^2 = 1 + 2 E h^2/mu^2 would lose ~1e-16
+// relative to 1 (1e-10 of e^2 at e = 1e-3).
+template <class T>
+struct OsculatingVectors {
+  std::array<T, 3> h, e;
+};
+template <class T>
+OsculatingVectors<T> osculating_vectors(const std::array<T, 3>& r, const std::array<T, 3>& v, double mu) {
+  using std::sqrt;
+  OsculatingVectors<T> o;
+  o.h = {r[1] * v[2] - r[2] * v[1], r[2] * v[0] - r[0] * v[2], r[0] * v[1] - r[1] * v[0]};
+  const T a = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) - mu / sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+  const T b = r[0] * v[0] + r[1] * v[1] + r[2] * v[2];
+  for (std::size_t i = 0; i < 3; ++i) o.e[i] = (a * r[i] - b * v[i]) / mu;
+  return o;
+}
+
+// Inverse of eq. 2.22 (prograde MEE) over T: p = |h|^2/mu; w_hat = h/|h| =
+// [2k, -2h, 1 - h^2 - k^2]/s^2 gives k = h_x/(|h| + h_z), h = -h_y/(|h| + h_z) (w_x/(1 +
+// w_z) and -w_y/(1 + w_z) without the division; singular at i = 180 deg only, where
+// |h| + h_z = 0); f, g are the eccentricity vector's components on f_hat, g_hat, and
+// L = atan2(r.g_hat, r.f_hat), in (-pi, pi], by the caller's atan2 over T (std::atan2 for
+// double; scalar::atan2_t in dynamics/scalar.hpp for any T).
+template <class T, class Atan2>
+std::array<T, 6> cartesian_to_mee(const std::array<T, 3>& r, const std::array<T, 3>& v, double mu, Atan2&& atan2) {
+  using std::sqrt;
+  const OsculatingVectors<T> o = osculating_vectors(r, v, mu);
+  const T hn2 = o.h[0] * o.h[0] + o.h[1] * o.h[1] + o.h[2] * o.h[2];
+  const T den = sqrt(hn2) + o.h[2];  // |h| (1 + w_z)
+  const T k = o.h[0] / den, h = -o.h[1] / den;
+  const T is2 = 1.0 / (1.0 + h * h + k * k);
+  const std::array<T, 3> fh{(1.0 - k * k + h * h) * is2, 2.0 * h * k * is2, -2.0 * k * is2};
+  const std::array<T, 3> gh{2.0 * h * k * is2, (1.0 + k * k - h * h) * is2, 2.0 * h * is2};
+  const auto dot = [](const std::array<T, 3>& a, const std::array<T, 3>& b) {
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  };
+  return {hn2 / mu, dot(o.e, fh), dot(o.e, gh), h, k, atan2(dot(r, gh), dot(r, fh))};
+}
 inline Mee cartesian_to_mee(const Vec3& r, const Vec3& v, double mu) {
+  const std::array<double, 3> ra{r.x(), r.y(), r.z()}, va{v.x(), v.y(), v.z()};
   const Vec3 hv = r.cross(v);
-  const double hn = hv.norm();
-  const Vec3 w = hv / hn;
-  const double den = 1.0 + w.z();
-  if (!(den > 0.0)) throw std::domain_error("cartesian_to_mee: inclination 180 deg");
-  const double k = w.x() / den, h = -w.y() / den;
-  const double s2 = 1.0 + h * h + k * k;
-  const Vec3 fh = Vec3(1.0 - k * k + h * h, 2.0 * h * k, -2.0 * k) / s2;
-  const Vec3 gh = Vec3(2.0 * h * k, 1.0 + k * k - h * h, 2.0 * h) / s2;
-  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
-  Mee m;
-  m << hn * hn / mu, ev.dot(fh), ev.dot(gh), h, k, std::atan2(r.dot(gh), r.dot(fh));
-  return m;
+  if (!(hv.norm() + hv.z() > 0.0)) throw std::domain_error("cartesian_to_mee: inclination 180 deg");
+  const std::array<double, 6> m =
+      cartesian_to_mee<double>(ra, va, mu, [](double y, double x) { return std::atan2(y, x); });
+  return Mee(m.data());
 }
 
 // Angles in [0, 2 pi) except i in [0, pi]. Undefined node for i = 0 and
 // periapsis for e = 0 (atan2 of zeros).
 inline Classical cartesian_to_classical(const Vec3& r, const Vec3& v, double mu) {
   const auto wrap = [](double a) { const double w = std::fmod(a, 2.0 * kPi); return w < 0.0 ? w + 2.0 * kPi : w; };
-  const Vec3 hv = r.cross(v);
+  const auto o = osculating_vectors<double>({r.x(), r.y(), r.z()}, {v.x(), v.y(), v.z()}, mu);
+  const Vec3 hv(o.h.data()), ev(o.e.data());
   const Vec3 w = hv.normalized();
-  const Vec3 ev = v.cross(hv) / mu - r / r.norm();
   const Vec3 nv(-hv.y(), hv.x(), 0.0);  // z x h: ascending node direction
   Classical c;
   c.a = 1.0 / (2.0 / r.norm() - v.squaredNorm() / mu);
@@ -153,8 +186,8 @@ inline ApsisRadii apsis_radii_mee(const Mee& x) {
   return {x[0] / (1.0 + e), e < 1.0 ? x[0] / (1.0 - e) : std::numeric_limits<double>::infinity()};
 }
 inline ApsisRadii apsis_radii(const Vec3& r, const Vec3& v, double mu) {
-  const Vec3 hv = r.cross(v);
-  const double e = (v.cross(hv) / mu - r / r.norm()).norm(), p = hv.squaredNorm() / mu;
+  const auto o = osculating_vectors<double>({r.x(), r.y(), r.z()}, {v.x(), v.y(), v.z()}, mu);
+  const double e = Vec3(o.e.data()).norm(), p = Vec3(o.h.data()).squaredNorm() / mu;
   return {p / (1.0 + e), e < 1.0 ? p / (1.0 - e) : std::numeric_limits<double>::infinity()};
 }
 inline double inclination_mee(const Mee& x) { return 2.0 * std::atan(std::hypot(x[3], x[4])); }

@@ -77,46 +77,6 @@ inline double wrap_2pi(double x) {
   return w >= kTwoPi ? 0.0 : w;
 }
 
-// Unary functions of a scalar known by value, first and second derivative: one chain step
-// for jets (scalar::time_function is exactly that), the value for double.
-template <class T>
-T unary(const T& a, double f0, double f1, double f2) {
-  return scalar::time_function(a, f0, f1, f2);
-}
-
-// atan(z), asin(z) and acos(z) (|z| < 1 for the latter two) over T.
-template <class T>
-T atan_t(const T& z) {
-  if constexpr (scalar::is_double_v<T>) return std::atan(z);
-  const double x = scalar::val(z), w = 1.0 / (1.0 + x * x);
-  return unary(z, std::atan(x), w, -2.0 * x * w * w);
-}
-template <class T>
-T asin_t(const T& z) {
-  if constexpr (scalar::is_double_v<T>) return std::asin(z);
-  const double x = scalar::val(z), w = 1.0 / (1.0 - x * x), s = std::sqrt(w);
-  return unary(z, std::asin(x), s, x * w * s);
-}
-template <class T>
-T acos_t(const T& z) {
-  if constexpr (scalar::is_double_v<T>) return std::acos(z);
-  const double x = scalar::val(z), w = 1.0 / (1.0 - x * x), s = std::sqrt(w);
-  return unary(z, std::acos(x), -s, -x * w * s);
-}
-// atan2(y, x) over T: theta0 = atan2 of the values plus atan of the angle from theta0, a
-// ratio of value 0 (the pair rotated by -theta0), so no branch cut is crossed.
-template <class T>
-T atan2_t(const T& y, const T& x) {
-  if constexpr (scalar::is_double_v<T>) {
-    return std::atan2(y, x);
-  } else {
-    const double y0 = scalar::val(y), x0 = scalar::val(x);
-    const double th0 = std::atan2(y0, x0);
-    const T num = x0 * y - y0 * x, den = x0 * x + y0 * y;
-    return th0 + atan_t(num / den);
-  }
-}
-
 }  // namespace shadow_detail
 
 // ---------------------------------------------------------------------------------------
@@ -126,7 +86,7 @@ T atan2_t(const T& y, const T& x) {
 // (eq. 6.9 in vector form; w_hat the unit orbit normal, s_hat the unit Sun direction).
 template <class T>
 T beta_angle(const std::array<T, 3>& w_hat, const std::array<T, 3>& s_hat) {
-  return shadow_detail::asin_t(w_hat[0] * s_hat[0] + w_hat[1] * s_hat[1] + w_hat[2] * s_hat[2]);
+  return scalar::asin_t(w_hat[0] * s_hat[0] + w_hat[1] * s_hat[1] + w_hat[2] * s_hat[2]);
 }
 
 // The Sun's right ascension and declination from its direction (eq. 6.10; the thesis'
@@ -322,7 +282,7 @@ T mean_longitude(const T& f, const T& g, const T& L) {
   const T eq = eta / (1.0 + f * cL + g * sL);
   const T cF = f + eq * ((1.0 - f * f * bc) * cL - fgbc * sL);
   const T sF = g + eq * ((1.0 - g * g * bc) * sL - fgbc * cL);
-  const T F = L + shadow_detail::atan2_t(sF * cL - cF * sL, cF * cL + sF * sL);
+  const T F = L + scalar::atan2_t(sF * cL - cF * sL, cF * cL + sF * sL);
   return F - f * sF + g * cF;
 }
 

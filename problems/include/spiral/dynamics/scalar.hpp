@@ -116,4 +116,39 @@ inline T time_function(const T& t, double f0, double f1, double f2) {
   }
 }
 
+// Inverse trigonometric functions over T: for jets one chain step on the value and the
+// first two derivatives (time_function is exactly that), for double the std function.
+// atan(z), asin(z) and acos(z) (|z| < 1 for the latter two).
+template <class T>
+inline T atan_t(const T& z) {
+  if constexpr (is_double_v<T>) return std::atan(z);
+  const double x = val(z), w = 1.0 / (1.0 + x * x);
+  return time_function(z, std::atan(x), w, -2.0 * x * w * w);
+}
+template <class T>
+inline T asin_t(const T& z) {
+  if constexpr (is_double_v<T>) return std::asin(z);
+  const double x = val(z), w = 1.0 / (1.0 - x * x), s = std::sqrt(w);
+  return time_function(z, std::asin(x), s, x * w * s);
+}
+template <class T>
+inline T acos_t(const T& z) {
+  if constexpr (is_double_v<T>) return std::acos(z);
+  const double x = val(z), w = 1.0 / (1.0 - x * x), s = std::sqrt(w);
+  return time_function(z, std::acos(x), -s, -x * w * s);
+}
+// atan2(y, x) over T: theta0 = atan2 of the values plus atan of the angle from theta0, a
+// ratio of value 0 (the pair rotated by -theta0), so no branch cut is crossed.
+template <class T>
+inline T atan2_t(const T& y, const T& x) {
+  if constexpr (is_double_v<T>) {
+    return std::atan2(y, x);
+  } else {
+    const double y0 = val(y), x0 = val(x);
+    const double th0 = std::atan2(y0, x0);
+    const T num = x0 * y - y0 * x, den = x0 * x + y0 * y;
+    return th0 + atan_t(num / den);
+  }
+}
+
 }  // namespace spiral::problems::scalar

@@ -22,6 +22,7 @@
 #include <array>
 #include <string>
 
+#include <spiral/astro/elements.hpp>
 #include <spiral/dynamics/cylindrical_shadow.hpp>
 #include <spiral/dynamics/geocentric.hpp>
 #include <spiral/dynamics/kepler_orbit.hpp>
@@ -38,27 +39,11 @@ template <class T>
 std::array<T, 6> osculating_mee(const geo::MeeSundman*, double, const std::array<T, kManyRevNx>& x) {
   return {x[1], x[2], x[3], x[4], x[5], x[6]};
 }
-// geo::cartesian_to_mee written over T: h_vec = r x v, p = |h|^2/mu, w_hat = h_vec/|h| =
-// [2k, -2h, 1 - h^2 - k^2]/s^2 (k = w_x/(1 + w_z), h = -w_y/(1 + w_z); singular at
-// i = 180 deg only), f and g the eccentricity vector e = v x h_vec/mu - r_hat on f_hat and
-// g_hat, L = atan2(r.g_hat, r.f_hat) in (-pi, pi] (the duration depends on L mod 2 pi).
+// The Cartesian state's through geo::cartesian_to_mee over T (astro/elements.hpp).
 template <class T>
 std::array<T, 6> osculating_mee(const geo::CartesianSundman*, double mu, const std::array<T, kManyRevNx>& x) {
-  using std::sqrt;
-  const T &rx = x[1], &ry = x[2], &rz = x[3], &vx = x[4], &vy = x[5], &vz = x[6];
-  const T hx = ry * vz - rz * vy, hy = rz * vx - rx * vz, hz = rx * vy - ry * vx;
-  const T hn2 = hx * hx + hy * hy + hz * hz, hn = sqrt(hn2);
-  const T den = hn + hz;  // |h| (1 + w_z)
-  const T k = hx / den, h = -hy / den;
-  const T is2 = 1.0 / (1.0 + h * h + k * k);
-  const std::array<T, 3> fh{(1.0 - k * k + h * h) * is2, 2.0 * h * k * is2, -2.0 * k * is2};
-  const std::array<T, 3> gh{2.0 * h * k * is2, (1.0 + k * k - h * h) * is2, 2.0 * h * is2};
-  const T ir = 1.0 / sqrt(rx * rx + ry * ry + rz * rz);
-  const T ex = (vy * hz - vz * hy) / mu - rx * ir, ey = (vz * hx - vx * hz) / mu - ry * ir,
-          ez = (vx * hy - vy * hx) / mu - rz * ir;
-  const T f = ex * fh[0] + ey * fh[1] + ez * fh[2], g = ex * gh[0] + ey * gh[1] + ez * gh[2];
-  const T L = geo::shadow_detail::atan2_t(rx * gh[0] + ry * gh[1] + rz * gh[2], rx * fh[0] + ry * fh[1] + rz * fh[2]);
-  return {hn2 / mu, f, g, h, k, L};
+  return geo::cartesian_to_mee<T>({x[1], x[2], x[3]}, {x[4], x[5], x[6]}, mu,
+                                  [](const T& y, const T& z) { return scalar::atan2_t(y, z); });
 }
 }  // namespace detail
 

@@ -25,6 +25,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "spiral/astro/elements.hpp"
 #include "spiral/ddp/problem.hpp"
 #include "spiral/dynamics/dual2.hpp"
 #include "spiral/dynamics/geocentric.hpp"
@@ -191,18 +192,9 @@ void osculating_p_e2(const geo::MeeSundman*, double, const std::array<T, kManyRe
 }
 template <class T>
 void osculating_p_e2(const geo::CartesianSundman*, double mu, const std::array<T, kManyRevNx>& x, T& p, T& e2) {
-  const T &rx = x[1], &ry = x[2], &rz = x[3], &vx = x[4], &vy = x[5], &vz = x[6];
-  const T hx = ry * vz - rz * vy, hy = rz * vx - rx * vz, hz = rx * vy - ry * vx;
-  using std::sqrt;
-  const T r = sqrt(rx * rx + ry * ry + rz * rz);
-  p = (hx * hx + hy * hy + hz * hz) / mu;
-  // The eccentricity vector e = ((v^2 - mu/r) r - (r.v) v) / mu: near a circle its
-  // components lose ~1e-16 mu/r absolutely, where e^2 = 1 + 2 E h^2/mu^2 would lose
-  // ~1e-16 relative to 1 (1e-10 of e^2 at e = 1e-3).
-  const T a = (vx * vx + vy * vy + vz * vz) - mu / r;
-  const T b = rx * vx + ry * vy + rz * vz;
-  const T ex = (a * rx - b * vx) / mu, ey = (a * ry - b * vy) / mu, ez = (a * rz - b * vz) / mu;
-  e2 = ex * ex + ey * ey + ez * ez;
+  const geo::OsculatingVectors<T> o = geo::osculating_vectors<T>({x[1], x[2], x[3]}, {x[4], x[5], x[6]}, mu);
+  p = (o.h[0] * o.h[0] + o.h[1] * o.h[1] + o.h[2] * o.h[2]) / mu;
+  e2 = o.e[0] * o.e[0] + o.e[1] * o.e[1] + o.e[2] * o.e[2];
 }
 // sqrt(e^2 + d^2): the eccentricity, smooth at e = 0, where sqrt(e^2) has no derivative
 // (a circular orbit below r_per,min). With d = 1e-6 it is e + d^2/(2e) for e >> d (5e-13
