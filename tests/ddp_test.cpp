@@ -20,18 +20,41 @@ struct DoubleIntegrator {
   double h;
   Eigen::Matrix2d F() const { return (Eigen::Matrix2d() << 1, h, 0, 1).finished(); }
   Eigen::Vector2d B() const { return Eigen::Vector2d(0.5 * h * h, h); }
+  // The transition with its STM (d x+ / d [x, u, w]) and STT (zero).
+  void step(const VectorXd& x, const VectorXd& u, Eigen::Ref<VectorXd> xn) const { xn = F() * x + B() * u[0]; }
+  void step(const VectorXd& x, const VectorXd& u, TransitionOut& out) const {
+    out.x_next = F() * x + B() * u[0];
+    out.stm.setZero();
+    out.stm.leftCols(2) = F();
+    out.stm.col(2) = B();
+    out.stt.setZero();
+  }
+};
+
+// A problem on the double integrator di, with a stage cost.
+class DoubleIntegratorProblem : public Problem {
+ public:
+  DoubleIntegrator di{0.2};
+  void transition(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                  Eigen::Ref<VectorXd> xn) const override {
+    di.step(x, u, xn);
+  }
+  void transition_derivatives(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                              TransitionOut& out) const override {
+    di.step(x, u, out);
+  }
+  bool has_stage_cost(int) const override { return true; }
 };
 
 // Two phases (or one): phase 0 starts at Gamma_0(w0) = [w0, c sin(w0)] (nonlinear
 // when c != 0); phase 1 starts at Gamma_1(w1) = w1 (two parameters). psi_0 links
 // the phases (x_{1,0} - x_{0,N}), psi_1 = x_{1,N} - target. phi_0 = 0.5 k (w0 - a)^2.
-class TwoPhaseToy final : public Problem {
+class TwoPhaseToy final : public DoubleIntegratorProblem {
  public:
   int N0 = 6, N1 = 5;
   double h = 0.2, c = 0.0, k = 3.0, a = 0.4;
   Eigen::Vector2d target{1.0, 0.0};
   bool two_phases = true;
-  DoubleIntegrator di{0.2};
   Eigen::Vector2d w1_scaling{1.0, 1.0};  // Problem::parameter_scaling of phase 1's w
 
   int num_phases() const override { return two_phases ? 2 : 1; }
@@ -57,19 +80,6 @@ class TwoPhaseToy final : public Problem {
       if (derivs) out.jac.setIdentity();
     }
   }
-  void transition(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                  Eigen::Ref<VectorXd> xn) const override {
-    xn = di.F() * x + di.B() * u[0];
-  }
-  void transition_derivatives(int, int, const VectorXd& x, const VectorXd& u, const VectorXd& w,
-                              TransitionOut& out) const override {
-    out.x_next = di.F() * x + di.B() * u[0];
-    out.stm.setZero();
-    out.stm.leftCols(2) = di.F();
-    out.stm.col(2) = di.B();
-    out.stt.setZero();
-  }
-  bool has_stage_cost(int) const override { return true; }
   void stage_cost(int, int, const VectorXd&, const VectorXd& u, const VectorXd& w, ScalarExpansion& out,
                   bool derivs) const override {
     const int nz = 3 + static_cast<int>(w.size());
@@ -179,6 +189,24 @@ Trajectory toy_guess(const TwoPhaseToy& p) {
     w.push_back(VectorXd::Zero(2));
   }
   return make_trajectory(p, u, w);
+}
+
+// Tight settings from a unit first radius and Sigma = 10 (the bounded-control and the
+// path-penalty tests), and a solve from zero controls and nw zero parameters.
+Options tight_options(int max_iterations) {
+  Options o;
+  o.trust_region_initial = 1.0;
+  o.penalty = {10.0};
+  o.feasibility_tolerance = 1e-9;
+  o.optimality_tolerance = 1e-12;
+  o.max_iterations = max_iterations;
+  return o;
+}
+Summary solve_from_zero(const Problem& p, int nw, const Options& o, Trajectory& t) {
+  std::vector<VectorXd> u{VectorXd::Zero(1)}, w{VectorXd::Zero(nw)};
+  t = make_trajectory(p, u, w);
+  Solver s(p, o);
+  return s.solve(t);
 }
 
 }  // namespace
@@ -309,18 +337,70 @@ TEST_CASE("control bounds are honoured in the backward sweep and the forward pas
     toy_inner(p, toy_reference_w0(p), &v);
     b.umax = 0.8 * v.cwiseAbs().maxCoeff();
   }
-  Options o;
-  o.trust_region_initial = 1.0;
-  o.penalty = {10.0};
-  o.feasibility_tolerance = 1e-9;
-  o.optimality_tolerance = 1e-12;
-  o.max_iterations = 500;
-  std::vector<VectorXd> u{VectorXd::Zero(1)}, w{VectorXd::Zero(1)};
-  Trajectory t = make_trajectory(b, u, w);
-  Solver s(b, o);
-  const Summary sum = s.solve(t);
+  Trajectory t;
+  const Summary sum = solve_from_zero(b, 1, tight_options(500), t);
   INFO(sum.brief_report());
   REQUIRE(sum.converged());
   CHECK(t[0].u.cwiseAbs().maxCoeff() <= b.umax + 1e-12);
   CHECK(t[0].u.cwiseAbs().maxCoeff() == Approx(b.umax).margin(1e-9));  // the bound is active
+}
+
+namespace {
+// Rest to rest over [0, 1] in N stages with a speed limit by the quadratic penalty of eq.
+// 6.2: x = [p, v], x+ = F x + B u, x_N = [1, 0] (psi), L_k = 0.5 h u^2 + c max(0, v_k -
+// v_max)^2. The unlimited optimum peaks at v = 1.5; with v_max = 1.2 about half of the
+// stages ride the limit, each of whose curvature jumps from 0 to 2c at v_max.
+class SpeedLimitToy final : public DoubleIntegratorProblem {
+ public:
+  int N = 60;
+  double h = 1.0 / 60.0, c = 1e4, v_max = 1.2;
+  SpeedLimitToy() { di.h = h; }
+  int num_phases() const override { return 1; }
+  PhaseDims dims(int) const override { return PhaseDims{2, 1, 0, 2, N}; }
+  void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
+    out.resize(2, static_cast<int>(w.size()));
+  }
+  void stage_cost(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
+                  bool derivs) const override {
+    out.resize(3);
+    const double g = x[1] - v_max;
+    out.value = 0.5 * h * u[0] * u[0] + (g > 0.0 ? c * g * g : 0.0);
+    if (derivs) {
+      out.grad[2] = h * u[0];
+      out.hess(2, 2) = h;
+      if (g > 0.0) {
+        out.grad[1] = 2.0 * c * g;
+        out.hess(1, 1) = 2.0 * c;
+      }
+    }
+  }
+  void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool) const override {
+    out.resize(static_cast<int>(y.size()));
+  }
+  void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool derivs) const override {
+    out.resize(2, static_cast<int>(y.size()));
+    out.value << y[0] - 1.0, y[1];
+    if (derivs) out.jac.block(0, 0, 2, 2).setIdentity();
+  }
+};
+}  // namespace
+
+TEST_CASE("a path penalty of eq. 6.2 that binds on half the stages converges to its optimum", "[ddp]") {
+  // The penalty's curvature jumps from 0 to 2c where a stage crosses v_max, the case the
+  // trust region (eq. 3.40) must absorb. The optimum rides the limit: the fastest stage
+  // exceeds it by the penalty's slack only (its multiplier / 2c, well below 1e-2 with
+  // c = 1e4), and the plateau is longer than the unlimited profile's 45 % above v_max
+  // (v = 6 t (1 - t) >= 1.2 on t in [0.276, 0.724]), so at least a quarter of the stages
+  // are within 1e-3 of the limit.
+  SpeedLimitToy p;
+  Trajectory t;
+  const Summary sum = solve_from_zero(p, 0, tight_options(3000), t);
+  INFO(sum.brief_report());
+  REQUIRE(sum.converged());
+  const double vpeak = t[0].x.row(1).maxCoeff();
+  CHECK(vpeak > p.v_max);
+  CHECK(vpeak < p.v_max + 1e-2);
+  int riding = 0;
+  for (int k = 0; k <= p.N; ++k) riding += t[0].x(1, k) > p.v_max - 1e-3;
+  CHECK(riding >= p.N / 4);
 }
