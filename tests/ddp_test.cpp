@@ -7,44 +7,15 @@
 
 #include <spiral/ddp/solver.hpp>
 
+#include "double_integrator_toys.hpp"
+
 #include <Eigen/Dense>
 #include <cmath>
 
 using namespace spiral::ddp;
+using namespace spiral::ddp::toys;
 
 namespace {
-
-// Double integrator x = [p, v], exact zero-order-hold discretization with step h:
-// x+ = F x + B u. Stage cost 0.5 * h * u^2.
-struct DoubleIntegrator {
-  double h;
-  Eigen::Matrix2d F() const { return (Eigen::Matrix2d() << 1, h, 0, 1).finished(); }
-  Eigen::Vector2d B() const { return Eigen::Vector2d(0.5 * h * h, h); }
-  // The transition with its STM (d x+ / d [x, u, w]) and STT (zero).
-  void step(const VectorXd& x, const VectorXd& u, Eigen::Ref<VectorXd> xn) const { xn = F() * x + B() * u[0]; }
-  void step(const VectorXd& x, const VectorXd& u, TransitionOut& out) const {
-    out.x_next = F() * x + B() * u[0];
-    out.stm.setZero();
-    out.stm.leftCols(2) = F();
-    out.stm.col(2) = B();
-    out.stt.setZero();
-  }
-};
-
-// A problem on the double integrator di, with a stage cost.
-class DoubleIntegratorProblem : public Problem {
- public:
-  DoubleIntegrator di{0.2};
-  void transition(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                  Eigen::Ref<VectorXd> xn) const override {
-    di.step(x, u, xn);
-  }
-  void transition_derivatives(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                              TransitionOut& out) const override {
-    di.step(x, u, out);
-  }
-  bool has_stage_cost(int) const override { return true; }
-};
 
 // Two phases (or one): phase 0 starts at Gamma_0(w0) = [w0, c sin(w0)] (nonlinear
 // when c != 0); phase 1 starts at Gamma_1(w1) = w1 (two parameters). psi_0 links
@@ -191,23 +162,6 @@ Trajectory toy_guess(const TwoPhaseToy& p) {
   return make_trajectory(p, u, w);
 }
 
-// Tight settings from a unit first radius and Sigma = 10 (the bounded-control and the
-// path-penalty tests), and a solve from zero controls and nw zero parameters.
-Options tight_options(int max_iterations) {
-  Options o;
-  o.trust_region_initial = 1.0;
-  o.penalty = {10.0};
-  o.feasibility_tolerance = 1e-9;
-  o.optimality_tolerance = 1e-12;
-  o.max_iterations = max_iterations;
-  return o;
-}
-Summary solve_from_zero(const Problem& p, int nw, const Options& o, Trajectory& t) {
-  std::vector<VectorXd> u{VectorXd::Zero(1)}, w{VectorXd::Zero(nw)};
-  t = make_trajectory(p, u, w);
-  Solver s(p, o);
-  return s.solve(t);
-}
 
 }  // namespace
 
@@ -345,45 +299,6 @@ TEST_CASE("control bounds are honoured in the backward sweep and the forward pas
   CHECK(t[0].u.cwiseAbs().maxCoeff() == Approx(b.umax).margin(1e-9));  // the bound is active
 }
 
-namespace {
-// Rest to rest over [0, 1] in N stages with a speed limit by the quadratic penalty of eq.
-// 6.2: x = [p, v], x+ = F x + B u, x_N = [1, 0] (psi), L_k = 0.5 h u^2 + c max(0, v_k -
-// v_max)^2. The unlimited optimum peaks at v = 1.5; with v_max = 1.2 about half of the
-// stages ride the limit, each of whose curvature jumps from 0 to 2c at v_max.
-class SpeedLimitToy final : public DoubleIntegratorProblem {
- public:
-  int N = 60;
-  double h = 1.0 / 60.0, c = 1e4, v_max = 1.2;
-  SpeedLimitToy() { di.h = h; }
-  int num_phases() const override { return 1; }
-  PhaseDims dims(int) const override { return PhaseDims{2, 1, 0, 2, N}; }
-  void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
-    out.resize(2, static_cast<int>(w.size()));
-  }
-  void stage_cost(int, int, const VectorXd& x, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
-                  bool derivs) const override {
-    out.resize(3);
-    const double g = x[1] - v_max;
-    out.value = 0.5 * h * u[0] * u[0] + (g > 0.0 ? c * g * g : 0.0);
-    if (derivs) {
-      out.grad[2] = h * u[0];
-      out.hess(2, 2) = h;
-      if (g > 0.0) {
-        out.grad[1] = 2.0 * c * g;
-        out.hess(1, 1) = 2.0 * c;
-      }
-    }
-  }
-  void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool) const override {
-    out.resize(static_cast<int>(y.size()));
-  }
-  void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool derivs) const override {
-    out.resize(2, static_cast<int>(y.size()));
-    out.value << y[0] - 1.0, y[1];
-    if (derivs) out.jac.block(0, 0, 2, 2).setIdentity();
-  }
-};
-}  // namespace
 
 TEST_CASE("a path penalty of eq. 6.2 that binds on half the stages converges to its optimum", "[ddp]") {
   // The penalty's curvature jumps from 0 to 2c where a stage crosses v_max, the case the

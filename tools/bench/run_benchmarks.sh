@@ -10,6 +10,11 @@ echo "== Earth-Mars solve (configs/earth_mars_2007.toml), 1 OpenMP thread"
 build/release/bench_solve configs/earth_mars_2007.toml 5 1
 echo "== STM/STT sweep"
 build/release/bench_stm
+# 2b. The DDP core on 18 path-penalty problems (eq. 6.2; about 3 s): iterations per case
+#    and over the converged ones.
+[ -x build/release/bench_path_penalty ] || cmake --build --preset release --target bench_path_penalty
+echo "== path penalties: double-integrator speed limits, 30-200 stages, c 1e2-1e6"
+build/release/bench_path_penalty
 # 3. Many-revolution GTO-GEO transfers (thesis ch. 4): STM+STT and forward-pass
 #    cost per stage, Cartesian two-body and MEE J2+Moon, and linearity in the
 #    number of stages (1,000 to 100,000; about 2 minutes on 2 cores); then the
