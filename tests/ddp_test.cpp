@@ -162,7 +162,6 @@ Trajectory toy_guess(const TwoPhaseToy& p) {
   return make_trajectory(p, u, w);
 }
 
-
 }  // namespace
 
 TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)", "[ddp]") {
@@ -299,8 +298,7 @@ TEST_CASE("control bounds are honoured in the backward sweep and the forward pas
   CHECK(t[0].u.cwiseAbs().maxCoeff() == Approx(b.umax).margin(1e-9));  // the bound is active
 }
 
-
-TEST_CASE("a path penalty of eq. 6.2 that binds on half the stages converges to its optimum", "[ddp]") {
+TEST_CASE("a path penalty of eq. 6.2 that binds on many stages converges to its optimum", "[ddp]") {
   // The penalty's curvature jumps from 0 to 2c where a stage crosses v_max, the case the
   // trust region (eq. 3.40) must absorb. The optimum rides the limit: the fastest stage
   // exceeds it by the penalty's slack only (its multiplier / 2c, well below 1e-2 with
