@@ -44,7 +44,6 @@ class DoubleIntegratorProblem : public Problem {
   bool has_stage_cost(int) const override { return true; }
 };
 
-
 // Rest to rest over [0, 1] in N stages with a speed limit by the quadratic penalty of eq.
 // 6.2: x = [p, v], x+ = F x + B u, x_N = [1, 0] (psi), L_k = 0.5 h u^2 + c max(0, v_k -
 // v_max)^2. The unlimited optimum peaks at v = 1.5; with v_max = 1.2 about half of the
@@ -52,10 +51,10 @@ class DoubleIntegratorProblem : public Problem {
 class SpeedLimitToy final : public DoubleIntegratorProblem {
  public:
   int N = 60;
-  double h = 1.0 / 60.0, c = 1e4, v_max = 1.2;
-  SpeedLimitToy() { di.h = h; }
-  // N stages over [0, 1], weight c, limit v_max.
-  SpeedLimitToy(int n, double weight, double limit) : N(n), h(1.0 / n), c(weight), v_max(limit) { di.h = h; }
+  double c = 1e4, v_max = 1.2;
+  // N stages over [0, 1] (step di.h = 1/N), weight c, limit v_max.
+  SpeedLimitToy() : SpeedLimitToy(60, 1e4, 1.2) {}
+  SpeedLimitToy(int n, double weight, double limit) : N(n), c(weight), v_max(limit) { di.h = 1.0 / n; }
   int num_phases() const override { return 1; }
   PhaseDims dims(int) const override { return PhaseDims{2, 1, 0, 2, N}; }
   void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
@@ -65,6 +64,7 @@ class SpeedLimitToy final : public DoubleIntegratorProblem {
                   bool derivs) const override {
     out.resize(3);
     const double g = x[1] - v_max;
+    const double h = di.h;
     out.value = 0.5 * h * u[0] * u[0] + (g > 0.0 ? c * g * g : 0.0);
     if (derivs) {
       out.grad[2] = h * u[0];

@@ -39,7 +39,7 @@ template <class T>
 std::array<T, 6> osculating_mee(const geo::MeeSundman*, double, const std::array<T, kManyRevNx>& x) {
   return {x[1], x[2], x[3], x[4], x[5], x[6]};
 }
-// The Cartesian state's through geo::cartesian_to_mee over T (astro/elements.hpp).
+// The Cartesian state's: geo::cartesian_to_mee over T (astro/elements.hpp).
 template <class T>
 std::array<T, 6> osculating_mee(const geo::CartesianSundman*, double mu, const std::array<T, kManyRevNx>& x) {
   return geo::cartesian_to_mee<T>({x[1], x[2], x[3]}, {x[4], x[5], x[6]}, mu,
