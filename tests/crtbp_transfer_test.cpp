@@ -1,7 +1,8 @@
 // The CRTBP problem kind (kinds/crtbp, thesis sec. 7.3): the distance penalty of eq. 7.1
 // against central differences and zero when inactive (its stage map is in
 // tests/stage_map_test.cpp's every_stage_map), the DRO and halo transfers of Tables 7.1 and 7.5 from their
-// ballistic first iterates, verified by re-integration, and the refusals of bad input.
+// ballistic first iterates, verified by re-integration, the energy-to-fuel term against
+// central differences and a solve continued through it, and the refusals of bad input.
 #include <catch2/catch.hpp>
 
 #include "problem_fd.hpp"
@@ -9,6 +10,7 @@
 #include "test_files.hpp"
 
 #include <spiral/ddp/solver.hpp>
+#include <spiral/io/json.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
 #include <spiral/kinds/crtbp/multi_phase.hpp>
 #include <spiral/kinds/crtbp/solution.hpp>
@@ -20,6 +22,7 @@
 #include <fstream>
 #include <string>
 #include <unistd.h>
+#include <vector>
 
 using namespace spiral::problems;
 namespace fs = std::filesystem;
@@ -315,6 +318,49 @@ TEST_CASE("the thrust-norm penalty of the Cartesian controls matches central dif
   CHECK(e.grad.head(7).norm() == 0.0);
 }
 
+TEST_CASE("the energy-to-fuel term is the quadratic cost at epsilon 1, matches central differences and is off at 0",
+          "[crtbp]") {
+  CrtbpSpec spec = shipped("crtbp_dro_dro.toml").spec;
+  const Units units = crtbp_units(spec);
+  const CrtbpThrust m = crtbp_rsw_model(spec, units);
+  const double k = m.thrust / m.exhaust_velocity;  // the mass flow at full throttle, MU/TU
+  const StageAt at{3, 0.3, 0.1};                   // a stage of 0.1 TU
+  const std::array<double, 7> x{1.1, 0.1, 0.0, 0.0, -0.5, 0.0, 0.99};
+  const auto eval = [&](const StageCost<kCrtbpNx, kCrtbpNu>& c, const std::array<double, 3>& u, bool derivs) {
+    spiral::ddp::ScalarExpansion e;
+    c.evaluate(at, x, u, e, derivs);
+    return e;
+  };
+  spec.energy_homotopy = 0.0;
+  StageCost<kCrtbpNx, kCrtbpNu> off;
+  add_crtbp_stage_terms(spec, units, off);
+  CHECK_FALSE(off.active());  // the fuel-optimal problem has no stage cost
+  for (double eps : {1.0, 0.4}) {
+    spec.energy_homotopy = eps;
+    StageCost<kCrtbpNx, kCrtbpNu> cost;
+    add_crtbp_stage_terms(spec, units, cost);
+    REQUIRE(cost.active());
+    const std::array<double, 3> u{0.35, 0.7, -0.2};
+    const auto e = eval(cost, u, true);
+    // The stage's fuel k u dt plus the term is k dt [(1 - eps) u + eps u^2].
+    CHECK(k * 0.1 * u[0] + e.value == Approx(k * 0.1 * ((1 - eps) * u[0] + eps * u[0] * u[0])).epsilon(1e-14));
+    const double h = 1e-6;  // central differences of a quadratic: exact up to rounding ~1e-10 relative
+    for (int a = 0; a < 3; ++a) {
+      auto up = u, um = u;
+      up[static_cast<std::size_t>(a)] += h;
+      um[static_cast<std::size_t>(a)] -= h;
+      INFO("epsilon " << eps << ", control " << a);
+      CHECK(e.grad[7 + a] == Approx((eval(cost, up, false).value - eval(cost, um, false).value) / (2 * h))
+                                 .margin(1e-9 * k));
+      const auto ep = eval(cost, up, true), em = eval(cost, um, true);
+      for (int b = 0; b < 10; ++b)
+        CHECK(e.hess(b, 7 + a) == Approx((ep.grad[b] - em.grad[b]) / (2 * h)).margin(1e-8 * k));
+    }
+    CHECK(e.hess(7, 7) == Approx(2 * eps * k * 0.1).epsilon(1e-14));  // its curvature in the throttle
+    CHECK(e.grad.head(7).norm() == 0.0);                               // and none in the state
+  }
+}
+
 TEST_CASE("a DRO transfer with Cartesian thrust and a mass-leak continuation converges and verifies", "[crtbp]") {
   // The 40-stage DRO transfer with the controls of eq. 2.4 and eps_T 1e-8 then 1e-12.
   CrtbpConfig cfg = shipped("crtbp_dro_dro.toml");
@@ -385,6 +431,17 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   // The trust-region scaling of a later phase's initial mass: positive, multi-phase only.
   refused(replace(two, "phases = 2", "phases = 2\nmass_parameter_scaling = 0.0"), "transfer.mass_parameter_scaling");
   refused(replace(base, "[transfer]\n", "[transfer]\nmass_parameter_scaling = 0.1\n"), "transfer.mass_parameter_scaling");
+  // The energy-to-fuel continuation: decreasing to 0, and only with a throttle.
+  refused(base + "\n[continuation]\nenergy_to_fuel = [1.0, 0.5]\n", "continuation.energy_to_fuel");
+  refused(base + "\n[continuation]\nenergy_to_fuel = [0.5, 1.0, 0.0]\n", "continuation.energy_to_fuel");
+  refused(base + "\n[continuation]\nenergy_to_fuel = [1.5, 0.0]\n", "continuation.energy_to_fuel");
+  refused(base + "\n[continuation]\nepsilon = [1.0, 0.0]\n", "continuation.energy_to_fuel: missing");
+  refused(base + "\n[continuation]\nenergy_to_fuel = [1.0, 0.0]\nsteps = 3\n", "continuation.steps");
+  refused(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"cartesian\"\n") +
+              "\n[continuation]\nenergy_to_fuel = [1.0, 0.0]\n",
+          "continuation.energy_to_fuel");
+  CHECK(parse(base + "\n[continuation]\nenergy_to_fuel = [1.0, 0.3, 0.0]\n").energy_to_fuel ==
+        std::vector<double>{1.0, 0.3, 0.0});
   const CrtbpConfig ok = parse(base);
   CHECK(ok.spec.stages == 80);
   CHECK(ok.solver.control_scaling.size() == 3);  // eq. 7.7 by default
@@ -452,6 +509,44 @@ TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
   CHECK(eo.code == 2);
   CHECK_THAT(eo.err, Catch::Contains("--format oem") && Catch::Contains("synodic"));
   CHECK_FALSE(fs::exists(dir / "dro.oem"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a CRTBP solve with an energy-to-fuel continuation ends at the fuel optimum and verifies", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_energy_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  {
+    std::ofstream os(dir / "dro.toml");  // the 40-stage DRO transfer, as above
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml") << "\"\n[transfer]\nstages = 40\n";
+  }
+  {
+    std::ofstream os(dir / "energy.toml");
+    os << "extends = \"dro.toml\"\n[continuation]\nenergy_to_fuel = [1.0, 0.0]\n";
+  }
+  const auto plain = spiral_test::run_spiral("solve dro.toml -o dro.json --quiet", dir);
+  const auto s = spiral_test::run_spiral("solve energy.toml -o energy.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(plain.code == 0);
+  REQUIRE(s.code == 0);
+  CHECK_THAT(s.out, Catch::Contains("continuation 1/2: epsilon = 1 (energy-to-fuel homotopy)") &&
+                        Catch::Contains("continuation 2/2: epsilon = 0 (fuel-optimal)"));
+  const auto v = spiral_test::run_spiral("verify energy.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE"));
+  // The energy-optimal transfer spends more propellant than the fuel-optimal one the
+  // solve ends at (its step line prints its mass), and that end is an optimum of the
+  // same problem as the plain solve's: the two are within 0.05 kg of each other (the
+  // 16 cold starts of tools/bench/crtbp_stages.sh end within 0.06 kg of the plain solve
+  // or at another optimum; here both reach the thesis' basin, 1991.5 kg at 80 stages).
+  const std::string tag = "step 1: final mass ";
+  const auto at = s.out.find(tag);
+  REQUIRE(at != std::string::npos);
+  const double energy_kg = std::stod(s.out.substr(at + tag.size()));
+  const double fuel_kg = spiral::problems::read_json_file((dir / "energy.json").string())["final_mass_kg"].get<double>();
+  const double plain_kg = spiral::problems::read_json_file((dir / "dro.json").string())["final_mass_kg"].get<double>();
+  CHECK(energy_kg < fuel_kg - 0.1);
+  CHECK(std::abs(fuel_kg - plain_kg) < 0.05);
   fs::remove_all(dir);
 }
 

@@ -4,11 +4,13 @@
 # tools/bench/crtbp_settings.sh converged on, each from its config's first iterate with
 # the kind's defaults (its [solver] and portfolio), one thread, in two columns of
 # [transfer] settings. Prints the final mass, iterations and seconds of each.
-#   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release] [mesh|control]
+#   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release] [mesh|control|energy [EPSILONS]]
 # mesh (the default): transfer.coarse_mesh_factor 4 (the default) against 1 (off); a
 # case the attempts on the full mesh solve is solved the same in both columns.
 # control: transfer.control "rsw" (RSW angles about the Moon, eq. 2.10) against
 # "synodic" (the angles in the synodic frame, dynamics/crtbp.hpp CrtbpSynodicThrust).
+# energy: the config as it is against [continuation] energy_to_fuel = [EPSILONS] (by
+# default 1.0, 0.5, 0.0; the energy-to-fuel homotopy, crtbp.hpp ThrottleEnergyTerm).
 set -uo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 build=${1:-$here/build/release}
@@ -16,7 +18,8 @@ mode=${2:-mesh}
 case "$mode" in
   mesh) cols=("coarse_mesh_factor = 4" "coarse_mesh_factor = 1") ;;
   control) cols=('control = "rsw"' 'control = "synodic"') ;;
-  *) echo "crtbp_stages.sh: mode '$mode': expected mesh or control" >&2; exit 2 ;;
+  energy) cols=("" "[continuation];energy_to_fuel = [${3:-1.0, 0.5, 0.0}]") ;;
+  *) echo "crtbp_stages.sh: mode '$mode': expected mesh, control or energy" >&2; exit 2 ;;
 esac
 out=$(mktemp -d)
 c=$here/configs
@@ -40,7 +43,7 @@ cases=(
   "daddy_lyap_150|crtbp_daddy_lyapunov|[transfer];stages = 150"
   "daddy_lyap_600|crtbp_daddy_lyapunov|"
 )
-printf "%-18s %28s %28s\n" "case" "${cols[0]}" "${cols[1]}"
+printf "%-18s %28s %28s\n" "case" "${cols[0]:-as configured}" "${cols[1]//;/ }"
 printf "%-18s %12s %7s %7s %12s %7s %7s\n" "" "m_f (kg)" "iter" "s" "m_f (kg)" "iter" "s"
 declare -A ok
 for line in "${cases[@]}"; do
@@ -50,14 +53,17 @@ for line in "${cases[@]}"; do
     col=${cols[$f]}
     t="$out/$name-$f.toml"
     { echo "extends = \"$c/$base.toml\""; echo "$over" | tr ';' '\n'; } > "$t"
-    # the column's key goes into [transfer], which the overrides may already have opened
-    if grep -q '^\[transfer\]' "$t"; then sed -i "/^\[transfer\]/a $col" "$t"
+    # the column's key goes into [transfer], which the overrides may already have opened;
+    # a column that is a table of its own is appended
+    if [[ -z "$col" ]]; then :
+    elif [[ "$col" == \[* ]]; then echo "$col" | tr ';' '\n' >> "$t"
+    elif grep -q '^\[transfer\]' "$t"; then sed -i "/^\[transfer\]/a $col" "$t"
     else printf '[transfer]\n%s\n' "$col" >> "$t"; fi
     s=$(date +%s.%N)
     if "$build/spiral" solve "$t" -o "${t%.toml}.json" --quiet > "${t%.toml}.log" 2>&1; then
       e=$(date +%s.%N)
       it=$(grep -o '[0-9]* iterations, [0-9.]* s ->' "${t%.toml}.log" | awk '{print $1}')
-      printf " %12s %7s %7.1f" "$(grep -o 'final mass [0-9.]*' "${t%.toml}.log" | awk '{print $3}')" "$it" "$(echo "$e - $s" | bc)"
+      printf " %12s %7s %7.1f" "$(grep -o 'final mass [0-9.]* kg (propellant' "${t%.toml}.log" | tail -1 | awk '{print $3}')" "$it" "$(echo "$e - $s" | bc)"
       ok[$f]=$(( ${ok[$f]:-0} + 1 ))
     else
       e=$(date +%s.%N)

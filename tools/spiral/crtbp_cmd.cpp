@@ -58,8 +58,11 @@ struct SolveResult {
 // The attempts (attempts()), each from `first`: a DDP solve, then while it converged
 // and does not re-integrate a solve from it with twice the RK8 steps (up to
 // transfer.max_steps_per_stage), and with Cartesian thrust one solve per further mass
-// leak. `to_json(problem, trajectory, summary)` writes the solution file's JSON. The
-// first attempt that converges and re-integrates ends it; else the last one's result.
+// leak. With [continuation] energy_to_fuel, each attempt first solves at each epsilon
+// before the last (0) in turn, each from the one before (an unconverged step still gives
+// the next its start; only the fuel-optimal solves decide the outcome).
+// `to_json(problem, trajectory, summary)` writes the solution file's JSON. The first
+// attempt that converges and re-integrates ends it; else the last one's result.
 template <class Problem, class ToJson>
 SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& first, const ToJson& to_json,
                            const SolveArgs& args, dd::TablePrinter& printer) {
@@ -70,8 +73,28 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   for (std::size_t a = 0; a < entries.size(); ++a) {
     if (a > 0) announce(entries, a);
     sp::CrtbpConfig cfg = cfg0;
-    auto problem = std::make_unique<Problem>(cfg.spec);
     dd::Trajectory traj = first;
+    const std::size_t steps = cfg.energy_to_fuel.size();
+    for (std::size_t e = 0; e + 1 < steps; ++e) {
+      sp::CrtbpSpec at = cfg.spec;
+      at.energy_homotopy = cfg.energy_to_fuel[e];
+      fmt::print("continuation {}/{}: epsilon = {} (energy-to-fuel homotopy)\n", e + 1, steps, at.energy_homotopy);
+      std::fflush(stdout);
+      const Problem hp(at);
+      dd::Solver solver(hp, entries[a].options);
+      const dd::Summary su = solver.solve(traj, args.quiet ? nullptr : &printer);
+      iterations += su.iterations;
+      seconds += su.total_seconds;
+      const auto& last = traj.back().x;
+      fmt::print("  step {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n", e + 1,
+                 last(6, last.cols() - 1) * at.mass_kg, su.constraint_norm, su.iterations, su.total_seconds,
+                 dd::to_string(su.termination));
+    }
+    if (steps > 1) {
+      fmt::print("continuation {}/{}: epsilon = 0 (fuel-optimal)\n", steps, steps);
+      std::fflush(stdout);
+    }
+    auto problem = std::make_unique<Problem>(cfg.spec);
     r.verified = false;
     std::size_t leak = 0;  // index into cfg.mass_leaks
     for (;;) {
@@ -145,7 +168,9 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
     fmt::print("coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
                rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
     std::fflush(stdout);
-    SolveResult rf = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{fg}, to_json, args, printer);
+    sp::CrtbpConfig warm = cfg;  // a start from a solution: no continuation again
+    warm.energy_to_fuel.clear();
+    SolveResult rf = solve_attempts<sp::CrtbpTransferProblem>(warm, dd::Trajectory{fg}, to_json, args, printer);
     iterations += rf.summary.iterations;
     seconds += rf.summary.total_seconds;
     const auto rank = [](const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; };

@@ -3,6 +3,7 @@
 
 #include <spiral/dynamics/dual2.hpp>
 #include <spiral/dynamics/rk8.hpp>
+#include <spiral/io/continuation.hpp>
 #include <spiral/phase/cartesian_controls.hpp>
 
 #include <cmath>
@@ -88,11 +89,17 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
              spec.free_tof ? 1.0 : units_.days_nd(spec.tof_days) / spec.stages);
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
   xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
-  add_crtbp_distance_terms(spec, units_, cost_);
+  add_crtbp_stage_terms(spec, units_, cost_);
 }
 
-void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
+void add_crtbp_stage_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
   if (spec.cartesian()) cost.add<ThrustNormPenaltyTerm>(spec.thrust_norm_weight);
+  if (spec.energy_homotopy != 0.0) {
+    if (spec.cartesian() || !(spec.energy_homotopy > 0.0 && spec.energy_homotopy <= 1.0))
+      throw std::invalid_argument("add_crtbp_stage_terms: the energy homotopy needs a throttle and epsilon in [0, 1]");
+    const CrtbpThrust m = crtbp_rsw_model(spec, units);
+    cost.add<ThrottleEnergyTerm>(spec.energy_homotopy, m.thrust / m.exhaust_velocity);
+  }
   // Eq. 7.1: r_1 about the Earth at (-mu, 0, 0), r_2 about the Moon at (1 - mu, 0, 0).
   cost.add<DistancePenaltyTerm>("earth_distance_min", -spec.mu, units.length_nd(spec.earth_distance_min_km),
                                 spec.distance_penalty);
@@ -263,7 +270,7 @@ std::shared_ptr<const StageMap> make_crtbp_stage_map(const CrtbpSpec& spec, cons
 
 void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                       const ddp::VectorXd&, ddp::ScalarExpansion& out, bool derivs) const {
-  evaluate_crtbp_stage_cost(cost_, {k, stage_start(k), stage_length(k)}, x, u, nw_, out, derivs);
+  evaluate_crtbp_stage_cost(cost_, {k, stage_start(k), stage_duration_nd()}, x, u, nw_, out, derivs);
 }
 
 void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
@@ -446,6 +453,12 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
   if (auto p = root.optional_table("portfolio")) {
     if (p->contains("concurrent")) p->fail("concurrent", "the CRTBP kind tries its attempts one after another");
     read_portfolio(*p, c.solver, c.portfolio);
+  }
+  if (auto h = root.optional_table("continuation")) {
+    c.energy_to_fuel = read_energy_to_fuel(*h);
+    if (c.spec.cartesian())
+      h->fail("energy_to_fuel", "needs a throttle: transfer.control = \"cartesian\" has none (its mass leaks "
+                                "transfer.mass_leak are its continuation)");
   }
   if (root.contains("eclipse"))
     root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");

@@ -24,7 +24,7 @@ CrtbpMultiPhaseProblem::CrtbpMultiPhaseProblem(const CrtbpSpec& spec) : spec_(sp
   set_phases(std::move(stages));
   x0_ = crtbp_propagate_ballistic(spec, spec.departure_orbit, spec.departure_phase_days);
   xt_ = crtbp_propagate_ballistic(spec, spec.arrival_orbit, spec.arrival_phase_days);
-  add_crtbp_distance_terms(spec, units_, cost_);
+  add_crtbp_stage_terms(spec, units_, cost_);
 }
 
 int CrtbpMultiPhaseProblem::time_variables(int i) const {
@@ -50,7 +50,9 @@ void CrtbpMultiPhaseProblem::initial_state(int i, const ddp::VectorXd& w, ddp::V
 void CrtbpMultiPhaseProblem::stage_cost(int i, int k, const ddp::VectorXd& x, const ddp::VectorXd& u,
                                         const ddp::VectorXd& w, ddp::ScalarExpansion& out, bool derivs) const {
   const PhaseStages& p = phase_stages(i);
-  evaluate_crtbp_stage_cost(cost_, {k, k * p.dtau, p.dtau}, x, u, static_cast<int>(w.size()), out, derivs);
+  const CrtbpPhaseSpec& ph = spec_.phases[static_cast<std::size_t>(i)];
+  evaluate_crtbp_stage_cost(cost_, {k, k * p.dtau, units_.days_nd(ph.tof_days) / ph.stages}, x, u,
+                            static_cast<int>(w.size()), out, derivs);
 }
 
 void CrtbpMultiPhaseProblem::phase_objective(int i, const ddp::VectorXd& y, ddp::ScalarExpansion& out,

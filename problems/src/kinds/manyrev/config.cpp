@@ -1,5 +1,7 @@
 // The many-revolution schema (kind = "manyrev", kinds/manyrev/manyrev.hpp).
 #include <spiral/kinds/manyrev/manyrev.hpp>
+
+#include <spiral/io/continuation.hpp>
 #include <spiral/kinds/manyrev/path_terms.hpp>
 
 #include <fmt/core.h>
@@ -261,22 +263,8 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
     g->reject_unknown();
   }
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
-  if (auto h = root.optional_table("continuation")) {
-    // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy): a
-    // decreasing list of epsilon in [0, 1] ending at 0, one solve each.
-    const auto eps = h->numbers("energy_to_fuel");
-    if (eps.empty()) h->fail("energy_to_fuel", "must list at least one epsilon");
-    for (std::size_t i = 0; i < eps.size(); ++i) {
-      if (!(eps[i] >= 0.0 && eps[i] <= 1.0))
-        h->fail("energy_to_fuel", fmt::format("epsilon {} is outside [0, 1]", eps[i]));
-      if (i > 0 && !(eps[i] < eps[i - 1]))
-        h->fail("energy_to_fuel", fmt::format("must decrease strictly ({} follows {})", eps[i], eps[i - 1]));
-    }
-    if (eps.back() != 0.0)
-      h->fail("energy_to_fuel", fmt::format("must end at 0 (the fuel-optimal problem), not {}", eps.back()));
-    c.energy_to_fuel = eps;
-    h->reject_unknown();
-  }
+  // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy).
+  if (auto h = root.optional_table("continuation")) c.energy_to_fuel = read_energy_to_fuel(*h);
   // `spiral search`: hops in the number of revolutions (search_config.hpp).
   if (auto t = root.optional_table("search")) c.search = read_manyrev_search(*t, s);
   root.reject_unknown();

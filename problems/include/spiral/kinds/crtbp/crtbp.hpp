@@ -134,6 +134,9 @@ struct CrtbpSpec {
   // phases replace tof_days, stages and free_tof (tof_days is then their sum and stages
   // theirs); empty: one phase.
   std::vector<CrtbpPhaseSpec> phases;
+  // The energy-to-fuel homotopy's epsilon of this problem (ThrottleEnergyTerm; 0: the
+  // fuel-optimal problem of eq. 7.4). A solve's steps set it (CrtbpConfig::energy_to_fuel).
+  double energy_homotopy = 0.0;
 };
 
 // A model whose inputs [p, t_f?, tau?] append the time variables to the inner model's
@@ -213,6 +216,31 @@ decltype(auto) visit_crtbp_model(const CrtbpSpec& spec, const Units& units, F&& 
   return f(crtbp_rsw_model(spec, units), std::type_identity<RswSphericalControls>{});
 }
 
+// The energy-to-fuel homotopy of a throttle control set (rsw, synodic):
+//   L_k = -epsilon (T_max / c) u_k (1 - u_k) dt_k,
+// so that J = -m_f + sum L_k ~ (T_max / c) int [(1 - epsilon) u + epsilon u^2] dt, the
+// fuel-optimal problem (eq. 7.4a) at epsilon = 0 and the quadratic ("energy") cost at 1
+// (the many-revolution kind's EnergyToFuelTerm in time rather than anomaly). dt_k is
+// StageAt::ds, the stage's duration at the config's t_f (a free t_f is not in the term:
+// the steps with epsilon > 0 only lead the solve to a start for epsilon = 0). Why: the
+// fuel-optimal problem's bang-bang optima are many, and a cold start from a coast ends in
+// whichever basin its first steps reach; the energy-optimal throttle is smooth. It is
+// off by default: on 16 cold starts it reached a heavier optimum once and lighter ones
+// nine times (CHANGELOG.md, tools/bench/crtbp_stages.sh energy).
+class ThrottleEnergyTerm final : public ScalarStageTerm<ThrottleEnergyTerm, kCrtbpNx, kCrtbpNu> {
+ public:
+  ThrottleEnergyTerm(double epsilon, double thrust_over_c) : epsilon_(epsilon), thrust_over_c_(thrust_over_c) {}
+  [[nodiscard]] std::string name() const override { return "energy_to_fuel"; }
+  [[nodiscard]] bool active() const override { return epsilon_ > 0.0; }
+  template <class T>
+  T value(const StageAt& at, const std::array<T, kCrtbpNx>&, const std::array<T, kCrtbpNu>& u) const {
+    return (-epsilon_ * thrust_over_c_ * at.ds) * (u[0] * (1.0 - u[0]));
+  }
+
+ private:
+  double epsilon_, thrust_over_c_;
+};
+
 // |u| <= 1 of the Cartesian control set as the stage penalty L = c (u.u - 1)^2 for
 // u.u > 1 (zero inside the unit ball, with continuous first derivatives on it).
 class ThrustNormPenaltyTerm final : public ScalarStageTerm<ThrustNormPenaltyTerm, kCrtbpNx, kCrtbpNu> {
@@ -247,9 +275,11 @@ void crtbp_target_constraints(const CrtbpSpec& spec, const Units& units, const C
 int crtbp_time_bounds(const Units& units, bool free_tof, double tof_min_days, double tof_max_days,
                       const CrtbpSpec* free_phase_of, Eigen::Ref<ddp::VectorXd> lo, Eigen::Ref<ddp::VectorXd> hi);
 
-// The penalties of eq. 7.1 of a spec, and a stage's L_k with them over z = [x, u, w]
-// (nw trailing parameters the terms do not depend on; no allocation once warm).
-void add_crtbp_distance_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost);
+// The stage terms of a spec (the penalties of eq. 7.1, the Cartesian thrust norm's and
+// the energy-to-fuel homotopy's), and a stage's L_k with them over z = [x, u, w] (nw
+// trailing parameters the terms do not depend on; no allocation once warm). `at.ds` is
+// the stage's duration in TU at the spec's time of flight.
+void add_crtbp_stage_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost);
 void evaluate_crtbp_stage_cost(const StageCost<kCrtbpNx, kCrtbpNu>& cost, const StageAt& at, const ddp::VectorXd& x,
                                const ddp::VectorXd& u, int nw, ddp::ScalarExpansion& out, bool derivs);
 
@@ -271,6 +301,10 @@ struct CrtbpConfig {
   // attempt, and converges on 150 stages, from which the 600 converge.
   int coarse_mesh_factor = 4;
   std::vector<double> mass_leaks;  // Cartesian thrust: eps_T of each solve in turn
+  // [continuation] energy_to_fuel: with a throttle control set, the epsilon of each
+  // solve of an attempt in turn (CrtbpSpec::energy_homotopy), the last 0; empty: one
+  // solve at 0. Each attempt from the config's first iterate runs them all.
+  std::vector<double> energy_to_fuel;
   InitialGuessConfig initial_guess;
   ddp::Options solver = crtbp_default_solver_options();
   // Tried one after another when [solver] does not converge and re-integrate; the
@@ -288,7 +322,8 @@ inline constexpr int kCrtbpMinCoarseStages = 20;
 // [spacecraft]; [transfer] tof_days, stages, steps_per_stage, max_steps_per_stage,
 // coarse_mesh_factor;
 // [departure] and [arrival] state (6 numbers) and phase_days; [path]
-// earth_distance_min_km, moon_distance_min_km, weight; [initial_guess]; [solver].
+// earth_distance_min_km, moon_distance_min_km, weight; [initial_guess]; [solver];
+// [continuation] energy_to_fuel.
 CrtbpConfig parse_crtbp_config(const ConfigDocument& doc);
 
 class CrtbpTransferProblem final : public IntegratedPhase {
