@@ -14,7 +14,8 @@
 #    four constrained cases are also solved from the ballistic iterate.
 # 4. Two phases (sec. 7.3.3, 7.3.6): the DRO in 2 x 40 stages from a first iterate whose
 #    second phase starts on the target (1991.54 kg), and the halo in 2 x 120 stages with
-#    free durations and tau (1970.62 kg in 27.0 d), also at the thesis' durations.
+#    free durations and tau (1970.62 kg in 27.0 d), also at the thesis' durations, and
+#    both with the energy-to-fuel continuation ([continuation] energy_to_fuel = [1, 0]).
 # 5. The Lyapunov heteroclinic transfer (sec. 7.3.4), two phases, Cartesian thrust with
 #    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d; the config frees the second phase's
 #    duration (Table 7.4 rounds it), and the table's 18.8 + 22.7 d fixed are solved too.
@@ -23,7 +24,7 @@
 #    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg);
 #    the Lyapunov also with transfer.control = "synodic".
 # Each solve is followed by spiral verify (adaptive RK8(7) in the CRTBP). Run it on an
-# otherwise idle machine: it prints wall times. About four minutes on 2 cores.
+# otherwise idle machine: it prints wall times. About three minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
 export OMP_NUM_THREADS=1
@@ -51,6 +52,12 @@ sed -e 's/^free_tof = true$/free_tof = false/' -e 's/^free_phase = true$/phase_d
     -e '0,/^tof_days = 12.7$/s//tof_days = 14.4/' -e '0,/^tof_days = 12.7$/s//tof_days = 12.6/' \
     "$c/crtbp_halo_l2_l1_two_phase.toml" > "$out/halo_two_phase_thesis_times.toml"
 run halo_two_phase_thesis_times "$out/halo_two_phase_thesis_times.toml"
+# Both again with the energy-to-fuel continuation ([continuation] energy_to_fuel).
+for n in halo_two_phase halo_two_phase_thesis_times; do
+  base="$out/$n.toml"; [ $n = halo_two_phase ] && base="$c/crtbp_halo_l2_l1_two_phase.toml"
+  printf 'extends = "%s"\n[continuation]\nenergy_to_fuel = [1.0, 0.0]\n' "$base" > "$out/${n}_energy.toml"
+  run "${n}_energy" "$out/${n}_energy.toml"
+done
 run dro_35d "$c/crtbp_dro_dro_35d.toml"
 run dro_87p5d "$c/crtbp_dro_dro_87p5d.toml"
 run dro_175d "$c/crtbp_dro_dro_175d.toml"
@@ -96,6 +103,8 @@ rows = [("dro", "DRO 17.5 d, 0.25 N (Table 7.1)", 1991.54, None),
         ("dro_two_phase", "DRO two phases, 2 x 40 stages (sec. 7.3.3)", 1991.54, None),
         ("halo_two_phase", "Halo two phases, 2 x 120, free dt and tau (7.3.6)", 1970.62, None),
         ("halo_two_phase_thesis_times", "  at the thesis' 14.4 + 12.6 d, tau 0.8 d", 1970.62, None),
+        ("halo_two_phase_energy", "  free, energy-to-fuel continuation 1, 0", 1970.62, None),
+        ("halo_two_phase_thesis_times_energy", "  thesis' times, energy-to-fuel continuation 1, 0", 1970.62, None),
         ("lyapunov", "Lyapunov L1-L2, 2 x 80, Cartesian, eps_T to 1e-16, free dt_1 (7.3.4)", 1999.997, None),
         ("lyapunov_table_times", "  fixed at Table 7.4's 18.8 + 22.7 d", 1999.997, None),
         ("daddy_halo", "DADDy's halo, 110 segments, 20 d (DADDy)", 973.94, None),
