@@ -550,6 +550,84 @@ TEST_CASE("a CRTBP solve with an energy-to-fuel continuation ends at the fuel op
   fs::remove_all(dir);
 }
 
+TEST_CASE("a CRTBP cold start that nothing solves is solved once more through the energy-to-fuel continuation",
+          "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_fallback_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // Twenty iterations are too few for any attempt, on any mesh, with or without the
+  // continuation: the fallback runs once, after the attempts (and, single-phase, after
+  // mesh sequencing), its iterations are counted, and the solve fails with exit 1.
+  const auto write = [&](const std::string& name, const std::string& base, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path(base) << "\"\n[solver]\nmax_iterations = 20\n" << more;
+  };
+  write("one.toml", "crtbp_dro_dro.toml", "[transfer]\nstages = 40\n");
+  write("two.toml", "crtbp_dro_dro_two_phase.toml", "");
+  write("off.toml", "crtbp_dro_dro.toml", "[transfer]\nstages = 40\n[portfolio]\nenabled = false\n");
+  write("own.toml", "crtbp_dro_dro.toml", "[transfer]\nstages = 40\n[continuation]\nenergy_to_fuel = [1.0, 0.0]\n");
+  const std::string line = "energy-to-fuel continuation: no attempt converged and re-integrated";
+  for (const char* name : {"one", "two"}) {
+    const auto r = spiral_test::run_spiral(std::string("solve ") + name + ".toml -o " + name + ".json --quiet", dir);
+    INFO(name << "\n" << r.out << r.err);
+    CHECK(r.code == 1);
+    CHECK_THAT(r.out, Catch::Contains(line));
+    CHECK_THAT(r.out, Catch::Contains("continuation 1/2: epsilon = 1"));
+    const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / (std::string(name) + ".json")));
+    // Three attempts before and three after, each at its 20-iteration limit at least once.
+    CHECK(j["summary"]["iterations"].get<int>() > 6 * 20);
+  }
+  // Off with the portfolio, and not added to a config's own continuation.
+  for (const char* name : {"off", "own"}) {
+    const auto r = spiral_test::run_spiral(std::string("solve ") + name + ".toml -o " + name + ".json --quiet", dir);
+    INFO(name << "\n" << r.out << r.err);
+    CHECK(r.code == 1);
+    CHECK_THAT(r.out, !Catch::Contains(line));
+  }
+  // A solve that converges never runs it (the 40-stage DRO converges in its first attempt).
+  {
+    std::ofstream os(dir / "ok.toml");
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml") << "\"\n[transfer]\nstages = 40\n";
+  }
+  const auto ok = spiral_test::run_spiral("solve ok.toml -o ok.json --quiet", dir);
+  CHECK(ok.code == 0);
+  CHECK_THAT(ok.out, !Catch::Contains(line));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("the thesis' two-phase halo at its own durations converges and verifies", "[crtbp][cli]") {
+  // Sec. 7.3.6 at 14.4 + 12.6 d and tau 0.8 d, fixed (tools/bench/reproduce_ch7.sh writes
+  // the same config). Its cold start is sensitive to the CPU's rounding: on one machine
+  // the attempts converged (1967.44 kg), on the next they end at ||psi|| 2e-3 and the
+  // energy-to-fuel fallback converges (1967.43 kg, about 35 s in all). Either way the
+  // solve must end converged, re-integrating, near the thesis' 1970.62 kg.
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_halo2_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  {
+    std::ofstream os(dir / "halo.toml");
+    std::string text = spiral_test::read_text(spiral_test::config_path("crtbp_halo_l2_l1_two_phase.toml"));
+    text = spiral_test::replace(text, "free_phase = true", "phase_days = 0.8");
+    // The first phase's 12.7 d becomes 14.4, the second's 12.6; neither duration free.
+    const auto first = text.find("tof_days = 12.7");
+    REQUIRE(first != std::string::npos);
+    text.replace(first, 15, "tof_days = 14.4");
+    text = spiral_test::replace(text, "tof_days = 12.7", "tof_days = 12.6");
+    std::string::size_type at;
+    while ((at = text.find("free_tof = true")) != std::string::npos) text.replace(at, 15, "free_tof = false");
+    os << text;
+  }
+  const auto s = spiral_test::run_spiral("solve halo.toml -o halo.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "halo.json"));
+  CHECK(j["tof_days"].get<double>() == Approx(27.0).margin(1e-9));
+  // Within 5 kg of the thesis: the two optima found so far are 3.2 kg below it.
+  CHECK(j["final_mass_kg"].get<double>() > 1965.6);
+  const auto v = spiral_test::run_spiral("verify halo.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("spiral solve sequences the mesh of a CRTBP cold start that fails", "[crtbp][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_mesh_" + std::to_string(::getpid()));
   fs::create_directories(dir);

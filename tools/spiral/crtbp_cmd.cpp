@@ -2,7 +2,9 @@
 // iterate and, while the converged solution does not re-integrate (adaptive RK8(7) at
 // rtol 1e-12 to the solve's ||psi|| tolerance, kCrtbpSolveMaxPsi), a solve from it with
 // twice the RK8 steps per stage, up to transfer.max_steps_per_stage; a single-phase
-// cold start that no attempt solves is sequenced from a coarser mesh (solve_cold).
+// cold start that no attempt solves is sequenced from a coarser mesh (solve_cold), and a
+// cold start that nothing solves is solved once more through the energy-to-fuel
+// continuation (with_energy_fallback).
 #include "crtbp_cmd.hpp"
 
 #include "search.hpp"
@@ -129,6 +131,36 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   return r;
 }
 
+int rank(const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; }
+
+// The last resort of a cold start (the config's first iterate) that nothing solved: when
+// the config has no [continuation], its throttle controls and the portfolio on, the
+// whole solve (`solve`, a callable taking the config) once more with the energy-to-fuel
+// continuation epsilon = 1, 0 (CrtbpConfig::energy_to_fuel). The better of the two
+// results (the first on a tie), with the iterations and seconds of both. Why
+// (CHANGELOG.md): not as the default, which it is not better as (16 cold starts:
+// heavier once, lighter nine times), but where every attempt fails: the thesis'
+// two-phase halo at its own durations ends not re-integrating (||psi|| 2e-3) with the
+// attempts and converges through the continuation (1967.43 kg).
+template <class Solve>
+SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Solve& solve) {
+  if (rank(res) == 2 || !cfg.energy_to_fuel.empty() || cfg.spec.cartesian() || !cfg.portfolio.enabled) return res;
+  fmt::print("energy-to-fuel continuation: no attempt converged and re-integrated; solving again from the first "
+             "iterate through epsilon = 1, 0 ([continuation] energy_to_fuel; [portfolio] enabled = false turns this "
+             "off)\n");
+  std::fflush(stdout);
+  sp::CrtbpConfig ce = cfg;
+  ce.energy_to_fuel = {1.0, 0.0};
+  SolveResult fb = solve(ce);
+  const int iterations = res.summary.iterations + fb.summary.iterations;
+  const double seconds = res.summary.total_seconds + fb.summary.total_seconds;
+  SolveResult out = rank(fb) > rank(res) ? std::move(fb) : std::move(res);
+  out.summary.iterations = iterations;
+  out.summary.total_seconds = seconds;
+  out.solution["summary"] = sp::summary_to_json(out.summary);
+  return out;
+}
+
 // A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
 // converges and re-integrates, mesh sequencing (CrtbpConfig::coarse_mesh_factor): the
 // same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
@@ -173,7 +205,6 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
     SolveResult rf = solve_attempts<sp::CrtbpTransferProblem>(warm, dd::Trajectory{fg}, to_json, args, printer);
     iterations += rf.summary.iterations;
     seconds += rf.summary.total_seconds;
-    const auto rank = [](const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; };
     if (rank(rf) >= rank(out)) out = std::move(rf);
   } else {
     fmt::print("coarse mesh: the solve on {} stages did not converge either\n", coarse);
@@ -230,14 +261,15 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   }
   std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
-  const SolveResult res = solve_attempts<sp::CrtbpMultiPhaseProblem>(
-      cfg, traj,
-      [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
-        nlohmann::json out = sp::crtbp_solution_to_json(p, t, su, cfg.text);
-        out["time_variables"] = {{"free_phase", s0.free_phase}};
-        return out;
-      },
-      args, printer);
+  const auto to_json = [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+    nlohmann::json out = sp::crtbp_solution_to_json(p, t, su, cfg.text);
+    out["time_variables"] = {{"free_phase", s0.free_phase}};
+    return out;
+  };
+  const auto solve = [&](const sp::CrtbpConfig& c) {
+    return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
+  };
+  const SolveResult res = gfile.empty() ? with_energy_fallback(cfg, solve(cfg), solve) : solve(cfg);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
@@ -311,9 +343,10 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
     out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
     return out;
   };
-  const SolveResult res = gfile.empty()
-                              ? solve_cold(cfg, guess, to_json, args, printer)
-                              : solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  const auto cold = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
+  const SolveResult res =
+      gfile.empty() ? with_energy_fallback(cfg, cold(cfg), cold)
+                    : solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
