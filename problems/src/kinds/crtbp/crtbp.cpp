@@ -74,6 +74,8 @@ void check_crtbp_spec(const CrtbpSpec& spec, const char* who) {
       !(spec.phase_min_days <= spec.arrival_phase_days && spec.arrival_phase_days <= spec.phase_max_days))
     fail("a free phase needs phase_min_days <= phase_days <= phase_max_days");
   if (spec.cartesian() && !(spec.mass_leak > 0.0)) fail("the mass leak eps_T must be positive");
+  if (!(spec.energy_homotopy >= 0.0 && spec.energy_homotopy <= 1.0) || (spec.cartesian() && spec.energy_homotopy != 0.0))
+    fail("the energy homotopy needs a throttle and epsilon in [0, 1]");
 }
 
 CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec), units_(crtbp_units(spec)) {
@@ -94,9 +96,7 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
 
 void add_crtbp_stage_terms(const CrtbpSpec& spec, const Units& units, StageCost<kCrtbpNx, kCrtbpNu>& cost) {
   if (spec.cartesian()) cost.add<ThrustNormPenaltyTerm>(spec.thrust_norm_weight);
-  if (spec.energy_homotopy != 0.0) {
-    if (spec.cartesian() || !(spec.energy_homotopy > 0.0 && spec.energy_homotopy <= 1.0))
-      throw std::invalid_argument("add_crtbp_stage_terms: the energy homotopy needs a throttle and epsilon in [0, 1]");
+  if (spec.energy_homotopy > 0.0) {  // checked by check_crtbp_spec
     const CrtbpThrust m = crtbp_rsw_model(spec, units);
     cost.add<ThrottleEnergyTerm>(spec.energy_homotopy, m.thrust / m.exhaust_velocity);
   }

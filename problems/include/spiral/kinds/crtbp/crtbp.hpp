@@ -225,8 +225,10 @@ decltype(auto) visit_crtbp_model(const CrtbpSpec& spec, const Units& units, F&& 
 // the steps with epsilon > 0 only lead the solve to a start for epsilon = 0). Why: the
 // fuel-optimal problem's bang-bang optima are many, and a cold start from a coast ends in
 // whichever basin its first steps reach; the energy-optimal throttle is smooth. It is
-// off by default: on 16 cold starts it reached a heavier optimum once and lighter ones
-// nine times (CHANGELOG.md, tools/bench/crtbp_stages.sh energy).
+// not used from the start (on 16 cold starts it reached a heavier optimum once and
+// lighter ones nine times: CHANGELOG.md, tools/bench/crtbp_stages.sh energy), only when
+// the config asks for it and as the last resort of a cold start nothing else solves
+// (tools/spiral/crtbp_cmd.cpp).
 class ThrottleEnergyTerm final : public ScalarStageTerm<ThrottleEnergyTerm, kCrtbpNx, kCrtbpNu> {
  public:
   ThrottleEnergyTerm(double epsilon, double thrust_over_c) : epsilon_(epsilon), thrust_over_c_(thrust_over_c) {}
@@ -262,8 +264,8 @@ class ThrustNormPenaltyTerm final : public ScalarStageTerm<ThrustNormPenaltyTerm
 // The pieces the one-phase and the multi-phase problems share:
 // the units of a spec (DU = R, TU = 1/omega, MU = m_0);
 Units crtbp_units(const CrtbpSpec& spec);
-// the checks of its system, spacecraft, steps, distances, target phase and mass leak
-// (std::invalid_argument, the message starting with `who`);
+// the checks of its system, spacecraft, steps, distances, target phase, mass leak and
+// energy homotopy (std::invalid_argument, the message starting with `who`);
 void check_crtbp_spec(const CrtbpSpec& spec, const char* who);
 // the last phase's psi over y = [x_N (7), w...]: x_N - x_t (eq. 7.4b), or, with the free
 // target phase at y[tau_index], x_N - x_t(tau) with its exact tau-derivatives (eq.
