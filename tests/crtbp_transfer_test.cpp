@@ -636,10 +636,11 @@ TEST_CASE("spiral solve sequences the mesh of a CRTBP cold start that fails", "[
   // infeasible (||psi|| 0.14, tools/bench/crtbp_stages.sh), the 50-stage mesh converges
   // and the 200 converge from it (997.45 kg; DADDy 997.49 kg on 600). If a solver change
   // makes the 200 stages converge directly, this case no longer exercises the fallback
-  // and needs another that does.
+  // and needs another that does. The Isp is pinned at 2000 s (at Spiral's g0): with the
+  // config's (DADDy's exhaust velocity, 0.034% more) the third attempt converges on 200.
   {
     std::ofstream os(dir / "lyap.toml");
-    os << "extends = \"" << base << "\"\n[transfer]\nstages = 200\n";
+    os << "extends = \"" << base << "\"\n[spacecraft]\nisp_s = 2000.0\n[transfer]\nstages = 200\n";
   }
   const auto s = spiral_test::run_spiral("solve lyap.toml -o lyap.json --quiet", dir);
   INFO(s.out << s.err);

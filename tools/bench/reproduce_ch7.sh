@@ -19,7 +19,8 @@
 # 5. The Lyapunov heteroclinic transfer (sec. 7.3.4), two phases, Cartesian thrust with
 #    eps_T 1e-8, 1e-12, 1e-16: 1999.997 kg in 41.5 d; the config frees the second phase's
 #    duration (Table 7.4 rounds it), and the table's 18.8 + 22.7 d fixed are solved too.
-# 6. DADDy's cases (configs/crtbp_daddy_*.toml: its constants, 1000 kg, 0.5 N, Isp 2000 s),
+# 6. DADDy's cases (configs/crtbp_daddy_*.toml: its constants, 1000 kg, 0.5 N, its exhaust
+#    velocity: Isp 2000 s at g0 9.81; tools/bench/daddy_crosscheck.py checks its solutions),
 #    beside DADDy's final mass as issue 13 quotes it (halo 973.94 kg in 16.6 s, Lyapunov
 #    997.49 kg in 111 s) or, for the DRO, as DADDy printed it on this machine (996.3156 kg);
 #    the Lyapunov also with transfer.control = "synodic".
