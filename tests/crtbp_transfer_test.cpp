@@ -594,6 +594,36 @@ TEST_CASE("a CRTBP cold start that nothing solves is solved once more through th
   fs::remove_all(dir);
 }
 
+TEST_CASE("a CRTBP solve that fails with the thrust at its maximum on every stage says so", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_saturated_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // The DRO of Table 7.1 in 14 days instead of 17.5 at its 0.25 N: the solve ends locally
+  // infeasible with full thrust on all 80 stages, 15.81 kg, the propellant of 14 days at
+  // full thrust (0.25 N / (1950 s g0)). With 2 N the same transfer needs 28.4 kg, more
+  // than the 0.25 N spacecraft can spend in 14 days. Within 30 iterations the DRO in 17.5
+  // days thrusts below the maximum everywhere: the count, without the hint.
+  const auto write = [&](const std::string& name, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml") << "\"\n[portfolio]\nenabled = false\n"
+       << more;
+  };
+  write("short.toml", "[transfer]\ntof_days = 14.0\n");
+  write("early.toml", "[solver]\nmax_iterations = 30\n");
+  const std::string hint = "likely needs more thrust (spacecraft.thrust_n) or a longer time of flight";
+  const auto s = spiral_test::run_spiral("solve short.toml -o short.json --quiet", dir);
+  INFO(s.out << s.err);
+  CHECK(s.code == 1);
+  CHECK_THAT(s.err, Catch::Contains("the thrust is at its maximum on 80 of 80 stages") && Catch::Contains(hint));
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "short.json"));
+  // 0.25 N over 14 days at Isp 1950 s: 15.8136 kg; the solve spends all of it.
+  CHECK(j["propellant_kg"].get<double>() == Approx(0.25 / (1950.0 * 9.80665) * 14.0 * 86400.0).epsilon(1e-4));
+  const auto e = spiral_test::run_spiral("solve early.toml -o early.json --quiet", dir);
+  INFO(e.out << e.err);
+  CHECK(e.code == 1);
+  CHECK_THAT(e.err, Catch::Contains("the thrust is at its maximum on ") && !Catch::Contains(hint));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("the thesis' two-phase halo at its own durations converges and verifies", "[crtbp][cli]") {
   // Sec. 7.3.6 at 14.4 + 12.6 d and tau 0.8 d, fixed (tools/bench/reproduce_ch7.sh writes
   // the same config). Its cold start is sensitive to the CPU's rounding: on one machine

@@ -220,6 +220,19 @@ int exit_code(const SolveResult& r, int max_steps_per_stage) {
   const dd::Summary& sum = r.summary;
   if (!sum.converged()) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
+    // The stages at full thrust (throttle, or |u| for Cartesian controls, at its bound
+    // of 1): when every stage is, the solver has no thrust left to meet the constraints.
+    int stages = 0, full = 0;
+    for (const auto& row : r.solution.at("trajectory"))
+      if (row.contains("throttle")) {
+        ++stages;
+        if (row["throttle"].get<double>() >= 1.0 - 1e-9) ++full;
+      }
+    if (stages > 0)
+      fmt::print(stderr, "spiral: the thrust is at its maximum on {} of {} stages{}\n", full, stages,
+                 full == stages ? ": this transfer likely needs more thrust (spacecraft.thrust_n) or a longer time of "
+                                  "flight than the config gives"
+                                : "");
     return 1;
   }
   if (!r.verified)
