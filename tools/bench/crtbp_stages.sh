@@ -3,7 +3,8 @@
 # transfers at their own stage counts and at 4x them, and the DRO variants no setting of
 # tools/bench/crtbp_settings.sh converged on, each from its config's first iterate with
 # the kind's defaults (its [solver] and portfolio), one thread, in two columns of
-# [transfer] settings. Prints the final mass, iterations and seconds of each.
+# [transfer] settings. Prints the final mass, iterations and seconds of each; a failed
+# solve shows "full" when the thrust ended at its maximum on every stage, else "-".
 #   tools/bench/crtbp_stages.sh [BUILD_DIR=build/release] [mesh|control|energy [EPSILONS]]
 # mesh (the default): transfer.coarse_mesh_factor 4 (the default) against 1 (off); a
 # case the attempts on the full mesh solve is solved the same in both columns.
@@ -45,7 +46,7 @@ cases=(
 )
 printf "%-18s %28s %28s\n" "case" "${cols[0]:-as configured}" "${cols[1]//;/ }"
 printf "%-18s %12s %7s %7s %12s %7s %7s\n" "" "m_f (kg)" "iter" "s" "m_f (kg)" "iter" "s"
-declare -A ok
+declare -A ok full
 for line in "${cases[@]}"; do
   IFS='|' read -r name base over <<< "$line"
   printf "%-18s" "$name"
@@ -67,10 +68,15 @@ for line in "${cases[@]}"; do
       ok[$f]=$(( ${ok[$f]:-0} + 1 ))
     else
       e=$(date +%s.%N)
-      printf " %12s %7s %7.1f" "-" "" "$(echo "$e - $s" | bc)"
+      # "full": the failed solve ends with the thrust at its maximum on every stage
+      # (crtbp_cmd.cpp exit_code), a transfer short of thrust or time rather than a
+      # failure to converge
+      mark=-; grep -q 'likely needs more thrust' "${t%.toml}.log" && { mark=full; full[$f]=$(( ${full[$f]:-0} + 1 )); }
+      printf " %12s %7s %7.1f" "$mark" "" "$(echo "$e - $s" | bc)"
     fi
   done
   echo
 done
 printf "%-18s %28s %28s\n" "converged" "${ok[0]:-0}/${#cases[@]}" "${ok[1]:-0}/${#cases[@]}"
+printf "%-18s %28s %28s\n" "full thrust, failed" "${full[0]:-0}/${#cases[@]}" "${full[1]:-0}/${#cases[@]}"
 echo "(configs, logs and solutions in $out)"
