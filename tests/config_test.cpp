@@ -516,6 +516,7 @@ penalty = [1, 2, 3, 4, 5, 6.5]
 threads = 2
 update_multipliers = false
 max_stall_iterations = 7
+warm_start_penalty = 1e4
 )",
                                                      "t");
   const spiral::ddp::Options& o = c.solver;
@@ -532,6 +533,8 @@ max_stall_iterations = 7
   CHECK(o.threads == 2);
   CHECK_FALSE(o.update_multipliers);
   CHECK(o.max_stall_iterations == 7);
+  CHECK(o.warm_start_penalty == 1e4);
+  CHECK(parse_rendezvous_config(kBase, "t").solver.warm_start_penalty == 0.0);  // off unless asked
 
   CHECK(parse_rendezvous_config(kBase + "\n[solver]\npenalty = 10\n", "t").solver.penalty ==
         std::vector<double>{10.0});
@@ -551,6 +554,8 @@ max_stall_iterations = 7
     CHECK(message_of(kBase + "\n[solver]\npenalty = [1.0, -1.0]\n") ==
           "config error: solver.penalty = [1.0, -1.0]: entry 1 (-1) must be finite and "
           "non-negative");
+    CHECK(message_of(kBase + "\n[solver]\nwarm_start_penalty = -5\n") ==
+          "config error: solver.warm_start_penalty = -5: must be 0 (off) or positive, at most penalty_max (1e+06)");
     CHECK(message_of(kBase + "\n[solver]\npenalty = -2\n") ==
           "config error: solver.penalty = -2: must be finite and non-negative");
     CHECK(message_of(kBase + "\n[solver]\npenalty = []\n") ==
@@ -718,6 +723,13 @@ TEST_CASE("ddp::Options::validate, to_string and brief_report", "[config][ddp]")
   o = Options{};
   o.penalty_decrease = 1.0;
   CHECK(o.validate() == "penalty_decrease = 1: must be in (0, 1)");
+  o = Options{};
+  o.warm_start_penalty = -1.0;
+  CHECK(o.validate() == "warm_start_penalty = -1: must be 0 (off) or positive, at most penalty_max (1e+06)");
+  o.warm_start_penalty = 1e7;
+  CHECK(o.validate() == "warm_start_penalty = 1e+07: must be 0 (off) or positive, at most penalty_max (1e+06)");
+  o.warm_start_penalty = std::nan("");
+  CHECK_THAT(o.validate(), Catch::StartsWith("warm_start_penalty = nan"));
   o = Options{};
   o.penalty_check_iterations = 0;
   CHECK(o.validate() == "penalty_check_iterations = 0: must be at least 1");

@@ -247,6 +247,57 @@ TEST_CASE("two-phase problem with static parameters reaches the known optimum", 
   }
 }
 
+TEST_CASE("a first iterate that meets the constraints starts at the warm-start penalty", "[ddp]") {
+  // The single-phase toy solved to its optimum, then solved again from it with the
+  // multipliers zeroed, as a solution from another code arrives. At Sigma = 1 the
+  // first step is the augmented Lagrangian's with lambda = 0, whose minimizer misses
+  // the target by about lambda* / Sigma: it leaves the constraints. With
+  // warm_start_penalty = 1e4 Sigma starts there and the step keeps ||psi|| 1e4 times
+  // closer. A first iterate that misses the constraints keeps the configured Sigma.
+  struct Record final : Observer {
+    std::vector<IterationInfo> rows;
+    void on_iteration(const IterationInfo& i) override { rows.push_back(i); }
+  };
+  TwoPhaseToy p;
+  p.two_phases = false;
+  p.N0 = 8;
+  Options o;
+  o.penalty = {1.0};
+  o.penalty_growth = 1.0;
+  o.trust_region_initial = 1e3;
+  o.trust_region_max = 1e6;
+  o.feasibility_tolerance = 1e-10;
+  o.optimality_tolerance = 1e-14;
+  Trajectory opt = toy_guess(p);
+  {
+    Solver s(p, o);
+    REQUIRE(s.solve(opt).converged());
+  }
+  REQUIRE(opt[0].lambda.norm() > 0.1);  // the target binds
+  opt[0].lambda.setZero();
+  const auto first_step = [&](double warm, Trajectory t) {
+    Options w = o;
+    w.warm_start_penalty = warm;
+    w.max_iterations = 2;
+    Record rec;
+    Solver s(p, w);
+    s.solve(t, &rec);
+    REQUIRE(rec.rows.size() == 2);
+    CHECK(rec.rows[0].accepted);
+    return std::make_pair(rec.rows[0].penalty, rec.rows[1].constraint_norm);
+  };
+  const auto [cold_sigma, cold_psi] = first_step(0.0, opt);
+  const auto [warm_sigma, warm_psi] = first_step(1e4, opt);
+  CHECK(cold_sigma == 1.0);
+  CHECK(warm_sigma == 1e4);
+  INFO("||psi|| after the first step: " << cold_psi << " at Sigma 1, " << warm_psi << " at 1e4");
+  CHECK(cold_psi > 1e-3);
+  CHECK(warm_psi < 1e-3 * cold_psi);
+  // From the toy's first iterate (||psi|| about 1) Sigma stays at 1.
+  const auto [far_sigma, far_psi] = first_step(1e4, toy_guess(p));
+  CHECK(far_sigma == 1.0);
+}
+
 TEST_CASE("a control scaling of the wrong length is refused when the solver is built", "[ddp]") {
   TwoPhaseToy p;
   Options o;

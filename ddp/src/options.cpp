@@ -72,6 +72,9 @@ std::string Options::validate() const {
   for (double p : penalty)
     if (!(penalty_max >= p) || !std::isfinite(penalty_max))
       return bad("penalty_max", num(penalty_max), "must be finite and at least every penalty entry (" + num(p) + ")");
+  if (!std::isfinite(warm_start_penalty) || warm_start_penalty < 0.0 || warm_start_penalty > penalty_max)
+    return bad("warm_start_penalty", num(warm_start_penalty),
+               "must be 0 (off) or positive, at most penalty_max (" + num(penalty_max) + ")");
   if (!(penalty_decrease > 0.0 && penalty_decrease < 1.0))
     return bad("penalty_decrease", num(penalty_decrease), "must be in (0, 1)");
   if (penalty_check_iterations < 1)

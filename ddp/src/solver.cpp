@@ -681,6 +681,16 @@ struct Solver::Impl {
       return sum;
     };
     if (!evaluate(traj, cur, true)) return finish(Termination::NumericalFailure, "initial guess gives a non-finite cost");
+    // A first iterate that meets the constraints (Options::warm_start_penalty).
+    const auto below = [&] {
+      for (const auto& s : sigma)
+        if (s.size() > 0 && s.minCoeff() < opt.warm_start_penalty) return true;
+      return false;
+    };
+    if (opt.warm_start_penalty > 0.0 && cur.cnorm <= 100.0 * opt.feasibility_tolerance && below()) {
+      for (auto& s : sigma) s = s.cwiseMax(opt.warm_start_penalty);
+      if (!evaluate(traj, cur, true)) return finish(Termination::NumericalFailure, "initial guess gives a non-finite cost");
+    }
 
     Trajectory trial = traj;
     double delta = opt.trust_region_initial;

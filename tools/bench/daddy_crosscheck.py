@@ -18,7 +18,10 @@ exhaust velocity) it
    miss and the final mass of DADDy's controls in Spiral's model;
 3. solves the case from them (`spiral solve --initial-guess`, one thread) and prints the
    mass, iterations and seconds Spiral ends at.
-DADDy's files carry no multipliers: the solve starts with zero multipliers.
+DADDy's files carry no multipliers: the solve starts with zero multipliers and, as the
+first iterate meets the constraints, at `[solver] warm_start_penalty = 1e4` (at the
+configured penalty of 1 the first steps trade the constraints for mass: the Lyapunov
+solution then ends 5.8 g lighter than DADDy's instead of 0.4 g heavier).
 """
 import argparse
 import json
@@ -75,11 +78,12 @@ def main():
             return 2
         states, controls, tmax, massu = read_dataset(path)
         cfg = out / f"{name}_synodic.toml"
-        cfg.write_text(f'extends = "{HERE}/configs/crtbp_daddy_{name}.toml"\n[transfer]\ncontrol = "synodic"\n')
+        cfg.write_text(f'extends = "{HERE}/configs/crtbp_daddy_{name}.toml"\n[transfer]\ncontrol = "synodic"\n'
+                       f'[solver]\nwarm_start_penalty = 1e4\n')
         # A file of the problem's shape (one iteration, no fallbacks), its controls replaced.
         tmpl_cfg = out / f"{name}_template.toml"
-        tmpl_cfg.write_text(f'extends = "{cfg}"\n[solver]\nmax_iterations = 1\n[portfolio]\nenabled = false\n'
-                            f'[transfer]\ncoarse_mesh_factor = 1\n')
+        tmpl_cfg.write_text(f'extends = "{HERE}/configs/crtbp_daddy_{name}.toml"\n[solver]\nmax_iterations = 1\n'
+                            f'[portfolio]\nenabled = false\n[transfer]\ncontrol = "synodic"\ncoarse_mesh_factor = 1\n')
         run([spiral, "solve", "-q", str(tmpl_cfg), "-o", str(out / f"{name}_template.json")], env=env)
         g = json.loads((out / f"{name}_template.json").read_text())
         if len(g["trajectory"]) != len(controls) + 1:

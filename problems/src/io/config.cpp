@@ -569,6 +569,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   if (auto c = s.optional_number_or_numbers("control_scaling")) o.control_scaling = std::move(*c);
   o.penalty_growth = s.number_or("penalty_growth", o.penalty_growth);
   o.penalty_max = s.number_or("penalty_max", o.penalty_max);
+  o.warm_start_penalty = s.number_or("warm_start_penalty", o.warm_start_penalty);
   o.penalty_decrease = s.number_or("penalty_decrease", o.penalty_decrease);
   o.penalty_check_iterations = s.integer_or("penalty_check_iterations", o.penalty_check_iterations);
   o.infeasibility_checks = s.integer_or("infeasibility_checks", o.infeasibility_checks);

@@ -44,6 +44,15 @@ struct Options {
   // same to TOPS P3 (CHANGELOG.md).
   double penalty_growth = 10.0;
   double penalty_max = 1e6;
+  // Warm starts: when the first iterate already meets the constraints to 100 x
+  // feasibility_tolerance, every entry of Sigma starts at max(entry,
+  // warm_start_penalty); 0 leaves Sigma as given. A first iterate that meets the
+  // constraints but brings no multipliers (or another optimum's) is not an AL
+  // stationary point, and a small Sigma lets the first steps trade the constraints for
+  // cost: DADDy's Lyapunov solution (||psi|| 1.6e-7 in Spiral's CRTBP) solved from at
+  // Sigma = 1 went to ||psi|| 8e-4 and ended 5.8 g lighter than it started, at Sigma =
+  // 1e4 it was polished in 90 iterations to 0.4 g heavier (CHANGELOG.md).
+  double warm_start_penalty = 0.0;
   double penalty_decrease = 0.9;
   int penalty_check_iterations = 50;
   // Local infeasibility: this many consecutive checks without that decrease
