@@ -23,6 +23,7 @@
 #include <fmt/core.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -106,6 +107,7 @@ Outcome attempt(sp::RendezvousConfig cfg, const dd::Options& options, const dd::
   dd::PhaseTrajectory guess = first;
   int prior_iterations = 0;
   double prior_seconds = 0.0;
+  dd::Options opt = options;
   for (;;) {
     const sp::RendezvousSpec spec = sp::make_rendezvous_spec(cfg);
     const sp::RendezvousProblem problem(spec);
@@ -113,9 +115,12 @@ Outcome attempt(sp::RendezvousConfig cfg, const dd::Options& options, const dd::
     if (cfg.transfer.objective == "time") min_time.emplace(sp::make_min_time_spec(cfg));
     const dd::Problem& solved = min_time ? static_cast<const dd::Problem&>(*min_time) : problem;
     dd::Trajectory traj{guess};
-    dd::Solver solver(solved, options);
+    dd::Solver solver(solved, opt);
     AttemptObserver obs(table, cancelled);
     dd::Summary sum = solver.solve(traj, &obs);
+    // The solve again from this solution (more RK8 steps, below) resumes its penalty
+    // (Options::warm_start_penalty), as the CRTBP kind's re-solves do.
+    opt.warm_start_penalty = std::clamp(sum.penalty, opt.warm_start_penalty, opt.penalty_max);
     sum.iterations += prior_iterations;
     sum.total_seconds += prior_seconds;
 
