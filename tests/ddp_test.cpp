@@ -296,6 +296,14 @@ TEST_CASE("a first iterate that meets the constraints starts at the warm-start p
   // From the toy's first iterate (||psi|| about 1) Sigma stays at 1.
   const auto [far_sigma, far_psi] = first_step(1e4, toy_guess(p));
   CHECK(far_sigma == 1.0);
+  // A solve again from a solution resumes the penalty it ended at, never below the one set.
+  Summary last;
+  last.penalty = 1e5;
+  CHECK(resumed_options(o, last).warm_start_penalty == 1e5);
+  Options high = o;
+  high.warm_start_penalty = 1e6;
+  CHECK(resumed_options(high, last).warm_start_penalty == 1e6);
+  CHECK(resumed_options(o, last).penalty == o.penalty);
 }
 
 TEST_CASE("a control scaling of the wrong length is refused when the solver is built", "[ddp]") {

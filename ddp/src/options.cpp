@@ -2,6 +2,7 @@
 // Depends on the standard library only (the solver library links Eigen and OpenMP).
 #include "spiral/ddp/options.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -127,6 +128,12 @@ std::string Summary::brief_report() const {
   std::string s = buf;
   if (!message.empty()) s += ": " + message;
   return s;
+}
+
+Options resumed_options(const Options& options, const Summary& last) {
+  Options o = options;
+  o.warm_start_penalty = std::clamp(last.penalty, options.warm_start_penalty, options.penalty_max);
+  return o;
 }
 
 }  // namespace spiral::ddp

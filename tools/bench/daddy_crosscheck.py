@@ -90,7 +90,6 @@ def main():
             print(f"{name}: {len(controls)} segments in {dat}, {len(g['trajectory']) - 1} stages in the config",
                   file=sys.stderr)
             return 2
-        g["config"] = g["config"].replace("max_iterations = 1", "")
         for row, u in zip(g["trajectory"], controls):
             norm = math.sqrt(sum(c * c for c in u))
             row["throttle"] = norm / tmax

@@ -104,11 +104,11 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       dd::Solver solver(*problem, opt);
       r.summary = solver.solve(traj, args.quiet ? nullptr : &printer);
       // The solves below start from this solution on the same transfer (a smaller mass
-      // leak, more RK8 steps): they resume its penalty (Options::warm_start_penalty),
-      // which holds its constraints while the problem changes a little. The heteroclinic
-      // Lyapunov transfer (sec. 7.3.4) so reaches 1999.9973 kg in 1141 iterations, where
+      // leak, more RK8 steps): they resume its penalty (ddp::resumed_options), which
+      // holds its constraints while the problem changes a little. The heteroclinic
+      // Lyapunov transfer (sec. 7.3.4) so reaches 1999.9973 kg in 1193 iterations, where
       // restarting at the configured penalty gave 1999.9919 kg in 2971 (CHANGELOG.md).
-      opt.warm_start_penalty = std::clamp(r.summary.penalty, opt.warm_start_penalty, opt.penalty_max);
+      opt = dd::resumed_options(opt, r.summary);
       iterations += r.summary.iterations;
       seconds += r.summary.total_seconds;
       r.summary.iterations = iterations;

@@ -23,7 +23,6 @@
 #include <fmt/core.h>
 #include <omp.h>
 
-#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -118,9 +117,9 @@ Outcome attempt(sp::RendezvousConfig cfg, const dd::Options& options, const dd::
     dd::Solver solver(solved, opt);
     AttemptObserver obs(table, cancelled);
     dd::Summary sum = solver.solve(traj, &obs);
-    // The solve again from this solution (more RK8 steps, below) resumes its penalty
-    // (Options::warm_start_penalty), as the CRTBP kind's re-solves do.
-    opt.warm_start_penalty = std::clamp(sum.penalty, opt.warm_start_penalty, opt.penalty_max);
+    // The solve again from this solution (more RK8 steps, below) resumes its penalty,
+    // as the CRTBP kind's re-solves do.
+    opt = dd::resumed_options(opt, sum);
     sum.iterations += prior_iterations;
     sum.total_seconds += prior_seconds;
 

@@ -138,4 +138,9 @@ struct Summary {
   [[nodiscard]] std::string brief_report() const;
 };
 
+// The options of a solve again from `last`'s solution on (nearly) the same problem (a
+// finer integration, a smaller mass leak): `options` with Sigma resumed where `last`
+// ended (warm_start_penalty, never below the one `options` sets).
+[[nodiscard]] Options resumed_options(const Options& options, const Summary& last);
+
 }  // namespace spiral::ddp
