@@ -77,7 +77,18 @@ TEST_CASE("An apsis-constrained transfer rides its bound through the penalty con
   CHECK(*std::max_element(first_below, con.r_apo_km.end()) < bound + 1.0);
   // Coming down early costs propellant (measured 20.42 -> 24.63 kg).
   CHECK(con.j["propellant_kg"].get<double>() > free.j["propellant_kg"].get<double>() + 2.0);
-  for (const auto* s : {&con, &free}) {
+  // The feedback gains' bound (ddp::Options::max_feedback_gain, 100) lifted to 1e4, as the
+  // README suggests for stiff apsis penalties: with the periapsis penalty's c_0 = 1e6 the
+  // default bound cuts the feedback that holds a stage at its bound, and the solve crawls
+  // in rejected steps. Here, measured: 1824 iterations at 100, 190 at 1e4, the same
+  // optimum (24.6306 and 24.6296 kg of propellant; within 10 g asked).
+  const Solved lifted = solve(replace(
+      replace(text, "apoapsis_max_km = 41500.0", "apoapsis_max_km = 41500.0\ncontinuation = [0.01, 0.1, 1.0]"),
+      "[solver]", "[solver]\nmax_feedback_gain = 1e4"));
+  REQUIRE(lifted.sum.converged());
+  CHECK(lifted.sum.iterations * 4 < con.sum.iterations);
+  CHECK(std::abs(lifted.j["propellant_kg"].get<double>() - con.j["propellant_kg"].get<double>()) < 0.01);
+  for (const auto* s : {&con, &free, &lifted}) {
     const auto rep = verify_manyrev_solution(s->j, "case_e_short.json", 1e-11, VerifyDomain::anomaly);
     CHECK(rep.psi_norm < 1e-7);
   }
