@@ -55,8 +55,9 @@ TEST_CASE("An apsis-constrained transfer rides its bound through the penalty con
     return text.substr(0, text.find(from)) + text.substr(text.find(to));
   };
   // The continuation spiral solve uses from a first iterate of its own: c/100, c/10, c.
-  const Solved con =
-      solve(replace(text, "apoapsis_max_km = 41500.0", "apoapsis_max_km = 41500.0\ncontinuation = [0.01, 0.1, 1.0]"));
+  const std::string continued =
+      replace(text, "apoapsis_max_km = 41500.0", "apoapsis_max_km = 41500.0\ncontinuation = [0.01, 0.1, 1.0]");
+  const Solved con = solve(continued);
   REQUIRE(con.sum.converged());
   CHECK(con.log.find("continuation 3/3") != std::string::npos);
   const Solved free = solve(cut("[path_constraints]", "[initial_guess]"));
@@ -82,9 +83,7 @@ TEST_CASE("An apsis-constrained transfer rides its bound through the penalty con
   // default bound cuts the feedback that holds a stage at its bound, and the solve crawls
   // in rejected steps. Here, measured: 1824 iterations at 100, 190 at 1e4, the same
   // optimum (24.6306 and 24.6296 kg of propellant; within 10 g asked).
-  const Solved lifted = solve(replace(
-      replace(text, "apoapsis_max_km = 41500.0", "apoapsis_max_km = 41500.0\ncontinuation = [0.01, 0.1, 1.0]"),
-      "[solver]", "[solver]\nmax_feedback_gain = 1e4"));
+  const Solved lifted = solve(replace(continued, "[solver]", "[solver]\nmax_feedback_gain = 1e4"));
   REQUIRE(lifted.sum.converged());
   CHECK(lifted.sum.iterations * 4 < con.sum.iterations);
   CHECK(std::abs(lifted.j["propellant_kg"].get<double>() - con.j["propellant_kg"].get<double>()) < 0.01);
