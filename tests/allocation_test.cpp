@@ -47,7 +47,7 @@ extern "C" void* malloc(std::size_t n) {
 #endif
 
 namespace {
-long allocations_of_solve(int stages, int iterations) {
+long allocations_of_solve(int stages, int iterations, bool bound_convex_gains = true) {
   using namespace spiral;
   problems::RendezvousSpec s;
   s.departure = problems::Epoch{2454201.0, 0.0};
@@ -61,6 +61,7 @@ long allocations_of_solve(int stages, int iterations) {
   o.penalty = {10.0};
   o.max_iterations = iterations;
   o.threads = 1;  // OpenMP team creation allocates per team, not per stage; keep one
+  o.bound_convex_gains = bound_convex_gains;
   std::vector<ddp::VectorXd> u{ddp::VectorXd::Zero(3)}, w{ddp::VectorXd::Zero(0)};
   ddp::Trajectory t = ddp::make_trajectory(p, u, w);
   ddp::Solver solver(p, o);
@@ -85,4 +86,10 @@ TEST_CASE("allocations of a DDP solve do not grow with the number of stages", "[
   // 360 more stages x 10 iterations: one allocation per stage and iteration
   // anywhere would add >= 3600; allow per-iteration path differences.
   CHECK(std::abs(a400 - a40) < 200);
+  // The same with the gains bounded only where the model is not convex (the
+  // convexity test's workspace is sized once, like the rest).
+  const long b40 = allocations_of_solve(40, 10, false);
+  const long b400 = allocations_of_solve(400, 10, false);
+  INFO("bound_convex_gains = false: 40 stages " << b40 << ", 400 stages " << b400);
+  CHECK(std::abs(b400 - b40) < 200);
 }

@@ -517,6 +517,7 @@ threads = 2
 update_multipliers = false
 max_stall_iterations = 7
 warm_start_penalty = 1e4
+bound_convex_gains = false
 )",
                                                      "t");
   const spiral::ddp::Options& o = c.solver;
@@ -535,6 +536,8 @@ warm_start_penalty = 1e4
   CHECK(o.max_stall_iterations == 7);
   CHECK(o.warm_start_penalty == 1e4);
   CHECK(parse_rendezvous_config(kBase, "t").solver.warm_start_penalty == 0.0);  // off unless asked
+  CHECK_FALSE(o.bound_convex_gains);
+  CHECK(parse_rendezvous_config(kBase, "t").solver.bound_convex_gains);  // the library's default
 
   CHECK(parse_rendezvous_config(kBase + "\n[solver]\npenalty = 10\n", "t").solver.penalty ==
         std::vector<double>{10.0});

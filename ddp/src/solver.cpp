@@ -54,15 +54,46 @@ struct Quadratic {
 // Solves (S) K_f = R for the free rows, with S symmetric positive semidefinite
 // up to rounding: eigenvalues are floored at a small fraction of the largest so
 // that a singular direction (e.g. steering at zero throttle) gets no feedback
-// instead of an infinite one.
-void solve_gains(const SmallMat& S, const Eigen::Ref<const MatrixXd>& R, double min_curvature, Eigen::Ref<MatrixXd> K) {
+// instead of an infinite one, and at min_curvature (the gain bound) otherwise.
+//
+// With `rest` (the model's J_rr over the remaining states and parameters;
+// Options::bound_convex_gains = false) the bound is applied only where
+// feedback can bend the cost-to-go downward. Eigen-direction v_i of S
+// (eigenvalue e_i) has the gain row r_i^T / e_i on them, r_i = R_r^T v_i, and
+// adds -r_i r_i^T / e_i to the cost-to-go Hessian (eq. 3.27c in block form,
+// J_rr - J_rb J_bb^-1 J_br). The directions are eliminated from the stiffest
+// down; direction i keeps the light floor `convex_curvature` when the model
+// restricted to the plane of v_i and r_i, with the directions before it
+// eliminated, is convex,
+//     e_i (r_i^T J_rr' r_i) >= |r_i|^4,
+// for then its feedback leaves the cost-to-go curving upward along r_i. Where
+// the plane is not convex, full feedback would bend the cost-to-go downward
+// by |r_i|^2 / e_i, without limit as e_i -> 0, and that grows geometrically
+// upstream: the gain is bounded (floor min_curvature). The multipliers are
+// left out: the cost-to-go is linear in them at a phase's end and concave
+// before, as a dual function is. `rest` is overwritten with J_rr' after all
+// directions; ri and Hri are scratch.
+void solve_gains(const SmallMat& S, const Eigen::Ref<const MatrixXd>& R, double min_curvature, double convex_curvature,
+                 MatrixXd* rest, VectorXd& ri, VectorXd& Hri, Eigen::Ref<MatrixXd> K) {
   Eigen::SelfAdjointEigenSolver<SmallMat> es(S);
   const auto& ev = es.eigenvalues();
+  const auto& V = es.eigenvectors();
   const double floor = std::max(1e-12 * ev.cwiseAbs().maxCoeff(), 1e-300);
+  const int n = static_cast<int>(ev.size());
   SmallMat inv = SmallMat::Zero(S.rows(), S.cols());
-  for (int i = 0; i < ev.size(); ++i) {
-    if (ev[i] > floor)
-      inv.noalias() += (1.0 / std::max(ev[i], min_curvature)) * es.eigenvectors().col(i) * es.eigenvectors().col(i).transpose();
+  for (int j = 0; j < n; ++j) {
+    const int i = rest ? n - 1 - j : j;  // eigenvalues ascend
+    if (!(ev[i] > floor)) continue;
+    double c = std::max(ev[i], min_curvature);
+    if (rest) {
+      const double e = std::max(ev[i], convex_curvature);
+      ri.noalias() = R.leftCols(rest->rows()).transpose() * V.col(i);
+      Hri.noalias() = (*rest) * ri;
+      const double r2 = ri.squaredNorm();
+      if (e * ri.dot(Hri) >= r2 * r2) c = e;
+      rest->noalias() -= (1.0 / c) * ri * ri.transpose();
+    }
+    inv.noalias() += (1.0 / c) * V.col(i) * V.col(i).transpose();
   }
   K.noalias() = inv * R;
 }
@@ -100,12 +131,14 @@ struct BlockElimination {
 struct EliminationWorkspace {
   SmallVec gs, d, lo, hi, HbbA, HsA;
   SmallMat Hbs, Hs, S;
-  MatrixXd R, Kf, HsK;
+  MatrixXd R, Kf, HsK, Hrr;
+  VectorXd ri, Hri;
 };
 
 bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
-                     const VectorXd* scaling, double delta, double max_gain, BlockElimination& out, Quadratic& rest,
-                     Reduction& er, EliminationWorkspace& ws) {
+                     const VectorXd* scaling, double delta, double max_gain, bool bound_convex_gains,
+                     int trailing_multipliers, BlockElimination& out, Quadratic& rest, Reduction& er,
+                     EliminationWorkspace& ws) {
   const int n = static_cast<int>(in.g.size());
   const int nr = n - nb;
   if (nb == 0) {
@@ -153,15 +186,26 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
     // gradient pointed along it, and unbounded feedback along nearly singular
     // directions (steering at low throttle) makes the cost-to-go explode.
     // Curvature below ||J_ur|| / max_gain is raised likewise, which bounds
-    // every gain by max_gain (Options::max_feedback_gain).
+    // the gains by max_gain (Options::max_feedback_gain): every gain, or with
+    // Options::bound_convex_gains = false those of control and parameter
+    // steps along which the model is not convex (solve_gains).
     double gf2 = 0.0;
     for (int a = 0; a < nf; ++a) {
       const double ga = gb[free_idx[a]] / ws.d[free_idx[a]];
       gf2 += ga * ga;
     }
-    double min_curvature = std::sqrt(gf2) / delta;
+    const double convex_curvature = std::sqrt(gf2) / delta;
+    double min_curvature = convex_curvature;
     if (max_gain > 0.0) min_curvature = std::max(min_curvature, ws.R.norm() / max_gain);
-    solve_gains(ws.S, ws.R, min_curvature, ws.Kf);
+    MatrixXd* rest_hessian = nullptr;
+    const int nmin = nr - trailing_multipliers;  // r = [states and parameters; multipliers]
+    if (!maximize && !bound_convex_gains && max_gain > 0.0 && nmin > 0) {
+      ws.Hrr = in.H.block(nb, nb, nmin, nmin);
+      ws.ri.resize(nmin);
+      ws.Hri.resize(nmin);
+      rest_hessian = &ws.Hrr;
+    }
+    solve_gains(ws.S, ws.R, min_curvature, convex_curvature, rest_hessian, ws.ri, ws.Hri, ws.Kf);
     for (int a = 0; a < nf; ++a) out.K.row(free_idx[a]) = ws.Kf.row(a) / ws.d[free_idx[a]];
   }
 
@@ -515,7 +559,7 @@ struct Solver::Impl {
         hi = P.uhi.col(k) - a.u.col(k);
         lo = lo.cwiseMin(0.0);
         hi = hi.cwiseMax(0.0);
-        if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, el, V, er, ews)) return false;
+        if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, opt.bound_convex_gains, nc, el, V, er, ews)) return false;
         P.ff.col(k) = el.A;
         er.radius_active = er.radius_active || el.nu > 0.0;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
@@ -571,7 +615,7 @@ struct Solver::Impl {
           const double mm = 2.0 * sigma[static_cast<std::size_t>(i)].cwiseProduct(P.psi.value).norm();
           dl = std::min(dl, std::max(opt.multiplier_step_cap * mm, opt.trust_region_min));
         }
-        if (!eliminate_block(S, nc, true, nullptr, nullptr, nullptr, dl, opt.max_feedback_gain, P.lam, R1, er, ews)) return false;
+        if (!eliminate_block(S, nc, true, nullptr, nullptr, nullptr, dl, opt.max_feedback_gain, opt.bound_convex_gains, 0, P.lam, R1, er, ews)) return false;
       } else {
         P.lam.A.setZero(nc);
         P.lam.K.setZero(nc, ns - nc);
@@ -580,7 +624,7 @@ struct Solver::Impl {
       }
       // Parameter update (eq. 3.36-3.37) within the parameter bounds.
       VectorXd wlo = (P.wlo - a.w).cwiseMin(0.0), whi = (P.whi - a.w).cwiseMax(0.0);
-      if (!eliminate_block(R1, nw, false, &wlo, &whi, &P.wscale, delta, opt.max_feedback_gain, P.par, V, er, ews))
+      if (!eliminate_block(R1, nw, false, &wlo, &whi, &P.wscale, delta, opt.max_feedback_gain, opt.bound_convex_gains, ncm, P.par, V, er, ews))
         return false;
       er.radius_active = er.radius_active || (nw > 0 && P.par.nu > 0.0);
       if (nw == 0) {

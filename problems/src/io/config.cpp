@@ -578,6 +578,7 @@ ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defa
   o.update_multipliers = s.boolean_or("update_multipliers", o.update_multipliers);
   o.max_stall_iterations = s.integer_or("max_stall_iterations", o.max_stall_iterations);
   o.max_feedback_gain = s.number_or("max_feedback_gain", o.max_feedback_gain);
+  o.bound_convex_gains = s.boolean_or("bound_convex_gains", o.bound_convex_gains);
   o.multiplier_step_cap = s.number_or("multiplier_step_cap", o.multiplier_step_cap);
   o.model_error_floor = s.number_or("model_error_floor", o.model_error_floor);
   o.max_constraint_growth = s.number_or("max_constraint_growth", o.max_constraint_growth);

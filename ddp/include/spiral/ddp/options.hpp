@@ -97,6 +97,17 @@ struct Options {
   // curvature but strong coupling (steering on thrust arcs) make the cost-to-go
   // Hessian grow geometrically upstream; 0 disables the bound.
   double max_feedback_gain = 100.0;
+  // false: the bound applies to a control or parameter gain only along
+  // directions where the stage's quadratic model in the states and parameters
+  // is not convex, in the plane of the direction and its coupling (solver.cpp,
+  // solve_gains); there full feedback cannot bend the cost-to-go downward, and
+  // bounding it starves stiff stage terms (an apsis penalty holding stages at
+  // their bound crawls in rejected steps). Multiplier gains stay bounded. The
+  // many-revolution kind's default with apsis bounds; elsewhere (the CRTBP's
+  // cold starts, the Mars transfer's eclipse-duration penalty) the bound on
+  // every gain converges where this stalls or needs more iterations
+  // (CHANGELOG.md).
+  bool bound_convex_gains = true;
 
   // Empty when valid; otherwise a message naming the option and its value.
   [[nodiscard]] std::string validate() const;
