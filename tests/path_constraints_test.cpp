@@ -66,7 +66,7 @@ TEST_CASE("An apsis-constrained transfer rides its bound through the penalty con
   // Both start at 42,273 km. Unconstrained, the apoapsis falls evenly to the target's
   // 40,800 km and is above the bound for half the transfer (measured: 82 of 161
   // boundaries); constrained, it is under the bound within 1.5 of the 8 revolutions
-  // (measured: 39) and stays within 1 km of it (measured: 0.49 km over, the quadratic
+  // (measured: 28) and stays within 1 km of it (measured: 0.49 km over, the quadratic
   // penalty's violation where its slope 2 c g balances the propellant's).
   const auto above = [&](const Solved& s) {
     return std::count_if(s.r_apo_km.begin(), s.r_apo_km.end(), [&](double r) { return r > bound + 1.0; });
@@ -78,16 +78,20 @@ TEST_CASE("An apsis-constrained transfer rides its bound through the penalty con
   CHECK(*std::max_element(first_below, con.r_apo_km.end()) < bound + 1.0);
   // Coming down early costs propellant (measured 20.42 -> 24.63 kg).
   CHECK(con.j["propellant_kg"].get<double>() > free.j["propellant_kg"].get<double>() + 2.0);
-  // The feedback gains' bound (ddp::Options::max_feedback_gain, 100) lifted to 1e4, as the
-  // README suggests for stiff apsis penalties: with the periapsis penalty's c_0 = 1e6 the
-  // default bound cuts the feedback that holds a stage at its bound, and the solve crawls
-  // in rejected steps. Here, measured: 1824 iterations at 100, 190 at 1e4, the same
-  // optimum (24.6306 and 24.6296 kg of propellant; within 10 g asked).
-  const Solved lifted = solve(replace(continued, "[solver]", "[solver]\nmax_feedback_gain = 1e4"));
-  REQUIRE(lifted.sum.converged());
-  CHECK(lifted.sum.iterations * 4 < con.sum.iterations);
-  CHECK(std::abs(lifted.j["propellant_kg"].get<double>() - con.j["propellant_kg"].get<double>()) < 0.01);
-  for (const auto* s : {&con, &free, &lifted}) {
+  // The feedback gains' bound (ddp::Options::max_feedback_gain, 100) applies, with apsis
+  // bounds, only along directions where a stage's model is not convex (ddp solve_gains;
+  // the manyrev config sets bound_convex_gains = false). Applied to every gain (true, the
+  // library's default), it cuts the feedback with which the periapsis penalty's c_0 =
+  // 1e6 holds a stage at its bound, and the solve crawls in rejected steps. Measured: 193
+  // iterations against 1824, the same optimum (24.6296 and 24.6306 kg of propellant;
+  // within 10 g asked).
+  CHECK_FALSE(parse_manyrev_config(continued, "c.toml").solver.bound_convex_gains);
+  CHECK(parse_manyrev_config(cut("[path_constraints]", "[initial_guess]"), "c.toml").solver.bound_convex_gains);
+  const Solved bounded = solve(replace(continued, "[solver]", "[solver]\nbound_convex_gains = true"));
+  REQUIRE(bounded.sum.converged());
+  CHECK(con.sum.iterations * 4 < bounded.sum.iterations);
+  CHECK(std::abs(bounded.j["propellant_kg"].get<double>() - con.j["propellant_kg"].get<double>()) < 0.01);
+  for (const auto* s : {&con, &free, &bounded}) {
     const auto rep = verify_manyrev_solution(s->j, "case_e_short.json", 1e-11, VerifyDomain::anomaly);
     CHECK(rep.psi_norm < 1e-7);
   }

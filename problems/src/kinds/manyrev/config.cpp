@@ -262,7 +262,15 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
       g->fail("pitch_law", "a solution file (file) sets the controls itself");
     g->reject_unknown();
   }
-  if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o);
+  // A stiff apsis penalty (c_0 = 1e6) holds stages at their bound by feedback the
+  // solver's bound on the gains cuts: with apsis bounds the gains are bounded only
+  // where a stage's model is not convex (ddp::Options::bound_convex_gains), as the
+  // penalty continuation is the default with them (spiral solve). Measured
+  // (CHANGELOG.md): the 8-revolution test transfer converges in 193 iterations
+  // instead of 1824 and Case E at 100 revolutions converges; without apsis bounds
+  // the bound everywhere does better (the Mars transfer's eclipse-duration penalty).
+  if (s.path.apsis()) c.solver.bound_convex_gains = false;
+  if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o, c.solver);
   // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy).
   if (auto h = root.optional_table("continuation")) c.energy_to_fuel = read_energy_to_fuel(*h);
   // `spiral search`: hops in the number of revolutions (search_config.hpp).

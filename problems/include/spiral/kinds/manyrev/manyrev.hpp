@@ -245,6 +245,9 @@ struct ManyRevConfig {
   // [initial_guess] pitch_law (guess.hpp): "constant", "decrease_inclination" or
   // "increase_inclination".
   std::string pitch_law = "constant";
+  // The library's defaults, except that apsis bounds ([path_constraints]) make the
+  // feedback gains bounded only where a stage's model is not convex
+  // (ddp::Options::bound_convex_gains = false), before [solver] is read.
   ddp::Options solver;
   // [continuation] energy_to_fuel: epsilons of successive solves, ending at
   // 0; empty: one fuel-optimal solve.

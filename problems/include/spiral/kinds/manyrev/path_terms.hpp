@@ -32,6 +32,7 @@ struct PathConstraints {
   // builds itself (not for one read from a solution file, already near an optimum).
   std::vector<double> continuation;
   [[nodiscard]] bool eclipse_duration() const { return eclipse_duration_weight > 0.0; }
+  [[nodiscard]] bool apsis() const { return periapsis_weight > 0.0 || apoapsis_weight > 0.0; }
   [[nodiscard]] bool any() const {
     return periapsis_weight > 0.0 || apoapsis_weight > 0.0 || eclipse_duration_weight > 0.0;
   }
