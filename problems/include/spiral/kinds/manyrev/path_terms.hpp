@@ -33,9 +33,7 @@ struct PathConstraints {
   std::vector<double> continuation;
   [[nodiscard]] bool eclipse_duration() const { return eclipse_duration_weight > 0.0; }
   [[nodiscard]] bool apsis() const { return periapsis_weight > 0.0 || apoapsis_weight > 0.0; }
-  [[nodiscard]] bool any() const {
-    return periapsis_weight > 0.0 || apoapsis_weight > 0.0 || eclipse_duration_weight > 0.0;
-  }
+  [[nodiscard]] bool any() const { return apsis() || eclipse_duration(); }
   void validate() const;  // std::invalid_argument naming the field
 };
 
