@@ -594,6 +594,39 @@ TEST_CASE("a CRTBP cold start that nothing solves is solved once more through th
   fs::remove_all(dir);
 }
 
+TEST_CASE("a CRTBP solve that no attempt solves keeps the attempt nearest a solution", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_nearest_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // The 40-stage DRO on one mesh: [solver] stops after 60 iterations, near a solution
+  // (||psi|| about 1e-4), and the last attempt, "short", after 5, far from one (||psi||
+  // about 0.7, 150,000 km off). Neither converges, nor does the energy-to-fuel fallback
+  // within those limits, so the solve fails (exit 1); the file it writes must be the
+  // nearer one, not the last attempt's (as it was).
+  const auto write = [&](const std::string& name, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml")
+       << "\"\n[transfer]\nstages = 40\ncoarse_mesh_factor = 1\n" << more;
+  };
+  write("both.toml", "[solver]\nmax_iterations = 60\n[portfolio.short]\nmax_iterations = 5\n");
+  write("long.toml", "[solver]\nmax_iterations = 60\n[portfolio]\nenabled = false\n");
+  write("short.toml", "[solver]\nmax_iterations = 5\n[portfolio]\nenabled = false\n");
+  const auto psi = [&](const char* name) {
+    const auto r = spiral_test::run_spiral(std::string("solve ") + name + ".toml -o " + name + ".json --quiet", dir);
+    INFO(name << "\n" << r.out << r.err);
+    CHECK(r.code == 1);
+    const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / (std::string(name) + ".json")));
+    return std::pair{j["summary"]["constraint_norm"].get<double>(), r.out};
+  };
+  const auto [p_long, o_long] = psi("long");
+  const auto [p_short, o_short] = psi("short");
+  const auto [p_both, o_both] = psi("both");
+  REQUIRE(p_long < 1e-2 * p_short);  // the premise: [solver]'s 60 iterations end far nearer
+  CHECK_THAT(o_both, Catch::Contains("no attempt converged and re-integrated: keeping attempt 1 (solver)"));
+  // The kept file is [solver]'s, or the fallback's when that ended nearer still.
+  CHECK(p_both <= p_long);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("a CRTBP solve that fails with the thrust at its maximum on every stage says so", "[crtbp][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_saturated_" + std::to_string(::getpid()));
   fs::create_directories(dir);

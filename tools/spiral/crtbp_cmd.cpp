@@ -57,6 +57,27 @@ struct SolveResult {
   bool verified = false;
 };
 
+int rank(const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; }
+
+// Whether `a` is the better outcome of two solves of one transfer: the higher rank
+// (converged and re-integrating, converged, neither); of two that did not converge, the
+// one nearer a solution: within the re-integration gate on ||psi|| and lighter in
+// objective (heavier at arrival), or else with the smaller ||psi||. Equal ranks that
+// converged are not better (callers keep the earlier or the later as they state). Why:
+// an attempt that ran to its iteration limit at ||psi|| 4e-9 and 997.46 kg was replaced
+// by a later attempt's restart from the first iterate that ended at 997.41 kg (DADDy's
+// Lyapunov case with a tight optimality tolerance); the file a user gets back should be
+// the iterate nearest a solution, to re-solve from.
+bool better(const SolveResult& a, const SolveResult& b) {
+  if (rank(a) != rank(b)) return rank(a) > rank(b);
+  if (rank(a) > 0) return false;
+  const double pa = a.summary.constraint_norm, pb = b.summary.constraint_norm;
+  const bool fa = pa <= kCrtbpSolveMaxPsi, fb = pb <= kCrtbpSolveMaxPsi;
+  if (fa != fb) return fa;
+  if (fa) return a.summary.objective < b.summary.objective;
+  return pa < pb;
+}
+
 // The attempts (attempts()), each from `first`: a DDP solve, then while it converged
 // and does not re-integrate a solve from it with twice the RK8 steps (up to
 // transfer.max_steps_per_stage), and with Cartesian thrust one solve per further mass
@@ -64,11 +85,13 @@ struct SolveResult {
 // before the last (0) in turn, each from the one before (an unconverged step still gives
 // the next its start; only the fuel-optimal solves decide the outcome).
 // `to_json(problem, trajectory, summary)` writes the solution file's JSON. The first
-// attempt that converges and re-integrates ends it; else the last one's result.
+// attempt that converges and re-integrates ends it; else the best of them (better(), the
+// earliest on a tie), with the iterations and seconds of all.
 template <class Problem, class ToJson>
 SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& first, const ToJson& to_json,
                            const SolveArgs& args, dd::TablePrinter& printer) {
-  SolveResult r;
+  SolveResult r, best;
+  std::size_t best_attempt = 0;
   int iterations = 0;
   double seconds = 0.0;
   const auto entries = attempts(cfg0);
@@ -133,18 +156,29 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       cfg.spec.steps_per_stage = 2 * steps;
       problem = std::make_unique<Problem>(cfg.spec);
     }
-    if (r.summary.converged() && r.verified) break;
+    if (r.summary.converged() && r.verified) return r;
+    if (a == 0 || better(r, best)) {
+      best = std::move(r);
+      best_attempt = a;
+    }
   }
-  return r;
+  if (entries.size() > 1) {
+    fmt::print("no attempt converged and re-integrated: keeping attempt {} ({}): {:.4f} kg, ||psi|| {:.3e}, {}\n",
+               best_attempt + 1, entries[best_attempt].name, best.solution["final_mass_kg"].get<double>(),
+               best.summary.constraint_norm, dd::to_string(best.summary.termination));
+    std::fflush(stdout);
+  }
+  best.summary.iterations = iterations;
+  best.summary.total_seconds = seconds;
+  best.solution["summary"] = sp::summary_to_json(best.summary);
+  return best;
 }
-
-int rank(const SolveResult& r) { return r.summary.converged() ? (r.verified ? 2 : 1) : 0; }
 
 // The last resort of a cold start (the config's first iterate) that nothing solved: when
 // the config has no [continuation], its throttle controls and the portfolio on, the
 // whole solve (`solve`, a callable taking the config) once more with the energy-to-fuel
 // continuation epsilon = 1, 0 (CrtbpConfig::energy_to_fuel). The better of the two
-// results (the first on a tie), with the iterations and seconds of both. Why
+// results (better(), the first on a tie), with the iterations and seconds of both. Why
 // (CHANGELOG.md): not as the default, which it is not better as (16 cold starts:
 // heavier once, lighter nine times), but where every attempt fails: the thesis'
 // two-phase halo at its own durations ends not re-integrating (||psi|| 2e-3) with the
@@ -161,7 +195,7 @@ SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, co
   SolveResult fb = solve(ce);
   const int iterations = res.summary.iterations + fb.summary.iterations;
   const double seconds = res.summary.total_seconds + fb.summary.total_seconds;
-  SolveResult out = rank(fb) > rank(res) ? std::move(fb) : std::move(res);
+  SolveResult out = better(fb, res) ? std::move(fb) : std::move(res);
   out.summary.iterations = iterations;
   out.summary.total_seconds = seconds;
   out.solution["summary"] = sp::summary_to_json(out.summary);
@@ -173,9 +207,8 @@ SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, co
 // same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
 // while coarser meshes are left), then the attempts on the full mesh from that solution
 // (its controls resampled piecewise constant in time, crtbp_guess_from_json, and its t_f
-// and tau). Returns the better of the two full-mesh results (converged and
-// re-integrating, then converged; the later on a tie), with the iterations and seconds
-// of every solve.
+// and tau). Returns the better of the two full-mesh results (better(); the later of two
+// that converged alike), with the iterations and seconds of every solve.
 template <class ToJson>
 SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& guess, const ToJson& to_json,
                        const SolveArgs& args, dd::TablePrinter& printer) {
@@ -212,7 +245,7 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
     SolveResult rf = solve_attempts<sp::CrtbpTransferProblem>(warm, dd::Trajectory{fg}, to_json, args, printer);
     iterations += rf.summary.iterations;
     seconds += rf.summary.total_seconds;
-    if (rank(rf) >= rank(out)) out = std::move(rf);
+    if (better(rf, out) || (rank(rf) == rank(out) && rank(rf) > 0)) out = std::move(rf);
   } else {
     fmt::print("coarse mesh: the solve on {} stages did not converge either\n", coarse);
   }
