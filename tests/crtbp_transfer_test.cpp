@@ -820,3 +820,85 @@ TEST_CASE("the Lyapunov heteroclinic transfer (sec. 7.3.4) with its second durat
   CHECK_THAT(v.out, Catch::Contains("FEASIBLE") && !Catch::Contains("NOT FEASIBLE"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its optima and is reproducible",
+          "[crtbp][cli][search]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_search_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto write = [&](const std::string& name, const std::string& base, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path(base) << "\"\n" << more;
+  };
+  // The 40-stage DRO (0.3 s a solve): the cold start and four hops from it.
+  write("s.toml", "crtbp_dro_dro.toml", "[transfer]\nstages = 40\n[search]\nseed = 3\nmax_hops = 4\narchive = \"a.db\"\n");
+  const auto hops = [&](const std::string& log) {
+    std::vector<nlohmann::json> out;
+    std::ifstream is(dir / log);
+    for (std::string line; std::getline(is, line);) out.push_back(nlohmann::json::parse(line));
+    return out;
+  };
+  const auto a = spiral_test::run_spiral("search s.toml --hop-log a.jsonl", dir);
+  INFO(a.out << a.err);
+  REQUIRE(a.code == 0);
+  CHECK_THAT(a.out, Catch::Contains("Spiral search over the controls") && Catch::Contains("CRTBP search done"));
+  const auto la = hops("a.jsonl");
+  REQUIRE(la.size() == 5);  // hop 0 (the cold start) and four hops
+  double best = 0.0;
+  for (const auto& h : la) {
+    // The DRO's optimum (Table 7.1, 1991.54 kg on 80 stages; 40 stages 1991.53 kg): every
+    // hop that is feasible re-integrates and is near it; the best never falls.
+    if (h["feasible"].get<bool>()) {
+      CHECK(h["result"]["verify_psi"].get<double>() <= 1e-7);
+      CHECK(h["result"]["final_mass_kg"].get<double>() == Approx(1991.53).margin(0.2));
+    }
+    CHECK(h["best_kg"].get<double>() >= best);
+    best = h["best_kg"].get<double>();
+  }
+  CHECK(la[0]["feasible"].get<bool>());
+  // The same seed, another archive: the same hops (one solve at a time is deterministic).
+  const auto b = spiral_test::run_spiral("search s.toml --archive b.db --hop-log b.jsonl --quiet", dir);
+  REQUIRE(b.code == 0);
+  const auto lb = hops("b.jsonl");
+  REQUIRE(lb.size() == la.size());
+  for (std::size_t i = 0; i < la.size(); ++i) {
+    CHECK(lb[i]["result"]["iterations"] == la[i]["result"]["iterations"]);
+    CHECK(lb[i]["result"]["final_mass_kg"] == la[i]["result"]["final_mass_kg"]);
+  }
+  // The archive: its best, without dates (no epoch in the CRTBP), exported and verified.
+  const auto best_out = spiral_test::run_spiral("archive best --archive a.db", dir);
+  CHECK(best_out.code == 0);
+  CHECK_THAT(best_out.out, Catch::Contains("1991.5") && !Catch::Contains("-4713"));
+  REQUIRE(spiral_test::run_spiral("archive export 1 --archive a.db -o best.json", dir).code == 0);
+  CHECK(spiral_test::run_spiral("verify best.json", dir).code == 0);
+  // --resume: from the archive's heaviest solution, re-verified (hop 0 without a solve).
+  const auto r = spiral_test::run_spiral("search s.toml --resume --hops 1 --hop-log r.jsonl --quiet", dir);
+  INFO(r.out << r.err);
+  CHECK(r.code == 0);
+  const auto lr = hops("r.jsonl");
+  REQUIRE(lr.size() == 2);
+  CHECK(lr[0]["result"]["iterations"].get<int>() == 0);
+  // The heaviest record: optima within the archive's duplicate tolerance (1e-3 kg) of an
+  // archived one are counted on it, so it may be a few micrograms from the best hop.
+  CHECK(lr[0]["result"]["final_mass_kg"].get<double>() == Approx(best).margin(1e-3));
+
+  // Bad input: exit 2 naming the key, no archive written.
+  write("step.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nstep = 0.0\narchive = \"x.db\"\n");
+  write("seed.toml", "crtbp_dro_dro.toml", "[search]\nmax_hops = 1\narchive = \"x.db\"\n");
+  write("stop.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\narchive = \"x.db\"\n");
+  write("typo.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nstpe = 0.1\narchive = \"x.db\"\n");
+  write("two.toml", "crtbp_dro_dro_two_phase.toml", "[search]\nseed = 1\nmax_hops = 1\narchive = \"x.db\"\n");
+  write("none.toml", "crtbp_dro_dro.toml", "");
+  for (const auto& [name, key] : std::vector<std::pair<std::string, std::string>>{{"step", "search.step"},
+                                                                                 {"seed", "search.seed"},
+                                                                                 {"stop", "max_hops"},
+                                                                                 {"typo", "search.stpe"},
+                                                                                 {"two", "transfer.phases"},
+                                                                                 {"none", "search"}}) {
+    const auto e = spiral_test::run_spiral("search " + name + ".toml", dir);
+    INFO(name << "\n" << e.out << e.err);
+    CHECK(e.code == 2);
+    CHECK_THAT(e.err, Catch::Contains(key));
+  }
+  CHECK(!fs::exists(dir / "x.db"));
+  fs::remove_all(dir);
+}

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -61,6 +62,12 @@ std::string format_table(const std::vector<SolutionRecord>& records, const DateF
     columns.push_back(c);
   const std::size_t ncol = columns.size();
   const auto to_date = [&](double jd) { return date ? date(jd) : jd_to_iso_date(jd); };
+  // A record without an epoch (a CRTBP transfer: departure JD 0, arrival JD its time of
+  // flight in days) has no dates to print.
+  const auto dates = [&](const SolutionRecord& r) {
+    return r.t0_jd == 0.0 ? std::pair<std::string, std::string>{"-", "-"}
+                          : std::pair<std::string, std::string>{to_date(r.t0_jd), to_date(r.tf_jd)};
+  };
 
   std::vector<std::vector<std::string>> rows;
   rows.reserve(records.size() + 1);
@@ -69,8 +76,8 @@ std::string format_table(const std::vector<SolutionRecord>& records, const DateF
   for (const auto& r : records) {
     std::vector<std::string> row{fmt::format("{}", r.id), fmt::format("{}", r.run_id), fmt::format("{}", r.hop)};
     if (islands) row.push_back(fmt::format("{}", r.rank));
-    for (std::string x : {fmt::format("{:.3f}", r.final_mass_kg), to_date(r.t0_jd), to_date(r.tf_jd),
-                          fmt::format("{:.2f}", r.tof_days)})
+    const auto [dep, arr] = dates(r);
+    for (std::string x : {fmt::format("{:.3f}", r.final_mass_kg), dep, arr, fmt::format("{:.2f}", r.tof_days)})
       row.push_back(std::move(x));
     if (revolutions) row.push_back(r.revolutions ? fmt::format("{:g}", *r.revolutions) : std::string("-"));
     for (std::string x : {fmt::format("{:.2e}", r.constraint_norm), fmt::format("{}", r.ddp_iterations),

@@ -23,6 +23,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 
 namespace sp = spiral::problems;
 namespace dd = spiral::ddp;
@@ -44,9 +45,16 @@ std::vector<sp::PortfolioEntry> attempts(const sp::CrtbpConfig& cfg) {
   return out;
 }
 
-void announce(const std::vector<sp::PortfolioEntry>& entries, std::size_t a) {
-  fmt::print("attempt {} of {}: [portfolio] {} from the first iterate (the settings before did not converge and "
-             "re-integrate)\n", a + 1, entries.size(), entries[a].name);
+// A message of a solve, unless args.silent (a search's solves print their own rows).
+template <class... T>
+void say(const SolveArgs& args, fmt::format_string<T...> f, T&&... a) {
+  if (args.silent) return;
+  fmt::print(f, std::forward<T>(a)...);
+}
+
+void announce(const SolveArgs& args, const std::vector<sp::PortfolioEntry>& entries, std::size_t a) {
+  say(args, "attempt {} of {}: [portfolio] {} from the first iterate (the settings before did not converge and "
+      "re-integrate)\n", a + 1, entries.size(), entries[a].name);
   std::fflush(stdout);
 }
 
@@ -96,14 +104,14 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   double seconds = 0.0;
   const auto entries = attempts(cfg0);
   for (std::size_t a = 0; a < entries.size(); ++a) {
-    if (a > 0) announce(entries, a);
+    if (a > 0) announce(args, entries, a);
     sp::CrtbpConfig cfg = cfg0;
     dd::Trajectory traj = first;
     const std::size_t steps = cfg.energy_to_fuel.size();
     for (std::size_t e = 0; e + 1 < steps; ++e) {
       sp::CrtbpSpec at = cfg.spec;
       at.energy_homotopy = cfg.energy_to_fuel[e];
-      fmt::print("continuation {}/{}: epsilon = {} (energy-to-fuel homotopy)\n", e + 1, steps, at.energy_homotopy);
+      say(args, "continuation {}/{}: epsilon = {} (energy-to-fuel homotopy)\n", e + 1, steps, at.energy_homotopy);
       std::fflush(stdout);
       const Problem hp(at);
       dd::Solver solver(hp, entries[a].options);
@@ -111,12 +119,12 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       iterations += su.iterations;
       seconds += su.total_seconds;
       const auto& last = traj.back().x;
-      fmt::print("  step {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n", e + 1,
-                 last(6, last.cols() - 1) * at.mass_kg, su.constraint_norm, su.iterations, su.total_seconds,
-                 dd::to_string(su.termination));
+      say(args, "  step {}: final mass {:.4f} kg, ||psi|| {:.3e}, {} iterations, {:.1f} s ({})\n", e + 1,
+          last(6, last.cols() - 1) * at.mass_kg, su.constraint_norm, su.iterations, su.total_seconds,
+          dd::to_string(su.termination));
     }
     if (steps > 1) {
-      fmt::print("continuation {}/{}: epsilon = 0 (fuel-optimal)\n", steps, steps);
+      say(args, "continuation {}/{}: epsilon = 0 (fuel-optimal)\n", steps, steps);
       std::fflush(stdout);
     }
     auto problem = std::make_unique<Problem>(cfg.spec);
@@ -145,14 +153,14 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
         // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
         if (leak + 1 >= cfg.mass_leaks.size() || !cfg.spec.cartesian()) break;
         cfg.spec.mass_leak = cfg.mass_leaks[++leak];
-        fmt::print("mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
-                   cfg.mass_leaks[leak - 1], r.solution["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
+        say(args, "mass leak eps_T {:.0e}: {:.6f} kg; solving again from this solution with eps_T {:.0e}\n",
+            cfg.mass_leaks[leak - 1], r.solution["final_mass_kg"].get<double>(), cfg.spec.mass_leak);
         problem = std::make_unique<Problem>(cfg.spec);
         continue;
       }
-      fmt::print("re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
-                 "solution with {} (transfer.max_steps_per_stage = {})\n",
-                 r.verify.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
+      say(args, "re-integration: ||psi|| {:.3e} above {:.0e} with {} RK8 steps per stage: solving again from this "
+          "solution with {} (transfer.max_steps_per_stage = {})\n",
+          r.verify.psi_norm, kCrtbpSolveMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
       cfg.spec.steps_per_stage = 2 * steps;
       problem = std::make_unique<Problem>(cfg.spec);
     }
@@ -163,9 +171,9 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
     }
   }
   if (entries.size() > 1) {
-    fmt::print("no attempt converged and re-integrated: keeping attempt {} ({}): {:.4f} kg, ||psi|| {:.3e}, {}\n",
-               best_attempt + 1, entries[best_attempt].name, best.solution["final_mass_kg"].get<double>(),
-               best.summary.constraint_norm, dd::to_string(best.summary.termination));
+    say(args, "no attempt converged and re-integrated: keeping attempt {} ({}): {:.4f} kg, ||psi|| {:.3e}, {}\n",
+        best_attempt + 1, entries[best_attempt].name, best.solution["final_mass_kg"].get<double>(),
+        best.summary.constraint_norm, dd::to_string(best.summary.termination));
     std::fflush(stdout);
   }
   best.summary.iterations = iterations;
@@ -184,11 +192,12 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
 // two-phase halo at its own durations ends not re-integrating (||psi|| 2e-3) with the
 // attempts and converges through the continuation (1967.43 kg).
 template <class Solve>
-SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Solve& solve) {
+SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Solve& solve,
+                                 const SolveArgs& args) {
   if (rank(res) == 2 || !cfg.energy_to_fuel.empty() || cfg.spec.cartesian() || !cfg.portfolio.enabled) return res;
-  fmt::print("energy-to-fuel continuation: no attempt converged and re-integrated; solving again from the first "
-             "iterate through epsilon = 1, 0 ([continuation] energy_to_fuel; [portfolio] enabled = false turns this "
-             "off)\n");
+  say(args, "energy-to-fuel continuation: no attempt converged and re-integrated; solving again from the first "
+      "iterate through epsilon = 1, 0 ([continuation] energy_to_fuel; [portfolio] enabled = false turns this "
+      "off)\n");
   std::fflush(stdout);
   sp::CrtbpConfig ce = cfg;
   ce.energy_to_fuel = {1.0, 0.0};
@@ -217,9 +226,9 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
   if ((res.summary.converged() && res.verified) || cfg.coarse_mesh_factor <= 1) return res;
   const int coarse = std::max(sp::kCrtbpMinCoarseStages, n / cfg.coarse_mesh_factor);
   if (coarse >= n) return res;
-  fmt::print("coarse mesh: no attempt on {} stages converged and re-integrated; solving on {} stages from the first "
-             "iterate, then on {} from that solution (transfer.coarse_mesh_factor = {})\n",
-             n, coarse, n, cfg.coarse_mesh_factor);
+  say(args, "coarse mesh: no attempt on {} stages converged and re-integrated; solving on {} stages from the first "
+      "iterate, then on {} from that solution (transfer.coarse_mesh_factor = {})\n",
+      n, coarse, n, cfg.coarse_mesh_factor);
   std::fflush(stdout);
   sp::CrtbpConfig cc = cfg;
   cc.spec.stages = coarse;
@@ -237,8 +246,8 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
     at.arrival_phase_days = rc.solution["arrival"]["phase_days"].get<double>();
     const dd::PhaseTrajectory fg =
         sp::crtbp_guess_from_json(rc.solution, "the coarse mesh's solution", sp::CrtbpTransferProblem(at));
-    fmt::print("coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
-               rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
+    say(args, "coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
+        rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
     std::fflush(stdout);
     sp::CrtbpConfig warm = cfg;  // a start from a solution: no continuation again
     warm.energy_to_fuel.clear();
@@ -247,7 +256,7 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
     seconds += rf.summary.total_seconds;
     if (better(rf, out) || (rank(rf) == rank(out) && rank(rf) > 0)) out = std::move(rf);
   } else {
-    fmt::print("coarse mesh: the solve on {} stages did not converge either\n", coarse);
+    say(args, "coarse mesh: the solve on {} stages did not converge either\n", coarse);
   }
   out.summary.iterations = iterations;
   out.summary.total_seconds = seconds;
@@ -322,7 +331,7 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   const auto solve = [&](const sp::CrtbpConfig& c) {
     return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
   };
-  const SolveResult res = gfile.empty() ? with_energy_fallback(cfg, solve(cfg), solve) : solve(cfg);
+  const SolveResult res = gfile.empty() ? with_energy_fallback(cfg, solve(cfg), solve, args) : solve(cfg);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
@@ -339,7 +348,76 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   return exit_code(res, cfg.max_steps_per_stage);
 }
 
+// The single-phase solution file: the fixed-time problem at the t_f and tau found (for
+// verify), with which time variables were free.
+nlohmann::json single_phase_json(const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su,
+                                 const sp::CrtbpSpec& s0, const std::string& text) {
+  const sp::CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
+  nlohmann::json out = sp::crtbp_solution_to_json(fixed, t[0], su, text);
+  out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
+  return out;
+}
+
+// The cold start's first iterate: the config's constant controls on every stage.
+dd::PhaseTrajectory constant_guess(const sp::CrtbpConfig& cfg, const sp::CrtbpTransferProblem& problem) {
+  dd::PhaseTrajectory guess;
+  guess.u.resize(3, cfg.spec.stages);
+  guess.u.row(0).setConstant(cfg.initial_guess.throttle);
+  guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
+  guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
+  guess.lambda.setZero(6);
+  guess.w = problem.initial_parameters();
+  return guess;
+}
+
 }  // namespace
+
+CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohmann::json* from,
+                                       const Eigen::MatrixXd* controls) {
+  SolveArgs args;
+  args.quiet = true;
+  args.silent = true;
+  args.output_path = "the search's solve";
+  dd::TablePrinter printer(std::cout);
+  const sp::CrtbpSpec s0 = cfg.spec;
+  const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+    return single_phase_json(p, t, su, s0, "");
+  };
+  SolveResult res;
+  if (from) {
+    // As the coarse mesh's solution starts the full mesh (solve_cold): its t_f and tau.
+    sp::CrtbpSpec at = cfg.spec;
+    at.tof_days = from->at("tof_days").get<double>();
+    at.arrival_phase_days = from->at("arrival").at("phase_days").get<double>();
+    dd::PhaseTrajectory guess = sp::crtbp_guess_from_json(*from, "the incumbent", sp::CrtbpTransferProblem(at));
+    if (controls) guess.u = *controls;
+    res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  } else {
+    const sp::CrtbpTransferProblem problem(cfg.spec);
+    const dd::PhaseTrajectory guess =
+        cfg.initial_guess.file.empty()
+            ? constant_guess(cfg, problem)
+            : [&] {
+                dd::PhaseTrajectory g = sp::crtbp_guess_from_json(sp::read_json_file(cfg.initial_guess.file),
+                                                                  cfg.initial_guess.file, problem);
+                g.w = problem.initial_parameters();
+                return g;
+              }();
+    if (cfg.initial_guess.file.empty()) {
+      const auto cold = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
+      res = with_energy_fallback(cfg, cold(cfg), cold, args);
+    } else {
+      res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+    }
+  }
+  CrtbpSolveOutcome out;
+  out.summary = res.summary;
+  out.converged = res.summary.converged();
+  out.verified = out.converged && res.verified;
+  out.verified_psi = out.converged ? res.verify.psi_norm : std::numeric_limits<double>::quiet_NaN();
+  out.solution = std::move(res.solution);
+  return out;
+}
 
 int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
@@ -356,15 +434,10 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::require_solver_memory(*problem, 1, args.stages ? "--stages" : "transfer.stages", std::to_string(cfg.spec.stages));
   const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
   dd::PhaseTrajectory guess;
-  if (!gfile.empty()) {
+  if (!gfile.empty())
     guess = sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, *problem);
-  } else {
-    guess.u.resize(3, cfg.spec.stages);
-    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
-    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
-    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
-    guess.lambda.setZero(6);
-  }
+  else
+    guess = constant_guess(cfg, *problem);
   guess.w = problem->initial_parameters();  // w = [t_f, tau] at the config's values
   const sp::CrtbpSpec s0 = problem->spec();  // a copy: the problem is rebuilt below
   if (!args.quiet) {
@@ -390,15 +463,11 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
 
   dd::TablePrinter printer(std::cout);
   const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
-    // The solution file is the fixed-time problem at the t_f and tau found (for verify).
-    const sp::CrtbpTransferProblem fixed(p.fixed_spec(t[0].w));
-    nlohmann::json out = sp::crtbp_solution_to_json(fixed, t[0], su, cfg.text);
-    out["time_variables"] = {{"free_tof", s0.free_tof}, {"free_phase", s0.free_phase}};
-    return out;
+    return single_phase_json(p, t, su, s0, cfg.text);
   };
   const auto cold = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
   const SolveResult res =
-      gfile.empty() ? with_energy_fallback(cfg, cold(cfg), cold)
+      gfile.empty() ? with_energy_fallback(cfg, cold(cfg), cold, args)
                     : solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;

@@ -4,12 +4,33 @@
 
 #include "kinds.hpp"
 
+#include <spiral/ddp/options.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
+
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <string>
 
 namespace spiral::tool {
 
 int run_solve_crtbp(const problems::ConfigDocument& doc, const SolveArgs& args);
+
+// One single-phase CRTBP solve as `spiral solve` runs it, silent: from `from` (a solution:
+// its controls, multipliers, t_f and tau; `controls`, 3 x stages, replacing its controls
+// when given) through the attempts and the re-solves with more RK8 steps, or, with `from`
+// null, from the config's first iterate with mesh sequencing and the energy-to-fuel
+// fallback too. The solution JSON has no config text. For the search (crtbp_search.cpp).
+struct CrtbpSolveOutcome {
+  nlohmann::json solution;
+  ddp::Summary summary;
+  bool converged = false;
+  bool verified = false;      // converged, and re-integrates (adaptive RK8(7), rtol 1e-12) to ||psi|| <= 1e-7
+  double verified_psi = 0.0;  // that re-integration's ||psi|| (NaN when not converged)
+};
+CrtbpSolveOutcome solve_crtbp_transfer(const problems::CrtbpConfig& cfg, const nlohmann::json* from,
+                                       const Eigen::MatrixXd* controls);
+// `spiral search` on a CRTBP config with a [search] table (crtbp_search.cpp).
+int run_search_crtbp(const problems::ConfigDocument& doc, const SearchArgs& args);
 // Exit 0 when the re-integrated ||psi|| is within args.max_psi and the misses within
 // args.max_position_km and args.max_velocity_mms, else 1.
 int run_verify_crtbp(const nlohmann::json& j, const std::string& path, const VerifyArgs& args);

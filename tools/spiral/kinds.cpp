@@ -21,7 +21,7 @@ const std::vector<ProblemKind>& problem_kinds() {
        1e-11,  // as in the thesis (Fig. 4.5)
        problems::is_manyrev_solution, run_verify_manyrev, problems::manyrev_state_table, run_search_manyrev},
       {"crtbp", "Earth-Moon circular restricted three-body transfer (thesis ch. 7)", run_solve_crtbp, 1e-12,
-       problems::is_crtbp_solution, run_verify_crtbp, problems::crtbp_state_table},
+       problems::is_crtbp_solution, run_verify_crtbp, problems::crtbp_state_table, run_search_crtbp},
   };
   return kinds;
 }

@@ -23,6 +23,7 @@ struct SolveArgs {
   std::string guess_path;     // --initial-guess, "" when none
   std::string output_path;    // --output
   bool quiet = false;         // --quiet
+  bool silent = false;        // no messages either (the solves of a search)
 };
 
 struct VerifyArgs {

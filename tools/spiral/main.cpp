@@ -156,9 +156,12 @@ int main(int argc, char** argv) {
   verify->add_option("--max-position-km", max_km, "Feasibility limit on the position miss (default 10 km)");
   verify->add_option("--max-velocity-mms", max_mms, "Feasibility limit on the velocity miss (default 1 mm/s)");
 
-  auto* search = app.add_subcommand("search", "Monotonic basin hopping over departure and arrival dates");
+  auto* search = app.add_subcommand(
+      "search", "Monotonic basin hopping over departure and arrival dates (a many-revolution config: over N_rev; a "
+                "CRTBP config: over its controls)");
   spiral::tool::SearchArgs sargs;
-  search->add_option("config", sargs.config, "TOML search config (kind = \"search\")")->required();
+  search->add_option("config", sargs.config, "TOML config: kind = \"search\", or a manyrev or crtbp config with [search]")
+      ->required();
   search->add_option("--minutes", sargs.minutes, "Wall-time limit in minutes (overrides search.minutes)");
   search->add_option("--hops", sargs.hops, "Number of hops (overrides search.max_hops)");
   search->add_option("--seed", sargs.seed, "Random seed (overrides search.seed)");

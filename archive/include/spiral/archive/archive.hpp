@@ -126,8 +126,10 @@ struct SolutionRecord {
   double wall_time_s = 0.0;         // since the run started, >= 0
   double objective = 0.0;           // minimized by the solver
   double final_mass_kg = 0.0;
-  double t0_jd = 0.0;               // departure, Julian date
-  double tf_jd = 0.0;               // arrival, Julian date
+  // Departure and arrival, Julian dates; a transfer without an epoch (the CRTBP's)
+  // has t0_jd = 0 and tf_jd = its time of flight in days.
+  double t0_jd = 0.0;
+  double tf_jd = 0.0;
   double tof_days = 0.0;
   double constraint_norm = 0.0;     // ||psi||, >= 0
   std::int64_t ddp_iterations = 0;  // >= 0
@@ -264,7 +266,8 @@ class Archive {
 using DateFormatter = std::function<std::string(double jd)>;
 // An aligned text table for the CLI: id, run, hop, final mass kg, departure,
 // arrival, TOF days, ||psi||, iterations, found at (s). Dates use
-// jd_to_iso_date unless a formatter is given.
+// jd_to_iso_date unless a formatter is given; a record with t0_jd = 0 (no epoch) has
+// "-" for both.
 [[nodiscard]] std::string format_table(const std::vector<SolutionRecord>& records,
                                        const DateFormatter& date = {});
 

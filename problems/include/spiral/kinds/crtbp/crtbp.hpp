@@ -24,6 +24,7 @@
 #include <spiral/ddp/options.hpp>
 #include <spiral/dynamics/crtbp.hpp>
 #include <spiral/io/config.hpp>
+#include <spiral/kinds/crtbp/search_config.hpp>
 #include <spiral/phase/cartesian_controls.hpp>
 #include <spiral/phase/integrated_phase.hpp>
 #include <spiral/phase/stage_terms.hpp>
@@ -32,6 +33,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <type_traits>
@@ -312,6 +314,8 @@ struct CrtbpConfig {
   // Tried one after another when [solver] does not converge and re-integrate; the
   // built-in entries unless [portfolio] names its own (enabled = false: none).
   PortfolioConfig portfolio;
+  // [search]: `spiral search` hops over the controls (search_config.hpp); single phase.
+  std::optional<CrtbpSearchOptions> search;
 };
 
 // The built-in alternatives to `solver`, in the order tried (crtbp.cpp says why).
@@ -325,7 +329,7 @@ inline constexpr int kCrtbpMinCoarseStages = 20;
 // coarse_mesh_factor;
 // [departure] and [arrival] state (6 numbers) and phase_days; [path]
 // earth_distance_min_km, moon_distance_min_km, weight; [initial_guess]; [solver];
-// [continuation] energy_to_fuel.
+// [continuation] energy_to_fuel; [search] (search_config.hpp).
 CrtbpConfig parse_crtbp_config(const ConfigDocument& doc);
 
 class CrtbpTransferProblem final : public IntegratedPhase {

@@ -1,0 +1,40 @@
+// [search] of a single-phase CRTBP config (kind = "crtbp"): `spiral search` then hops over
+// the transfer's controls (thesis sec. 3.9.2, Algorithm 1, with every stage's controls as
+// the decision vector), each hop re-solved from the incumbent, and archives every
+// feasible optimum. Why: a CRTBP transfer has many local optima close together (DADDy's
+// Lyapunov case: 997.33-997.49 kg from cold starts that differ only in their settings),
+// and a cold start lands on one of them (CHANGELOG.md). tools/spiral/crtbp_search.cpp
+// runs it.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace spiral::problems {
+
+class ConfigReader;
+
+struct CrtbpSearchOptions {
+  std::uint64_t seed = 0;
+  int max_hops = -1;                      // -1: unlimited (absent)
+  double minutes = 0.0;                   // 0: unlimited (absent)
+  int max_hops_without_improvement = -1;  // -1: disabled (absent)
+  // Scale of a hop's random step on every control, in the trust region's units
+  // (solver.control_scaling, eq. 7.7-7.8): a control with scaling d takes steps of
+  // step / d (the RSW and synodic angles pi times the throttle's).
+  double step = 0.05;
+  std::string distribution = "uniform";  // pareto | cauchy | uniform
+  double pareto_alpha = 1.5;
+  std::string archive = "spiral.db";
+};
+
+// Reads [search] (`t`); ConfigError naming the key and the value for an unknown key or an
+// impossible value.
+CrtbpSearchOptions read_crtbp_search(const ConfigReader& t);
+// The config's [search] (`root` the whole config), or none without one; a transfer of
+// `phases` > 0 phases (multi-phase) with one is refused naming transfer.phases.
+std::optional<CrtbpSearchOptions> read_crtbp_search(const ConfigReader& root, std::size_t phases);
+
+}  // namespace spiral::problems

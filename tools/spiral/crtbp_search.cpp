@@ -1,0 +1,327 @@
+// `spiral search` on a CRTBP config (kind = "crtbp" with a [search] table, one phase):
+// monotonic basin hopping (thesis sec. 3.9.2, Algorithm 1) over the transfer's controls,
+// for the better of the many local optima a CRTBP transfer has (search_config.hpp says
+// why). Every feasible optimum goes to the archive.
+//
+// - MBH's decision vector is every stage's controls (throttle, yaw, pitch; or the three
+//   Cartesian components), column by column. A hop's random step on a control is
+//   search.step / d times a Pareto, Cauchy or uniform draw, d the control's trust-region
+//   scaling (solver.control_scaling, eq. 7.7-7.8), clipped to the control's bounds.
+// - Each hop solves from the incumbent's solution with the perturbed controls: its
+//   multipliers, t_f and tau, through the attempts of `spiral solve --initial-guess`
+//   (crtbp_cmd.hpp, solve_crtbp_transfer). The first solve is the config's cold start
+//   (or its [initial_guess] file), as `spiral solve` runs it.
+// - A result is feasible when the solve converged and the independent re-integration of
+//   `spiral solve` (adaptive RK8(7), rtol 1e-12) meets ||psi|| <= 1e-7. The objective is
+//   the propellant over the initial mass; a hop is accepted when it is lower.
+// - The archive's records have no epoch (the CRTBP has none): departure JD 0 and
+//   arrival JD t_f in days, so `spiral archive list --departure-from` does not apply.
+// - One solve at a time; a seed reproduces a search. A signal stops the search after the
+//   solve in flight (run 'interrupted'); --resume starts from the archive's heaviest
+//   CRTBP solution, re-verified; --hop-log as for the other searches (hop_log.hpp).
+#include "crtbp_cmd.hpp"
+#include "hop_log.hpp"
+#include "kinds.hpp"
+#include "search.hpp"
+#include "signals.hpp"
+
+#include <spiral/archive/archive.hpp>
+#include <spiral/archive/queue.hpp>
+#include <spiral/io/memory.hpp>
+#include <spiral/islands/transport.hpp>
+#include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/solution.hpp>
+#include <spiral/mbh/mbh.hpp>
+#include <spiral/search/sink.hpp>
+
+#include <fmt/core.h>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace spiral::tool {
+namespace {
+
+namespace sp = spiral::problems;
+namespace ar = spiral::archive;
+namespace se = spiral::search;
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+constexpr double kVerifyMaxPsi = 1e-7;  // `spiral solve`'s re-integration gate
+
+// What a hop carries: the solution (the next warm start, and the archive's record).
+struct CrtbpPayload {
+  json solution;  // spiral-crtbp-solution without the config text
+  bool feasible = false;
+  double final_mass_kg = 0.0, propellant_kg = 0.0, tof_days = 0.0, verified_psi = 0.0;
+  mutable std::shared_ptr<const ar::Ticket> ticket;  // coordinating thread only
+};
+const CrtbpPayload* payload_of(const std::shared_ptr<const void>& p) {
+  return static_cast<const CrtbpPayload*>(p.get());
+}
+
+// The controls of a solution as MBH's decision vector (3 x stages, column by column).
+Eigen::VectorXd controls_of(const json& solution, const sp::CrtbpTransferProblem& problem) {
+  const auto guess = sp::crtbp_guess_from_json(solution, "the solution", problem);
+  return Eigen::Map<const Eigen::VectorXd>(guess.u.data(), guess.u.size());
+}
+
+const char* control_name(sp::CrtbpControl c) {
+  for (const auto& [name, value] : sp::kCrtbpControls)
+    if (value == c) return name;
+  return "?";
+}
+
+}  // namespace
+
+int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
+  const SignalScope signals;
+  if (islands::launched_by_mpi())
+    throw ToolBadInput("mpirun: the islands run the date search (kind = \"search\"); a CRTBP search runs as one "
+                       "process");
+  sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
+  if (!cfg.search)
+    throw sp::ConfigError("search", "", "`spiral search` on a CRTBP config needs a [search] table (seed, and max_hops, "
+                                        "minutes or max_hops_without_improvement)", doc.source);
+  auto& so = *cfg.search;
+  if (!args.shard.empty())
+    throw ToolBadInput(fmt::format("--shard = {}: a CRTBP search has no departure window to share out", args.shard));
+  check_search_args(args);
+  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
+  if (args.minutes) so.minutes = *args.minutes;
+  if (args.hops) so.max_hops = *args.hops;
+  if (args.seed) so.seed = static_cast<std::uint64_t>(*args.seed);
+  const std::string archive_path = args.archive.empty() ? so.archive : args.archive;
+  const sp::CrtbpTransferProblem problem(cfg.spec);
+  sp::require_solver_memory(problem, 1, "transfer.stages", std::to_string(cfg.spec.stages));
+  const int nu = sp::CrtbpTransferProblem::nu, N = cfg.spec.stages;
+  const double m0 = cfg.spec.mass_kg;
+
+  ar::OpenOptions oo;
+  oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
+  oo.busy_timeout = std::chrono::milliseconds(250);
+  std::optional<ar::Archive> archive_holder;
+  std::shared_ptr<CrtbpPayload> resumed;
+  std::int64_t resumed_from = 0;
+  std::string notes;
+  if (args.resume) {
+    archive_holder.emplace(ar::Archive::open(archive_path, oo));
+    ar::Filter f;
+    f.order = ar::Order::final_mass_desc;
+    for (const auto& row : archive_holder->query(f)) {
+      const json j = json::parse(row.solution_json, nullptr, false);
+      if (!sp::is_crtbp_solution(j) || j.contains("phases") || j.value("stages", 0) != N) continue;
+      resumed = std::make_shared<CrtbpPayload>();
+      resumed->solution = j;
+      resumed->final_mass_kg = row.final_mass_kg;
+      resumed->propellant_kg = j.at("propellant_kg").get<double>();
+      resumed->tof_days = row.tof_days;
+      resumed_from = row.id;
+      resumed->ticket = std::make_shared<const ar::Ticket>(ar::Ticket{resumed_from});
+      notes = fmt::format("resumed from solution {} ({:.4f} kg)", row.id, row.final_mass_kg);
+      break;
+    }
+    if (!resumed)
+      throw ToolBadInput(fmt::format("--resume: archive {} holds no single-phase CRTBP solution on {} stages to "
+                                     "resume from", archive_path, N));
+  }
+
+  const auto start = Clock::now();
+  auto seconds = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+
+  // A solve: from the incumbent with the start's controls, or (no payload) the cold start.
+  const mbh::LocalSolve solve = [&](const mbh::Candidate& c) {
+    mbh::LocalResult r;
+    const auto t0 = Clock::now();
+    if (resumed) {
+      // The initial candidate of --resume: the archived solution, re-integrated again.
+      const auto v = sp::verify_crtbp_solution(resumed->solution, "the resumed solution", 1e-12);
+      resumed->verified_psi = v.psi_norm;
+      resumed->feasible = v.integration_error.empty() && v.psi_norm <= kVerifyMaxPsi;
+      r.x = controls_of(resumed->solution, problem);
+      r.objective = resumed->propellant_kg / m0;
+      r.constraint_norm = resumed->solution.value("constraint_norm", NAN);
+      r.feasible = resumed->feasible;
+      r.iterations = 0;
+      r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+      r.payload = std::move(resumed);
+      resumed.reset();
+      return r;
+    }
+    const CrtbpPayload* from = payload_of(c.payload);
+    std::optional<Eigen::MatrixXd> u;
+    if (from) u = Eigen::Map<const Eigen::MatrixXd>(c.x.data(), nu, N);
+    const CrtbpSolveOutcome o = solve_crtbp_transfer(cfg, from ? &from->solution : nullptr, u ? &*u : nullptr);
+    auto out = std::make_shared<CrtbpPayload>();
+    out->solution = o.solution;
+    out->solution.erase("config");  // the run holds it once
+    out->final_mass_kg = o.solution.at("final_mass_kg").get<double>();
+    out->propellant_kg = o.solution.at("propellant_kg").get<double>();
+    out->tof_days = o.solution.at("tof_days").get<double>();
+    out->verified_psi = o.verified_psi;
+    out->feasible = o.verified;
+    r.x = controls_of(out->solution, problem);
+    r.iterations = o.summary.iterations;
+    r.constraint_norm = o.summary.constraint_norm;
+    r.objective = out->propellant_kg / m0;
+    r.feasible = out->feasible && std::isfinite(r.objective);
+    r.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    r.payload = std::move(out);
+    return r;
+  };
+
+  if (!archive_holder) archive_holder.emplace(ar::Archive::open(archive_path, oo));
+  ar::Archive& archive = *archive_holder;
+  archive.mark_stale_runs();
+  ar::RunInfo info;
+  info.config_text = cfg.text;
+  info.seed = so.seed;
+  info.program_version = kProgramVersion;
+  info.notes = fmt::format("CRTBP controls, {} steps of {}{}", so.distribution, so.step,
+                           notes.empty() ? "" : "; " + notes);
+  const std::int64_t run_id = archive.begin_run(info);
+  ar::SolutionQueue queue(archive, {});
+  se::ArchiveSink sink(queue, {run_id, so.distribution, [] { return stop_signalled(); }, nullptr});
+  const auto& s = cfg.spec;
+  if (!args.quiet) {
+    fmt::print("Spiral search over the controls: {} -> run {} in {}\n", describe_config(doc), run_id, archive_path);
+    fmt::print("  {}: {} stages over {:.4f} days, {} controls; {} steps of {} (trust-region units); seed {}, max hops "
+               "{}, minutes {}\n",
+               s.name.empty() ? "CRTBP transfer" : s.name, N, s.tof_days, control_name(s.control), so.distribution,
+               so.step, so.seed, so.max_hops, so.minutes);
+    if (!notes.empty()) fmt::print("  {}\n", notes);
+    fmt::print("  {:>5} {:>12} {:>12} {:>10} {:>6} {:>8} {:>10}  {}\n", "hop", "m_f (kg)", "prop. (kg)", "t_f (d)",
+               "iter", "seconds", "verify", "result");
+    std::fflush(stdout);
+  }
+
+  // Bounds and step scales per control, stage by stage.
+  Eigen::VectorXd lo(nu), hi(nu), d = Eigen::VectorXd::Ones(nu);
+  problem.control_bounds(0, 0, lo, hi);
+  const auto& cs = cfg.solver.control_scaling;
+  for (int i = 0; i < nu; ++i)
+    if (!cs.empty()) d[i] = cs.size() == 1 ? cs[0] : cs[static_cast<std::size_t>(i)];
+  mbh::Options mo;
+  mo.lower = lo.replicate(N, 1);
+  mo.upper = hi.replicate(N, 1);
+  mo.step_scale = (so.step * d.cwiseInverse()).replicate(N, 1);
+  mo.distribution = mbh::step_distribution(so.distribution);
+  mo.pareto_alpha = so.pareto_alpha;
+  mo.max_hops = so.max_hops;
+  mo.max_seconds = so.minutes > 0 ? so.minutes * 60.0 : std::numeric_limits<double>::infinity();
+  mo.max_hops_without_improvement = so.max_hops_without_improvement;
+  mo.seed = so.seed;
+  mo.concurrency = 1;
+  mo.history_limit = 0;
+  mo.stop_requested = [] { return stop_signalled(); };
+  int feasible = 0;
+  double best_mass = 0.0;
+  HopLog hop_log;
+  if (!args.hop_log.empty()) hop_log.open(args.hop_log);
+  mo.on_event = [&](const mbh::Event& e) {
+    if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
+    queue.flush();
+    const CrtbpPayload* out = payload_of(e.result.payload);
+    if (!e.result.error.empty()) fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
+    std::shared_ptr<const ar::Ticket> ticket;
+    const bool resumed_start = e.kind == mbh::EventKind::Initial && resumed_from > 0;
+    const bool ok = out && out->feasible && e.result.feasible;
+    if (resumed_start && ok) {
+      ticket = out->ticket;  // --resume's start: in the archive already
+    } else if (ok) {
+      ar::SolutionRecord rec;
+      rec.run_id = run_id;
+      rec.hop = e.hop;
+      rec.wall_time_s = seconds();
+      rec.objective = e.result.objective;
+      rec.final_mass_kg = out->final_mass_kg;
+      rec.t0_jd = 0.0;  // no epoch in the CRTBP: days from departure
+      rec.tf_jd = out->tof_days;
+      rec.tof_days = out->tof_days;
+      rec.constraint_norm = e.result.constraint_norm;
+      rec.ddp_iterations = e.result.iterations;
+      rec.solve_time_s = e.result.seconds;
+      rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : so.distribution;
+      rec.solution_json = out->solution.dump();
+      std::shared_ptr<const ar::Ticket> parent;
+      if (const CrtbpPayload* from = payload_of(e.start.payload)) parent = from->ticket;
+      ticket = sink.push(rec, parent);
+      out->ticket = ticket;
+      queue.flush();
+    }
+    if (ok) {
+      ++feasible;
+      best_mass = std::max(best_mass, out->final_mass_kg);
+    }
+    if (!args.hop_log.empty()) {
+      auto num = [](double x) { return std::isfinite(x) ? json(x) : json(); };
+      json line;
+      line["time_s"] = seconds();
+      line["rank"] = 0;
+      line["kind"] = "hop";
+      line["hop"] = e.hop;
+      line["restart"] = e.restart;
+      const CrtbpPayload* from = payload_of(e.start.payload);
+      line["start"] = {{"final_mass_kg", from ? json(from->final_mass_kg) : json()}};
+      json r;
+      r["iterations"] = e.result.iterations;
+      r["seconds"] = e.result.seconds;
+      r["constraint_norm"] = num(e.result.constraint_norm);
+      r["final_mass_kg"] = ok ? json(out->final_mass_kg) : json();
+      r["propellant_kg"] = ok ? json(out->propellant_kg) : json();
+      r["tof_days"] = ok ? json(out->tof_days) : json();
+      r["verify_psi"] = out ? num(out->verified_psi) : json();
+      if (!e.result.error.empty()) r["error"] = e.result.error;
+      line["result"] = std::move(r);
+      line["feasible"] = ok;
+      line["accepted"] = e.accepted;
+      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
+      line["best_kg"] = feasible > 0 ? json(best_mass) : json();
+      hop_log.write(line);
+    }
+    if (!args.quiet) {
+      const std::string what = !out ? "failed" : ok ? (e.accepted ? "feasible, accepted" : "feasible")
+                                                    : "not converged or not verified";
+      fmt::print("  {:>5} {:>12.4f} {:>12.4f} {:>10.4f} {:>6} {:>8.1f} {:>10.1e}  {}{}\n", e.hop,
+                 out ? out->final_mass_kg : NAN, out ? out->propellant_kg : NAN, out ? out->tof_days : NAN,
+                 e.result.iterations, e.result.seconds, out ? out->verified_psi : NAN, what,
+                 ticket && ticket->id > 0 ? fmt::format(", id {}", ticket->id) : std::string());
+      std::fflush(stdout);
+    }
+  };
+
+  mbh::Candidate initial{Eigen::VectorXd::Zero(static_cast<Eigen::Index>(nu) * N), nullptr};
+  mbh::Result result;
+  try {
+    result = mbh::run(solve, initial, mo);
+  } catch (...) {
+    queue.drain([] { return false; });
+    try {
+      archive.end_run(run_id, ar::RunStatus::failed);
+    } catch (...) {
+    }
+    throw;
+  }
+  const int sig = stop_signal();
+  const auto until = Clock::now() + std::chrono::seconds(sig ? 30 : 1800);
+  queue.drain([&] { return Clock::now() < until; });
+  const bool unwritten = queue.size() + sink.unqueued() > 0;
+  const auto status = sig ? ar::RunStatus::interrupted : unwritten ? ar::RunStatus::failed : ar::RunStatus::finished;
+  archive.end_run(run_id, status);
+  fmt::print("CRTBP search {}: run {} {}, {} hops, {} feasible, {} solution(s) archived ({} duplicate(s) counted) in "
+             "{}; best {:.4f} kg. `spiral archive best --archive {}` prints it.\n",
+             sig ? fmt::format("interrupted ({})", signal_name(sig)) : "done", run_id, ar::to_string(status),
+             result.hops, feasible, queue.written(), queue.duplicates(), archive_path, best_mass, archive_path);
+  if (sig) return 128 + sig;
+  if (unwritten) return kExitArchiveUnwritable;
+  return feasible > 0 ? 0 : 1;
+}
+
+}  // namespace spiral::tool
