@@ -323,6 +323,25 @@ TEST_CASE("spiral solve: the portfolio keeps the first entry that converges and 
   CHECK(j["final_mass_kg"].get<double>() == Approx(603.3339).margin(1e-3));
   CHECK(run("verify pf.json", dir).code == 0);
 
+  SECTION("none converges: the attempt nearest a solution is kept, not attempt 0's") {
+    // [solver] stops after 3 iterations, "far" after 2 and "near" after 40, all short of
+    // the 67 the case needs: "near" ends with the smallest ||psi|| and is written.
+    std::string c = replace(base_config(), "max_iterations = 1000", "max_iterations = 3");
+    c += "\n[portfolio]\nconcurrent = 2\n[portfolio.far]\nmax_iterations = 2\n[portfolio.near]\nmax_iterations = 40\n";
+    std::ofstream(dir / "none.toml") << c;
+    const Run r = run("solve none.toml -o none.json", dir);
+    INFO(r.out << r.err);
+    CHECK(r.code == 1);
+    std::ifstream is(dir / "none.json");
+    const auto jn = nlohmann::json::parse(is);
+    CHECK(jn["portfolio"]["kept"] == "near");
+    std::ofstream(dir / "three.toml") << replace(base_config(), "max_iterations = 1000", "max_iterations = 3") +
+                                             "\n[portfolio]\nenabled = false\n";
+    REQUIRE(run("solve three.toml -o three.json", dir).code == 1);
+    std::ifstream it(dir / "three.json");
+    const auto j3 = nlohmann::json::parse(it);
+    CHECK(jn["constraint_norm"].get<double>() < j3["constraint_norm"].get<double>());
+  }
   SECTION("enabled = false: [solver] alone, which fails") {
     std::ofstream(dir / "off.toml") << replace(base_config(), "max_iterations = 1000", "max_iterations = 5") +
                                            "\n[portfolio]\nenabled = false\n";

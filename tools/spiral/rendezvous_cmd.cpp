@@ -246,12 +246,29 @@ int run_solve_rendezvous(const sp::ConfigDocument& doc, const SolveArgs& args) {
       });
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // The solution kept: the winner; else the first that converged; else attempt 0's.
+  // The solution kept: the winner; else the first that converged; else the attempt nearest
+  // a solution, as the CRTBP kind keeps (crtbp_cmd.cpp, better()): within the feasibility
+  // tolerance with the lowest objective, or else with the smallest ||psi||. Before, attempt
+  // 0's, however far the others got.
   int keep = pr.winner;
   if (keep < 0)
     for (int i = 0; i < n && keep < 0; ++i)
       if (outcomes[static_cast<std::size_t>(i)].converged) keep = i;
-  if (keep < 0) keep = 0;
+  if (keep < 0) {
+    const double tol = cfg.solver.feasibility_tolerance;
+    const auto nearer = [&](const dd::Summary& a, const dd::Summary& b) {
+      const bool fa = a.constraint_norm <= tol, fb = b.constraint_norm <= tol;
+      if (fa != fb) return fa;
+      return fa ? a.objective < b.objective : a.constraint_norm < b.constraint_norm;
+    };
+    keep = 0;
+    for (int i = 1; i < n; ++i) {
+      const auto k = static_cast<std::size_t>(i);
+      if (pr.states[k] == mbh::AttemptState::Failed &&
+          nearer(outcomes[k].summary, outcomes[static_cast<std::size_t>(keep)].summary))
+        keep = i;
+    }
+  }
   Outcome& o = outcomes[static_cast<std::size_t>(keep)];
   if (n > 1 && !args.quiet) fmt::print("{}", tables[static_cast<std::size_t>(keep)].str());
   fmt::print("{}", o.log);
