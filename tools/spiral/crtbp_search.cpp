@@ -23,6 +23,7 @@
 #include "hop_log.hpp"
 #include "kinds.hpp"
 #include "search.hpp"
+#include "search_run.hpp"
 #include "signals.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -83,30 +84,22 @@ const char* control_name(sp::CrtbpControl c) {
 
 int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const SignalScope signals;
-  if (islands::launched_by_mpi())
-    throw ToolBadInput("mpirun: the islands run the date search (kind = \"search\"); a CRTBP search runs as one "
-                       "process");
+  constexpr const char* kWhat = "a CRTBP search";
+  refuse_mpirun(kWhat);
   sp::CrtbpConfig cfg = sp::parse_crtbp_config(doc);
   if (!cfg.search)
     throw sp::ConfigError("search", "", "`spiral search` on a CRTBP config needs a [search] table (seed, and max_hops, "
                                         "minutes or max_hops_without_improvement)", doc.source);
   auto& so = *cfg.search;
-  if (!args.shard.empty())
-    throw ToolBadInput(fmt::format("--shard = {}: a CRTBP search has no departure window to share out", args.shard));
-  check_search_args(args);
-  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
-  if (args.minutes) so.minutes = *args.minutes;
-  if (args.hops) so.max_hops = *args.hops;
-  if (args.seed) so.seed = static_cast<std::uint64_t>(*args.seed);
+  check_one_process_args(args, kWhat);
+  apply_search_args(args, so);
   const std::string archive_path = args.archive.empty() ? so.archive : args.archive;
   const sp::CrtbpTransferProblem problem(cfg.spec);
   sp::require_solver_memory(problem, 1, "transfer.stages", std::to_string(cfg.spec.stages));
   const int nu = sp::CrtbpTransferProblem::nu, N = cfg.spec.stages;
   const double m0 = cfg.spec.mass_kg;
 
-  ar::OpenOptions oo;
-  oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
-  oo.busy_timeout = std::chrono::milliseconds(250);
+  const ar::OpenOptions oo = search_open_options(args.resume);
   std::optional<ar::Archive> archive_holder;
   std::shared_ptr<CrtbpPayload> resumed;
   std::int64_t resumed_from = 0;
@@ -179,14 +172,9 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
 
   if (!archive_holder) archive_holder.emplace(ar::Archive::open(archive_path, oo));
   ar::Archive& archive = *archive_holder;
-  archive.mark_stale_runs();
-  ar::RunInfo info;
-  info.config_text = cfg.text;
-  info.seed = so.seed;
-  info.program_version = kProgramVersion;
-  info.notes = fmt::format("CRTBP controls, {} steps of {}{}", so.distribution, so.step,
-                           notes.empty() ? "" : "; " + notes);
-  const std::int64_t run_id = archive.begin_run(info);
+  const std::int64_t run_id = begin_search_run(
+      archive, cfg.text, so.seed,
+      fmt::format("CRTBP controls, {} steps of {}{}", so.distribution, so.step, notes.empty() ? "" : "; " + notes));
   ar::SolutionQueue queue(archive, {});
   se::ArchiveSink sink(queue, {run_id, so.distribution, [] { return stop_signalled(); }, nullptr});
   const auto& s = cfg.spec;
@@ -214,13 +202,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.step_scale = (so.step * d.cwiseInverse()).replicate(N, 1);
   mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;
-  mo.max_hops = so.max_hops;
-  mo.max_seconds = so.minutes > 0 ? so.minutes * 60.0 : std::numeric_limits<double>::infinity();
-  mo.max_hops_without_improvement = so.max_hops_without_improvement;
-  mo.seed = so.seed;
-  mo.concurrency = 1;
-  mo.history_limit = 0;
-  mo.stop_requested = [] { return stop_signalled(); };
+  set_search_stops(mo, so);
   int feasible = 0;
   double best_mass = 0.0;
   HopLog hop_log;
@@ -236,19 +218,11 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     if (resumed_start && ok) {
       ticket = out->ticket;  // --resume's start: in the archive already
     } else if (ok) {
-      ar::SolutionRecord rec;
-      rec.run_id = run_id;
-      rec.hop = e.hop;
-      rec.wall_time_s = seconds();
-      rec.objective = e.result.objective;
+      ar::SolutionRecord rec = hop_record(e, run_id, seconds(), so.distribution);
       rec.final_mass_kg = out->final_mass_kg;
       rec.t0_jd = 0.0;  // no epoch in the CRTBP: days from departure
       rec.tf_jd = out->tof_days;
       rec.tof_days = out->tof_days;
-      rec.constraint_norm = e.result.constraint_norm;
-      rec.ddp_iterations = e.result.iterations;
-      rec.solve_time_s = e.result.seconds;
-      rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : so.distribution;
       rec.solution_json = out->solution.dump();
       std::shared_ptr<const ar::Ticket> parent;
       if (const CrtbpPayload* from = payload_of(e.start.payload)) parent = from->ticket;
@@ -262,28 +236,15 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     }
     if (!args.hop_log.empty()) {
       auto num = [](double x) { return std::isfinite(x) ? json(x) : json(); };
-      json line;
-      line["time_s"] = seconds();
-      line["rank"] = 0;
-      line["kind"] = "hop";
-      line["hop"] = e.hop;
-      line["restart"] = e.restart;
+      json line = hop_line(seconds(), e);
       const CrtbpPayload* from = payload_of(e.start.payload);
       line["start"] = {{"final_mass_kg", from ? json(from->final_mass_kg) : json()}};
-      json r;
-      r["iterations"] = e.result.iterations;
-      r["seconds"] = e.result.seconds;
-      r["constraint_norm"] = num(e.result.constraint_norm);
+      json& r = line["result"];
       r["final_mass_kg"] = ok ? json(out->final_mass_kg) : json();
       r["propellant_kg"] = ok ? json(out->propellant_kg) : json();
       r["tof_days"] = ok ? json(out->tof_days) : json();
       r["verify_psi"] = out ? num(out->verified_psi) : json();
-      if (!e.result.error.empty()) r["error"] = e.result.error;
-      line["result"] = std::move(r);
-      line["feasible"] = ok;
-      line["accepted"] = e.accepted;
-      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
-      line["best_kg"] = feasible > 0 ? json(best_mass) : json();
+      close_hop_line(line, ok, e, ticket, feasible, best_mass);
       hop_log.write(line);
     }
     if (!args.quiet) {
@@ -298,30 +259,13 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   };
 
   mbh::Candidate initial{Eigen::VectorXd::Zero(static_cast<Eigen::Index>(nu) * N), nullptr};
-  mbh::Result result;
-  try {
-    result = mbh::run(solve, initial, mo);
-  } catch (...) {
-    queue.drain([] { return false; });
-    try {
-      archive.end_run(run_id, ar::RunStatus::failed);
-    } catch (...) {
-    }
-    throw;
-  }
-  const int sig = stop_signal();
-  const auto until = Clock::now() + std::chrono::seconds(sig ? 30 : 1800);
-  queue.drain([&] { return Clock::now() < until; });
-  const bool unwritten = queue.size() + sink.unqueued() > 0;
-  const auto status = sig ? ar::RunStatus::interrupted : unwritten ? ar::RunStatus::failed : ar::RunStatus::finished;
-  archive.end_run(run_id, status);
+  const SearchEnd end = run_search_to_end(solve, initial, mo, archive, queue, sink, run_id);
+  const int sig = end.signal;
   fmt::print("CRTBP search {}: run {} {}, {} hops, {} feasible, {} solution(s) archived ({} duplicate(s) counted) in "
              "{}; best {:.4f} kg. `spiral archive best --archive {}` prints it.\n",
-             sig ? fmt::format("interrupted ({})", signal_name(sig)) : "done", run_id, ar::to_string(status),
-             result.hops, feasible, queue.written(), queue.duplicates(), archive_path, best_mass, archive_path);
-  if (sig) return 128 + sig;
-  if (unwritten) return kExitArchiveUnwritable;
-  return feasible > 0 ? 0 : 1;
+             sig ? fmt::format("interrupted ({})", signal_name(sig)) : "done", run_id, ar::to_string(end.status),
+             end.result.hops, feasible, queue.written(), queue.duplicates(), archive_path, best_mass, archive_path);
+  return search_exit_code(end, feasible);
 }
 
 }  // namespace spiral::tool

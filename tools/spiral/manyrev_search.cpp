@@ -24,6 +24,7 @@
 #include "hop_log.hpp"
 #include "kinds.hpp"
 #include "search.hpp"
+#include "search_run.hpp"
 #include "signals.hpp"
 
 #include <spiral/archive/archive.hpp>
@@ -100,22 +101,15 @@ struct RevGrid {
 
 int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const SignalScope signals;
-  if (islands::launched_by_mpi())
-    throw ToolBadInput("mpirun: the islands run the date search (kind = \"search\"); a search over the number of "
-                       "revolutions runs as one process");
+  constexpr const char* kWhat = "a search over the number of revolutions";
+  refuse_mpirun(kWhat);
   sp::ManyRevConfig cfg = sp::parse_manyrev_config(doc);
   if (!cfg.search)
     throw sp::ConfigError("search", "", "`spiral search` on a many-revolution config needs a [search] table "
                                         "(seed, revolutions = [min, max], max_hops or minutes)", doc.source);
   auto& so = *cfg.search;
-  if (!args.shard.empty())
-    throw ToolBadInput(fmt::format("--shard = {}: a search over the number of revolutions has no departure window "
-                                   "to share out", args.shard));
-  check_search_args(args);
-  if (!args.hop_log.empty()) HopLog::check_path(args.hop_log);
-  if (args.minutes) so.minutes = *args.minutes;
-  if (args.hops) so.max_hops = *args.hops;
-  if (args.seed) so.seed = static_cast<std::uint64_t>(*args.seed);
+  check_one_process_args(args, kWhat);
+  apply_search_args(args, so);
   const std::string archive_path = args.archive.empty() ? so.archive : args.archive;
   const RevGrid grid{so.revolutions_min, so.revolutions_max, so.revolution_step};
   {
@@ -126,9 +120,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   }
 
   // The archive: opened after every input has been read, except for --resume.
-  ar::OpenOptions oo;
-  oo.mode = args.resume ? ar::OpenMode::open_existing : ar::OpenMode::open_or_create;
-  oo.busy_timeout = std::chrono::milliseconds(250);
+  const ar::OpenOptions oo = search_open_options(args.resume);
   std::optional<ar::Archive> archive_holder;
   // --resume starts from the archive's heaviest solution as it is: the search's first
   // "solve" is that solution, re-verified, not a new solve from it (which on Case B costs
@@ -247,14 +239,10 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
 
   if (!archive_holder) archive_holder.emplace(ar::Archive::open(archive_path, oo));
   ar::Archive& archive = *archive_holder;
-  archive.mark_stale_runs();
-  ar::RunInfo info;
-  info.config_text = cfg.text;
-  info.seed = so.seed;
-  info.program_version = kProgramVersion;
-  info.notes = fmt::format("revolutions {} to {} by {}{}", so.revolutions_min, so.revolutions_max,
-                           so.revolution_step, notes.empty() ? "" : "; " + notes);
-  const std::int64_t run_id = archive.begin_run(info);
+  const std::int64_t run_id =
+      begin_search_run(archive, cfg.text, so.seed,
+                       fmt::format("revolutions {} to {} by {}{}", so.revolutions_min, so.revolutions_max,
+                                   so.revolution_step, notes.empty() ? "" : "; " + notes));
   ar::SolutionQueue queue(archive, {});
   // Pushes wait for room in a full queue rather than drop a result (sink.hpp).
   se::ArchiveSink sink(queue, {run_id, so.distribution, [] { return stop_signalled(); }, nullptr});
@@ -279,13 +267,7 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.step_scale = Eigen::VectorXd::Constant(1, so.step_revolutions);
   mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;
-  mo.max_hops = so.max_hops;
-  mo.max_seconds = so.minutes > 0 ? so.minutes * 60.0 : std::numeric_limits<double>::infinity();
-  mo.max_hops_without_improvement = so.max_hops_without_improvement;
-  mo.seed = so.seed;
-  mo.concurrency = 1;
-  mo.history_limit = 0;
-  mo.stop_requested = [] { return stop_signalled(); };
+  set_search_stops(mo, so);
   int feasible = 0;
   double best_mass = 0.0;
   HopLog hop_log;
@@ -303,20 +285,12 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
       ++feasible;
       best_mass = std::max(best_mass, out->final_mass_kg);
     } else if (out && out->feasible && e.result.feasible) {
-      ar::SolutionRecord rec;
-      rec.run_id = run_id;
-      rec.hop = e.hop;
-      rec.wall_time_s = seconds();
-      rec.objective = e.result.objective;
+      ar::SolutionRecord rec = hop_record(e, run_id, seconds(), so.distribution);
       rec.final_mass_kg = out->final_mass_kg;
       const double epoch = s.epoch.jd();
       rec.t0_jd = s.backward ? epoch - out->tof_days : epoch;
       rec.tf_jd = s.backward ? epoch : epoch + out->tof_days;
       rec.tof_days = out->tof_days;
-      rec.constraint_norm = e.result.constraint_norm;
-      rec.ddp_iterations = e.result.iterations;
-      rec.solve_time_s = e.result.seconds;
-      rec.perturbation = e.kind == mbh::EventKind::Initial ? "initial" : so.distribution;
       rec.revolutions = out->revolutions;
       rec.solution_json = out->solution.dump();
       std::shared_ptr<const ar::Ticket> parent;
@@ -330,30 +304,17 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
     if (!args.hop_log.empty()) {
       const bool ok = out && out->feasible && e.result.feasible;
       auto num = [](double x) { return std::isfinite(x) ? json(x) : json(); };
-      json line;
-      line["time_s"] = seconds();
-      line["rank"] = 0;
-      line["kind"] = "hop";
-      line["hop"] = e.hop;
-      line["restart"] = e.restart;
+      json line = hop_line(seconds(), e);
       // The warm start's N_rev (null: the first iterate of the config or of --resume).
       const RevPayload* from = payload_of(e.start.payload);
       line["start"] = {{"revolutions", from ? json(from->revolutions) : json()}};
-      json r;
+      json& r = line["result"];
       r["revolutions"] = out ? json(out->revolutions) : e.result.x.size() ? json(e.result.x[0]) : json();
-      r["iterations"] = e.result.iterations;
-      r["seconds"] = e.result.seconds;
-      r["constraint_norm"] = num(e.result.constraint_norm);
       r["final_mass_kg"] = ok ? json(out->final_mass_kg) : json();
       r["propellant_kg"] = ok ? json(out->propellant_kg) : json();
       r["tof_days"] = ok ? json(out->tof_days) : json();
       r["verify_psi"] = out && out->verified_psi > 0.0 ? num(out->verified_psi) : json();
-      if (!e.result.error.empty()) r["error"] = e.result.error;
-      line["result"] = std::move(r);
-      line["feasible"] = ok;
-      line["accepted"] = e.accepted;
-      line["archive_id"] = ticket && ticket->id > 0 ? json(ticket->id) : json();
-      line["best_kg"] = feasible > 0 ? json(best_mass) : json();
+      close_hop_line(line, ok, e, ticket, feasible, best_mass);
       hop_log.write(line);
     }
     if (!args.quiet) {
@@ -369,30 +330,13 @@ int run_search_manyrev(const sp::ConfigDocument& doc, const SearchArgs& args) {
   };
 
   mbh::Candidate initial{Eigen::VectorXd::Constant(1, start_revs), nullptr};
-  mbh::Result result;
-  try {
-    result = mbh::run(solve, initial, mo);
-  } catch (...) {
-    queue.drain([] { return false; });
-    try {
-      archive.end_run(run_id, ar::RunStatus::failed);
-    } catch (...) {
-    }
-    throw;
-  }
-  const int sig = stop_signal();
-  const auto until = Clock::now() + std::chrono::seconds(sig ? 30 : 1800);
-  queue.drain([&] { return Clock::now() < until; });
-  const bool unwritten = queue.size() + sink.unqueued() > 0;
-  const auto status = sig ? ar::RunStatus::interrupted : unwritten ? ar::RunStatus::failed : ar::RunStatus::finished;
-  archive.end_run(run_id, status);
+  const SearchEnd end = run_search_to_end(solve, initial, mo, archive, queue, sink, run_id);
+  const int sig = end.signal;
   fmt::print("search over revolutions {}: run {} {}, {} hops, {} feasible, {} solution(s) archived ({} duplicate(s) "
              "counted) in {}; best {:.4f} kg. `spiral archive pareto --archive {}` prints the front.\n",
-             sig ? fmt::format("interrupted ({})", signal_name(sig)) : "done", run_id, ar::to_string(status),
-             result.hops, feasible, queue.written(), queue.duplicates(), archive_path, best_mass, archive_path);
-  if (sig) return 128 + sig;
-  if (unwritten) return kExitArchiveUnwritable;
-  return feasible > 0 ? 0 : 1;
+             sig ? fmt::format("interrupted ({})", signal_name(sig)) : "done", run_id, ar::to_string(end.status),
+             end.result.hops, feasible, queue.written(), queue.duplicates(), archive_path, best_mass, archive_path);
+  return search_exit_code(end, feasible);
 }
 
 }  // namespace spiral::tool

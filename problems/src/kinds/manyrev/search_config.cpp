@@ -17,14 +17,7 @@ bool whole(double x) { return std::abs(x - std::round(x)) <= 1e-9 * std::max(1.0
 
 ManyRevSearchOptions read_manyrev_search(const ConfigReader& t, const ManyRevSpec& s) {
   ManyRevSearchOptions o;
-  o.seed = static_cast<std::uint64_t>(t.integer64("seed", Bounds::non_negative()));
-  const bool have_hops = t.contains("max_hops"), have_minutes = t.contains("minutes"),
-             have_stall = t.contains("max_hops_without_improvement");
-  if (have_hops) o.max_hops = t.integer("max_hops", Bounds::non_negative());
-  if (have_minutes) o.minutes = t.number("minutes", Bounds::positive());
-  if (have_stall) o.max_hops_without_improvement = t.integer("max_hops_without_improvement", Bounds::at_least(1));
-  if (!have_hops && !have_minutes && !have_stall)
-    t.fail_missing("max_hops", "give at least one of max_hops, minutes, max_hops_without_improvement");
+  static_cast<SearchStops&>(o) = read_search_stops(t);
   const auto range = t.numbers("revolutions", 2, Bounds::positive());
   o.revolutions_min = range[0];
   o.revolutions_max = range[1];

@@ -12,15 +12,13 @@
 #include <optional>
 #include <string>
 
+#include "spiral/io/search_stops.hpp"
+
 namespace spiral::problems {
 
 class ConfigReader;
 
-struct CrtbpSearchOptions {
-  std::uint64_t seed = 0;
-  int max_hops = -1;                      // -1: unlimited (absent)
-  double minutes = 0.0;                   // 0: unlimited (absent)
-  int max_hops_without_improvement = -1;  // -1: disabled (absent)
+struct CrtbpSearchOptions : SearchStops {  // seed and the stops (search_stops.hpp)
   // Scale of a hop's random step on every control, in the trust region's units
   // (solver.control_scaling, eq. 7.7-7.8): a control with scaling d takes steps of
   // step / d (the RSW and synodic angles pi times the throttle's).

@@ -7,16 +7,14 @@
 #include <cstdint>
 #include <string>
 
+#include "spiral/io/search_stops.hpp"
+
 namespace spiral::problems {
 
 class ConfigReader;
 struct ManyRevSpec;
 
-struct ManyRevSearchOptions {
-  std::uint64_t seed = 0;
-  int max_hops = -1;                      // -1: unlimited (absent)
-  double minutes = 0.0;                   // 0: unlimited (absent)
-  int max_hops_without_improvement = -1;  // -1: disabled (absent)
+struct ManyRevSearchOptions : SearchStops {  // seed and the stops (search_stops.hpp)
   // N_rev in [revolutions_min, revolutions_max] on the grid revolutions_min + k
   // revolution_step; the config's transfer.revolutions is the first solve's, on the grid.
   double revolutions_min = 0.0, revolutions_max = 0.0;
