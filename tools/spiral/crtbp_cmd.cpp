@@ -31,9 +31,6 @@ namespace dd = spiral::ddp;
 namespace spiral::tool {
 
 namespace {
-// The re-integration gate of a solve: the thesis' feasibility tolerance (sec. 7.3),
-// also `spiral verify`'s default --max-psi.
-constexpr double kCrtbpSolveMaxPsi = 1e-7;
 
 // The attempts of a solve: [solver], then, if it does not converge and re-integrate,
 // the [portfolio] entries in turn (kinds/crtbp/crtbp.hpp, crtbp_builtin_portfolio),
@@ -146,8 +143,8 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       r.summary.total_seconds = seconds;
       r.solution = to_json(*problem, traj, r.summary);
       if (!r.summary.converged()) break;
-      r.verify = sp::verify_crtbp_solution(r.solution, args.output_path, 1e-12);
-      r.verified = r.verify.integration_error.empty() && r.verify.psi_norm <= kCrtbpSolveMaxPsi;
+      r.verify = sp::verify_crtbp_solution(r.solution, args.output_path, kCrtbpSolveRtol);
+      r.verified = reintegrates(r.verify);
       const int steps = problem->spec().steps_per_stage;
       if (r.verified || 2 * steps > cfg.max_steps_per_stage) {
         // Cartesian thrust: the next mass leak eps_T from this solution (sec. 7.3.4).
@@ -358,16 +355,34 @@ nlohmann::json single_phase_json(const sp::CrtbpTransferProblem& p, const dd::Tr
   return out;
 }
 
-// The cold start's first iterate: the config's constant controls on every stage.
-dd::PhaseTrajectory constant_guess(const sp::CrtbpConfig& cfg, const sp::CrtbpTransferProblem& problem) {
+// The first iterate of a single-phase solve: the solution file `gfile` (its controls and
+// multipliers) or, with none, the config's constant controls on every stage (a cold
+// start); w = [t_f, tau] at the config's values either way.
+dd::PhaseTrajectory first_iterate(const sp::CrtbpConfig& cfg, const sp::CrtbpTransferProblem& problem,
+                                  const std::string& gfile) {
   dd::PhaseTrajectory guess;
-  guess.u.resize(3, cfg.spec.stages);
-  guess.u.row(0).setConstant(cfg.initial_guess.throttle);
-  guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
-  guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
-  guess.lambda.setZero(6);
+  if (!gfile.empty()) {
+    guess = sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, problem);
+  } else {
+    guess.u.resize(3, cfg.spec.stages);
+    guess.u.row(0).setConstant(cfg.initial_guess.throttle);
+    guess.u.row(1).setConstant(cfg.initial_guess.yaw_deg * M_PI / 180.0);
+    guess.u.row(2).setConstant(cfg.initial_guess.pitch_deg * M_PI / 180.0);
+    guess.lambda.setZero(6);
+  }
   guess.w = problem.initial_parameters();
   return guess;
+}
+
+// A single-phase solve from `guess`: a cold start (`cold`, the config's constant
+// controls) through mesh sequencing and the energy-to-fuel fallback, any other first
+// iterate through the attempts.
+template <class ToJson>
+SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& guess, bool cold,
+                               const ToJson& to_json, const SolveArgs& args, dd::TablePrinter& printer) {
+  if (!cold) return solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  const auto solve = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
+  return with_energy_fallback(cfg, solve(cfg), solve, args);
 }
 
 }  // namespace
@@ -393,22 +408,8 @@ CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohman
     if (controls) guess.u = *controls;
     res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   } else {
-    const sp::CrtbpTransferProblem problem(cfg.spec);
-    const dd::PhaseTrajectory guess =
-        cfg.initial_guess.file.empty()
-            ? constant_guess(cfg, problem)
-            : [&] {
-                dd::PhaseTrajectory g = sp::crtbp_guess_from_json(sp::read_json_file(cfg.initial_guess.file),
-                                                                  cfg.initial_guess.file, problem);
-                g.w = problem.initial_parameters();
-                return g;
-              }();
-    if (cfg.initial_guess.file.empty()) {
-      const auto cold = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
-      res = with_energy_fallback(cfg, cold(cfg), cold, args);
-    } else {
-      res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
-    }
+    const dd::PhaseTrajectory guess = first_iterate(cfg, sp::CrtbpTransferProblem(cfg.spec), cfg.initial_guess.file);
+    res = solve_single_phase(cfg, guess, cfg.initial_guess.file.empty(), to_json, args, printer);
   }
   CrtbpSolveOutcome out;
   out.summary = res.summary;
@@ -433,12 +434,7 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   auto problem = std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
   sp::require_solver_memory(*problem, 1, args.stages ? "--stages" : "transfer.stages", std::to_string(cfg.spec.stages));
   const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
-  dd::PhaseTrajectory guess;
-  if (!gfile.empty())
-    guess = sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, *problem);
-  else
-    guess = constant_guess(cfg, *problem);
-  guess.w = problem->initial_parameters();  // w = [t_f, tau] at the config's values
+  const dd::PhaseTrajectory guess = first_iterate(cfg, *problem, gfile);
   const sp::CrtbpSpec s0 = problem->spec();  // a copy: the problem is rebuilt below
   if (!args.quiet) {
     fmt::print("Spiral solve: {}\n", describe_config(doc));
@@ -465,10 +461,7 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
     return single_phase_json(p, t, su, s0, cfg.text);
   };
-  const auto cold = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
-  const SolveResult res =
-      gfile.empty() ? with_energy_fallback(cfg, cold(cfg), cold, args)
-                    : solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  const SolveResult res = solve_single_phase(cfg, guess, gfile.empty(), to_json, args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);

@@ -6,12 +6,22 @@
 
 #include <spiral/ddp/options.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
+#include <spiral/kinds/crtbp/solution.hpp>
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 #include <string>
 
 namespace spiral::tool {
+
+// The re-integration gate of a CRTBP solve and search: an adaptive RK8(7) at rtol
+// kCrtbpSolveRtol to ||psi|| <= kCrtbpSolveMaxPsi, the thesis' feasibility tolerance (sec.
+// 7.3), also `spiral verify`'s default --max-psi.
+inline constexpr double kCrtbpSolveRtol = 1e-12;
+inline constexpr double kCrtbpSolveMaxPsi = 1e-7;
+inline bool reintegrates(const problems::CrtbpVerifyReport& v) {
+  return v.integration_error.empty() && v.psi_norm <= kCrtbpSolveMaxPsi;
+}
 
 int run_solve_crtbp(const problems::ConfigDocument& doc, const SolveArgs& args);
 

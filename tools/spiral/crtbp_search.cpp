@@ -29,7 +29,6 @@
 #include <spiral/archive/archive.hpp>
 #include <spiral/archive/queue.hpp>
 #include <spiral/io/memory.hpp>
-#include <spiral/islands/transport.hpp>
 #include <spiral/kinds/crtbp/crtbp.hpp>
 #include <spiral/kinds/crtbp/solution.hpp>
 #include <spiral/mbh/mbh.hpp>
@@ -41,7 +40,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -54,8 +52,6 @@ namespace ar = spiral::archive;
 namespace se = spiral::search;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
-
-constexpr double kVerifyMaxPsi = 1e-7;  // `spiral solve`'s re-integration gate
 
 // What a hop carries: the solution (the next warm start, and the archive's record).
 struct CrtbpPayload {
@@ -135,9 +131,9 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     const auto t0 = Clock::now();
     if (resumed) {
       // The initial candidate of --resume: the archived solution, re-integrated again.
-      const auto v = sp::verify_crtbp_solution(resumed->solution, "the resumed solution", 1e-12);
+      const auto v = sp::verify_crtbp_solution(resumed->solution, "the resumed solution", kCrtbpSolveRtol);
       resumed->verified_psi = v.psi_norm;
-      resumed->feasible = v.integration_error.empty() && v.psi_norm <= kVerifyMaxPsi;
+      resumed->feasible = reintegrates(v);
       r.x = controls_of(resumed->solution, problem);
       r.objective = resumed->propellant_kg / m0;
       r.constraint_norm = resumed->solution.value("constraint_norm", NAN);

@@ -32,7 +32,6 @@
 #include <spiral/ddp/solver.hpp>
 #include <spiral/io/json.hpp>
 #include <spiral/io/memory.hpp>
-#include <spiral/islands/transport.hpp>
 #include <spiral/kinds/manyrev/guess.hpp>
 #include <spiral/kinds/manyrev/manyrev.hpp>
 #include <spiral/mbh/mbh.hpp>
@@ -49,7 +48,6 @@
 #include <memory>
 #include <optional>
 #include <string>
-#include <thread>
 
 namespace spiral::tool {
 namespace {
