@@ -116,6 +116,7 @@ TEST_CASE("spiral search hops in the number of revolutions and archives each opt
     }
     CHECK(p.out.find("non-dominated") != std::string::npos);
   }
+  fs::remove_all(dir);
 }
 
 TEST_CASE("spiral search refuses an impossible revolution search with exit 2", "[search][manyrev]") {
@@ -153,6 +154,7 @@ TEST_CASE("spiral search refuses an impossible revolution search with exit 2", "
     CHECK(r.err.find("--shard") != std::string::npos);
     CHECK_FALSE(fs::exists(dir / "bad.db"));
   }
+  fs::remove_all(dir);
 }
 
 TEST_CASE("a revolution search writes a hop log and resumes from its archive without solving again",
@@ -218,4 +220,5 @@ TEST_CASE("a revolution search writes a hop log and resumes from its archive wit
     if (x.hop == 1) CHECK(x.parent_id == heaviest.id);  // hop 1 starts from it
   }
   CHECK(b.runs().size() == 2);
+  fs::remove_all(dir);
 }

@@ -447,6 +447,7 @@ TEST_CASE("spiral search refuses bad configs with exit code 2 and creates no arc
     CHECK(r.err.find("--hop-log = no-such-dir/h.jsonl") != std::string::npos);
     CHECK(!fs::exists(dir / "bad.db"));
   }
+  fs::remove_all(dir);
 }
 
 TEST_CASE("spiral archive refuses a missing or foreign file and leaves it untouched", "[search]") {
@@ -528,6 +529,15 @@ struct SmallFileSystem {
   SmallFileSystem& operator=(const SmallFileSystem&) = delete;
 };
 
+// Removes a test's directory when it goes out of scope, on every exit path.
+struct RemovedAtEnd {
+  fs::path dir;
+  ~RemovedAtEnd() {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  }
+};
+
 // Fills the file system holding `file` until a write fails (ENOSPC).
 void fill(const fs::path& file) {
   const int fd = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
@@ -541,6 +551,7 @@ void fill(const fs::path& file) {
 
 TEST_CASE("a search on a full disk keeps searching and writes its queue once space returns", "[search][faults]") {
   const fs::path dir = temp_dir("full");
+  const RemovedAtEnd cleanup{dir};  // declared first: removed after the tmpfs is unmounted
   SmallFileSystem small(dir / "mnt", "3m");
   if (!small.mounted) {
     WARN("skipped: cannot mount a size-limited tmpfs here (needs CAP_SYS_ADMIN): " << std::strerror(errno));
