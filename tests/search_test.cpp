@@ -603,6 +603,34 @@ TEST_CASE("SIGTERM, SIGHUP and SIGINT with K = 2 stop a search cleanly, with 143
   }
 }
 
+TEST_CASE("SIGINT abandons a CRTBP search's solve in flight and ends the run interrupted", "[search][faults][crtbp]") {
+  const fs::path dir = temp_dir("crtbp_int");
+  // DADDy's Lyapunov transfer on 600 stages: its cold start takes 25 s on one thread
+  // (CHANGELOG.md), so a signal 2 s in lands inside the first solve.
+  write_text(dir / "s.toml", "extends = \"" + std::string(SPIRAL_SOURCE_DIR) +
+                                 "/configs/crtbp_daddy_lyapunov.toml\"\n[search]\nseed = 1\nmax_hops = 5\n");
+  const pid_t pid = spawn_search(dir, {"search", "s.toml", "--archive", "c.db"});
+  REQUIRE(wait_for_text(dir / "bg.out", "Spiral search over the controls"));
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  const auto t0 = std::chrono::steady_clock::now();
+  ::kill(pid, SIGINT);
+  const int st = wait_status(pid);
+  const double waited = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::string out = read_text(dir / "bg.out");
+  INFO(out);
+  REQUIRE(WIFEXITED(st));
+  CHECK(WEXITSTATUS(st) == 130);
+  // One DDP iteration on 600 stages takes about 13 ms; 5 s allows for a loaded machine and
+  // a re-integration in flight, and is far below what is left of the 25-s solve.
+  CHECK(waited < 5.0);
+  CHECK_THAT(out, Catch::Contains("interrupted (SIGINT)"));
+  const auto a = ar::Archive::open(dir / "c.db", ar::OpenMode::read_only);
+  CHECK(a.integrity_check());
+  CHECK(a.count() == 0);  // the abandoned solve is not a result
+  CHECK(a.runs().at(0).status == ar::RunStatus::interrupted);
+  fs::remove_all(dir);
+}
+
 TEST_CASE("a second SIGINT ends a search at once, and the next writer marks its run interrupted", "[search][faults]") {
   const fs::path dir = temp_dir("int2");
   write_text(dir / "s.toml", quick_config(500, 1));

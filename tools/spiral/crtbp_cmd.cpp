@@ -49,6 +49,12 @@ void say(const SolveArgs& args, fmt::format_string<T...> f, T&&... a) {
   fmt::print(f, std::forward<T>(a)...);
 }
 
+// The observer of every DDP solve: the caller's (a search's stop), else the iteration
+// table unless --quiet.
+dd::Observer* observer_of(const SolveArgs& args, dd::TablePrinter& printer) {
+  return args.observer ? args.observer : args.quiet ? nullptr : &printer;
+}
+
 void announce(const SolveArgs& args, const std::vector<sp::PortfolioEntry>& entries, std::size_t a) {
   say(args, "attempt {} of {}: [portfolio] {} from the first iterate (the settings before did not converge and "
       "re-integrate)\n", a + 1, entries.size(), entries[a].name);
@@ -112,7 +118,7 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
       std::fflush(stdout);
       const Problem hp(at);
       dd::Solver solver(hp, entries[a].options);
-      const dd::Summary su = solver.solve(traj, args.quiet ? nullptr : &printer);
+      const dd::Summary su = solver.solve(traj, observer_of(args, printer));
       iterations += su.iterations;
       seconds += su.total_seconds;
       const auto& last = traj.back().x;
@@ -130,7 +136,7 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
     dd::Options opt = entries[a].options;
     for (;;) {
       dd::Solver solver(*problem, opt);
-      r.summary = solver.solve(traj, args.quiet ? nullptr : &printer);
+      r.summary = solver.solve(traj, observer_of(args, printer));
       // The solves below start from this solution on the same transfer (a smaller mass
       // leak, more RK8 steps): they resume its penalty (ddp::resumed_options), which
       // holds its constraints while the problem changes a little. The heteroclinic
@@ -388,10 +394,11 @@ SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajec
 }  // namespace
 
 CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohmann::json* from,
-                                       const Eigen::MatrixXd* controls) {
+                                       const Eigen::MatrixXd* controls, dd::Observer* observer) {
   SolveArgs args;
   args.quiet = true;
   args.silent = true;
+  args.observer = observer;
   args.output_path = "the search's solve";
   dd::TablePrinter printer(std::cout);
   const sp::CrtbpSpec s0 = cfg.spec;

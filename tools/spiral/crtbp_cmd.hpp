@@ -29,7 +29,9 @@ int run_solve_crtbp(const problems::ConfigDocument& doc, const SolveArgs& args);
 // its controls, multipliers, t_f and tau; `controls`, 3 x stages, replacing its controls
 // when given) through the attempts and the re-solves with more RK8 steps, or, with `from`
 // null, from the config's first iterate with mesh sequencing and the energy-to-fuel
-// fallback too. The solution JSON has no config text. For the search (crtbp_search.cpp).
+// fallback too. `observer` (may be null) observes every DDP solve: the search's stop
+// throws from it (search::StopObserver), which abandons the whole solve. The solution
+// JSON has no config text. For the search (crtbp_search.cpp).
 struct CrtbpSolveOutcome {
   nlohmann::json solution;
   ddp::Summary summary;
@@ -38,7 +40,7 @@ struct CrtbpSolveOutcome {
   double verified_psi = 0.0;  // that re-integration's ||psi|| (NaN when not converged)
 };
 CrtbpSolveOutcome solve_crtbp_transfer(const problems::CrtbpConfig& cfg, const nlohmann::json* from,
-                                       const Eigen::MatrixXd* controls);
+                                       const Eigen::MatrixXd* controls, ddp::Observer* observer);
 // `spiral search` on a CRTBP config with a [search] table (crtbp_search.cpp).
 int run_search_crtbp(const problems::ConfigDocument& doc, const SearchArgs& args);
 // Exit 0 when the re-integrated ||psi|| is within args.max_psi and the misses within

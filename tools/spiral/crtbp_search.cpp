@@ -16,9 +16,10 @@
 //   the propellant over the initial mass; a hop is accepted when it is lower.
 // - The archive's records have no epoch (the CRTBP has none): departure JD 0 and
 //   arrival JD t_f in days, so `spiral archive list --departure-from` does not apply.
-// - One solve at a time; a seed reproduces a search. A signal stops the search after the
-//   solve in flight (run 'interrupted'); --resume starts from the archive's heaviest
-//   CRTBP solution, re-verified; --hop-log as for the other searches (hop_log.hpp).
+// - One solve at a time; a seed reproduces a search. SIGINT, SIGTERM or SIGHUP abandons
+//   the solve in flight at its next DDP iteration (not a result) and ends the run
+//   'interrupted', every result before it archived; --resume starts from the archive's
+//   heaviest CRTBP solution, re-verified; --hop-log as for the other searches (hop_log.hpp).
 #include "crtbp_cmd.hpp"
 #include "hop_log.hpp"
 #include "kinds.hpp"
@@ -32,6 +33,7 @@
 #include <spiral/kinds/crtbp/crtbp.hpp>
 #include <spiral/kinds/crtbp/solution.hpp>
 #include <spiral/mbh/mbh.hpp>
+#include <spiral/search/hop.hpp>
 #include <spiral/search/sink.hpp>
 
 #include <fmt/core.h>
@@ -147,7 +149,15 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     const CrtbpPayload* from = payload_of(c.payload);
     std::optional<Eigen::MatrixXd> u;
     if (from) u = Eigen::Map<const Eigen::MatrixXd>(c.x.data(), nu, N);
-    const CrtbpSolveOutcome o = solve_crtbp_transfer(cfg, from ? &from->solution : nullptr, u ? &*u : nullptr);
+    se::StopObserver stop([] { return stop_signalled(); });
+    CrtbpSolveOutcome o;
+    try {
+      o = solve_crtbp_transfer(cfg, from ? &from->solution : nullptr, u ? &*u : nullptr, &stop);
+    } catch (const se::SolveAbandoned&) {
+      r.x = c.x;
+      r.iterations = -1;  // abandoned for a stop signal: not a result
+      return r;
+    }
     auto out = std::make_shared<CrtbpPayload>();
     out->solution = o.solution;
     out->solution.erase("config");  // the run holds it once
@@ -206,6 +216,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.on_event = [&](const mbh::Event& e) {
     if (e.kind != mbh::EventKind::Initial && e.kind != mbh::EventKind::HopResult) return;
     queue.flush();
+    if (e.result.iterations == -1) return;  // abandoned for a stop signal
     const CrtbpPayload* out = payload_of(e.result.payload);
     if (!e.result.error.empty()) fmt::print(stderr, "spiral: hop {}: the solve failed: {}\n", e.hop, e.result.error);
     std::shared_ptr<const ar::Ticket> ticket;

@@ -16,6 +16,10 @@
 #include <string_view>
 #include <vector>
 
+namespace spiral::ddp {
+class Observer;
+}
+
 namespace spiral::tool {
 
 struct SolveArgs {
@@ -24,6 +28,7 @@ struct SolveArgs {
   std::string output_path;    // --output
   bool quiet = false;         // --quiet
   bool silent = false;        // no messages either (the solves of a search)
+  ddp::Observer* observer = nullptr;  // every DDP solve's observer instead of the table (a search's stop)
 };
 
 struct VerifyArgs {
