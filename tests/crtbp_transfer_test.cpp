@@ -886,13 +886,11 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
   write("seed.toml", "crtbp_dro_dro.toml", "[search]\nmax_hops = 1\narchive = \"x.db\"\n");
   write("stop.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\narchive = \"x.db\"\n");
   write("typo.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nstpe = 0.1\narchive = \"x.db\"\n");
-  write("two.toml", "crtbp_dro_dro_two_phase.toml", "[search]\nseed = 1\nmax_hops = 1\narchive = \"x.db\"\n");
   write("none.toml", "crtbp_dro_dro.toml", "");
   for (const auto& [name, key] : std::vector<std::pair<std::string, std::string>>{{"step", "search.step"},
                                                                                  {"seed", "search.seed"},
                                                                                  {"stop", "max_hops"},
                                                                                  {"typo", "search.stpe"},
-                                                                                 {"two", "transfer.phases"},
                                                                                  {"none", "search"}}) {
     const auto e = spiral_test::run_spiral("search " + name + ".toml", dir);
     INFO(name << "\n" << e.out << e.err);
@@ -900,5 +898,58 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
     CHECK_THAT(e.err, Catch::Contains(key));
   }
   CHECK(!fs::exists(dir / "x.db"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral search hops a two-phase CRTBP transfer's controls in both phases", "[crtbp][search][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_search2_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // The two-phase DRO (sec. 7.3.3) on 2 x 20 stages: about 1 s a solve.
+  std::ofstream(dir / "s.toml") << "extends = \"" << spiral_test::config_path("crtbp_dro_dro_two_phase.toml")
+                                << "\"\n[phase_1]\nstages = 20\n[phase_2]\nstages = 20\n[search]\nseed = 3\n"
+                                   "max_hops = 3\narchive = \"a.db\"\n";
+  const auto a = spiral_test::run_spiral("search s.toml --hop-log a.jsonl", dir);
+  INFO(a.out << a.err);
+  REQUIRE(a.code == 0);
+  CHECK_THAT(a.out, Catch::Contains("20 + 20 stages"));
+  std::vector<nlohmann::json> hops;
+  {
+    std::ifstream is(dir / "a.jsonl");
+    for (std::string line; std::getline(is, line);) hops.push_back(nlohmann::json::parse(line));
+  }
+  REQUIRE(hops.size() == 4);
+  double best = 0.0;
+  int feasible = 0;
+  for (const auto& h : hops) {
+    // Table 7.1's optimum, 1991.54 kg on 80 stages (1991.53 kg on 40): each feasible hop
+    // re-integrates, phase by phase, and is near it; the best never falls.
+    if (h["feasible"].get<bool>()) {
+      ++feasible;
+      CHECK(h["result"]["verify_psi"].get<double>() <= 1e-7);
+      CHECK(h["result"]["final_mass_kg"].get<double>() == Approx(1991.53).margin(0.2));
+    }
+    CHECK(h["best_kg"].get<double>() >= best);
+    best = h["best_kg"].get<double>();
+  }
+  CHECK(feasible >= 2);  // the cold start and at least one hop (all four, as measured)
+  // The archived best is a two-phase solution that `spiral verify` passes.
+  REQUIRE(spiral_test::run_spiral("archive export 1 --archive a.db -o best.json", dir).code == 0);
+  const auto j = nlohmann::json::parse(spiral_test::read_text((dir / "best.json").string()));
+  CHECK(j.at("phases").size() == 2);
+  CHECK(spiral_test::run_spiral("verify best.json", dir).code == 0);
+  // --resume: from the archive's heaviest two-phase solution, without a solve.
+  const auto r = spiral_test::run_spiral("search s.toml --resume --hops 1 --hop-log r.jsonl --quiet", dir);
+  INFO(r.out << r.err);
+  CHECK(r.code == 0);
+  std::ifstream is(dir / "r.jsonl");
+  std::string first;
+  std::getline(is, first);
+  CHECK(nlohmann::json::parse(first)["result"]["iterations"].get<int>() == 0);
+  // A single-phase config finds nothing of its shape to resume from: exit 2.
+  std::ofstream(dir / "one.toml") << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml")
+                                  << "\"\n[search]\nseed = 1\nmax_hops = 1\narchive = \"a.db\"\n";
+  const auto one = spiral_test::run_spiral("search one.toml --resume", dir);
+  CHECK(one.code == 2);
+  CHECK_THAT(one.err, Catch::Contains("--resume"));
   fs::remove_all(dir);
 }

@@ -297,14 +297,39 @@ int exit_code(const SolveResult& r, int max_steps_per_stage) {
   return 0;
 }
 
+// The multi-phase solution file, with which time variables were free.
+nlohmann::json multi_phase_json(const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su,
+                                const sp::CrtbpSpec& s0, const std::string& text) {
+  nlohmann::json out = sp::crtbp_solution_to_json(p, t, su, text);
+  out["time_variables"] = {{"free_phase", s0.free_phase}};
+  return out;
+}
+
+// The first iterate of a multi-phase solve: the solution file `gfile` (controls,
+// multipliers, durations, target phase, later phases' initial states) or, with none, the
+// problem's own (CrtbpMultiPhaseProblem::first_iterate, a cold start).
+dd::Trajectory first_iterate(const sp::CrtbpMultiPhaseProblem& problem, const std::string& gfile) {
+  return gfile.empty() ? problem.first_iterate() : sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, problem);
+}
+
+// A multi-phase solve from `traj`: a cold start (`cold`) through the attempts and the
+// energy-to-fuel fallback, any other first iterate through the attempts.
+template <class ToJson>
+SolveResult solve_phases(const sp::CrtbpConfig& cfg, const dd::Trajectory& traj, bool cold, const ToJson& to_json,
+                         const SolveArgs& args, dd::TablePrinter& printer) {
+  const auto solve = [&](const sp::CrtbpConfig& c) {
+    return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
+  };
+  return cold ? with_energy_fallback(cfg, solve(cfg), solve, args) : solve(cfg);
+}
+
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
 int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const SolveArgs& args) {
   if (args.stages) throw ToolBadInput("--stages: a multi-phase config sets the stages of each [phase_N]");
   auto problem = std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
   sp::require_solver_memory(*problem, 1, "transfer.phases", std::to_string(cfg.spec.phases.size()));
   const std::string gfile = !args.guess_path.empty() ? args.guess_path : cfg.initial_guess.file;
-  dd::Trajectory traj = gfile.empty() ? problem->first_iterate()
-                                      : sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, *problem);
+  const dd::Trajectory traj = first_iterate(*problem, gfile);
   const sp::CrtbpSpec s0 = cfg.spec;
   if (!args.quiet) {
     fmt::print("Spiral solve: {}\n", describe_config(doc));
@@ -327,14 +352,9 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   std::fflush(stdout);
   dd::TablePrinter printer(std::cout);
   const auto to_json = [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
-    nlohmann::json out = sp::crtbp_solution_to_json(p, t, su, cfg.text);
-    out["time_variables"] = {{"free_phase", s0.free_phase}};
-    return out;
+    return multi_phase_json(p, t, su, s0, cfg.text);
   };
-  const auto solve = [&](const sp::CrtbpConfig& c) {
-    return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
-  };
-  const SolveResult res = gfile.empty() ? with_energy_fallback(cfg, solve(cfg), solve, args) : solve(cfg);
+  const SolveResult res = solve_phases(cfg, traj, gfile.empty(), to_json, args, printer);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
@@ -393,8 +413,39 @@ SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajec
 
 }  // namespace
 
+std::vector<int> crtbp_stage_counts(const sp::CrtbpConfig& cfg) {
+  std::vector<int> n;
+  for (const auto& p : cfg.spec.phases) n.push_back(p.stages);
+  if (n.empty()) n.push_back(cfg.spec.stages);
+  return n;
+}
+
+std::vector<int> crtbp_stage_counts(const nlohmann::json& solution) {
+  std::vector<int> n;
+  if (solution.contains("phases"))
+    for (const auto& p : solution.at("phases")) n.push_back(p.at("stages").get<int>());
+  else
+    n.push_back(solution.at("stages").get<int>());
+  return n;
+}
+
+std::unique_ptr<dd::Problem> crtbp_problem(const sp::CrtbpConfig& cfg) {
+  if (cfg.spec.phases.empty()) return std::make_unique<sp::CrtbpTransferProblem>(cfg.spec);
+  return std::make_unique<sp::CrtbpMultiPhaseProblem>(cfg.spec);
+}
+
+std::vector<Eigen::MatrixXd> crtbp_controls(const sp::CrtbpConfig& cfg, const nlohmann::json& solution,
+                                            const std::string& source) {
+  if (cfg.spec.phases.empty())
+    return {sp::crtbp_guess_from_json(solution, source, sp::CrtbpTransferProblem(cfg.spec)).u};
+  std::vector<Eigen::MatrixXd> u;
+  for (const auto& ph : sp::crtbp_guess_from_json(solution, source, sp::CrtbpMultiPhaseProblem(cfg.spec)))
+    u.push_back(ph.u);
+  return u;
+}
+
 CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohmann::json* from,
-                                       const Eigen::MatrixXd* controls, dd::Observer* observer) {
+                                       const std::vector<Eigen::MatrixXd>* controls, dd::Observer* observer) {
   SolveArgs args;
   args.quiet = true;
   args.silent = true;
@@ -402,21 +453,34 @@ CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohman
   args.output_path = "the search's solve";
   dd::TablePrinter printer(std::cout);
   const sp::CrtbpSpec s0 = cfg.spec;
-  const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
-    return single_phase_json(p, t, su, s0, "");
-  };
   SolveResult res;
-  if (from) {
-    // As the coarse mesh's solution starts the full mesh (solve_cold): its t_f and tau.
-    sp::CrtbpSpec at = cfg.spec;
-    at.tof_days = from->at("tof_days").get<double>();
-    at.arrival_phase_days = from->at("arrival").at("phase_days").get<double>();
-    dd::PhaseTrajectory guess = sp::crtbp_guess_from_json(*from, "the incumbent", sp::CrtbpTransferProblem(at));
-    if (controls) guess.u = *controls;
-    res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+  if (!s0.phases.empty()) {
+    const sp::CrtbpMultiPhaseProblem problem(s0);
+    const auto to_json = [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+      return multi_phase_json(p, t, su, s0, "");
+    };
+    // From the incumbent: its durations, target phase and later phases' initial states too.
+    dd::Trajectory traj = from ? sp::crtbp_guess_from_json(*from, "the incumbent", problem)
+                               : first_iterate(problem, cfg.initial_guess.file);
+    if (controls)
+      for (std::size_t i = 0; i < traj.size(); ++i) traj[i].u = (*controls)[i];
+    res = solve_phases(cfg, traj, !from && cfg.initial_guess.file.empty(), to_json, args, printer);
   } else {
-    const dd::PhaseTrajectory guess = first_iterate(cfg, sp::CrtbpTransferProblem(cfg.spec), cfg.initial_guess.file);
-    res = solve_single_phase(cfg, guess, cfg.initial_guess.file.empty(), to_json, args, printer);
+    const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
+      return single_phase_json(p, t, su, s0, "");
+    };
+    if (from) {
+      // As the coarse mesh's solution starts the full mesh (solve_cold): its t_f and tau.
+      sp::CrtbpSpec at = cfg.spec;
+      at.tof_days = from->at("tof_days").get<double>();
+      at.arrival_phase_days = from->at("arrival").at("phase_days").get<double>();
+      dd::PhaseTrajectory guess = sp::crtbp_guess_from_json(*from, "the incumbent", sp::CrtbpTransferProblem(at));
+      if (controls) guess.u = controls->front();
+      res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
+    } else {
+      const dd::PhaseTrajectory guess = first_iterate(cfg, sp::CrtbpTransferProblem(cfg.spec), cfg.initial_guess.file);
+      res = solve_single_phase(cfg, guess, cfg.initial_guess.file.empty(), to_json, args, printer);
+    }
   }
   CrtbpSolveOutcome out;
   out.summary = res.summary;

@@ -1,14 +1,15 @@
-// `spiral search` on a CRTBP config (kind = "crtbp" with a [search] table, one phase):
+// `spiral search` on a CRTBP config (kind = "crtbp" with a [search] table, one phase or several):
 // monotonic basin hopping (thesis sec. 3.9.2, Algorithm 1) over the transfer's controls,
 // for the better of the many local optima a CRTBP transfer has (search_config.hpp says
 // why). Every feasible optimum goes to the archive.
 //
 // - MBH's decision vector is every stage's controls (throttle, yaw, pitch; or the three
-//   Cartesian components), column by column. A hop's random step on a control is
+//   Cartesian components), column by column, phase after phase. A hop's random step on a control is
 //   search.step / d times a Pareto, Cauchy or uniform draw, d the control's trust-region
 //   scaling (solver.control_scaling, eq. 7.7-7.8), clipped to the control's bounds.
 // - Each hop solves from the incumbent's solution with the perturbed controls: its
-//   multipliers, t_f and tau, through the attempts of `spiral solve --initial-guess`
+//   multipliers, t_f and tau (with several phases: their durations, the target phase and
+//   the later phases' initial states), through the attempts of `spiral solve --initial-guess`
 //   (crtbp_cmd.hpp, solve_crtbp_transfer). The first solve is the config's cold start
 //   (or its [initial_guess] file), as `spiral solve` runs it.
 // - A result is feasible when the solve converged and the independent re-integration of
@@ -66,10 +67,36 @@ const CrtbpPayload* payload_of(const std::shared_ptr<const void>& p) {
   return static_cast<const CrtbpPayload*>(p.get());
 }
 
-// The controls of a solution as MBH's decision vector (3 x stages, column by column).
-Eigen::VectorXd controls_of(const json& solution, const sp::CrtbpTransferProblem& problem) {
-  const auto guess = sp::crtbp_guess_from_json(solution, "the solution", problem);
-  return Eigen::Map<const Eigen::VectorXd>(guess.u.data(), guess.u.size());
+// The controls of a solution as MBH's decision vector (3 x stages, column by column, phase
+// after phase).
+Eigen::VectorXd controls_of(const json& solution, const sp::CrtbpConfig& cfg) {
+  const std::vector<Eigen::MatrixXd> u = crtbp_controls(cfg, solution, "the solution");
+  Eigen::Index n = 0;
+  for (const auto& m : u) n += m.size();
+  Eigen::VectorXd x(n);
+  n = 0;
+  for (const auto& m : u) {
+    x.segment(n, m.size()) = Eigen::Map<const Eigen::VectorXd>(m.data(), m.size());
+    n += m.size();
+  }
+  return x;
+}
+
+// MBH's decision vector as the controls of each phase (3 x stages).
+std::vector<Eigen::MatrixXd> controls_by_phase(const Eigen::VectorXd& x, const std::vector<int>& stages) {
+  std::vector<Eigen::MatrixXd> u;
+  Eigen::Index at = 0;
+  for (const int n : stages) {
+    u.push_back(Eigen::Map<const Eigen::MatrixXd>(x.data() + at, sp::CrtbpTransferProblem::nu, n));
+    at += static_cast<Eigen::Index>(sp::CrtbpTransferProblem::nu) * n;
+  }
+  return u;
+}
+
+std::string stages_text(const std::vector<int>& stages) {
+  std::string t;
+  for (const int n : stages) t += (t.empty() ? "" : " + ") + std::to_string(n);
+  return t;
 }
 
 const char* control_name(sp::CrtbpControl c) {
@@ -92,9 +119,13 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   check_one_process_args(args, kWhat);
   apply_search_args(args, so);
   const std::string archive_path = args.archive.empty() ? so.archive : args.archive;
-  const sp::CrtbpTransferProblem problem(cfg.spec);
-  sp::require_solver_memory(problem, 1, "transfer.stages", std::to_string(cfg.spec.stages));
-  const int nu = sp::CrtbpTransferProblem::nu, N = cfg.spec.stages;
+  const std::unique_ptr<ddp::Problem> problem = crtbp_problem(cfg);
+  const std::vector<int> stages = crtbp_stage_counts(cfg);
+  sp::require_solver_memory(*problem, 1, stages.size() > 1 ? "transfer.phases" : "transfer.stages",
+                            stages.size() > 1 ? std::to_string(stages.size()) : std::to_string(cfg.spec.stages));
+  const int nu = sp::CrtbpTransferProblem::nu;
+  int N = 0;  // stages in all
+  for (const int n : stages) N += n;
   const double m0 = cfg.spec.mass_kg;
 
   const ar::OpenOptions oo = search_open_options(args.resume);
@@ -108,7 +139,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     f.order = ar::Order::final_mass_desc;
     for (const auto& row : archive_holder->query(f)) {
       const json j = json::parse(row.solution_json, nullptr, false);
-      if (!sp::is_crtbp_solution(j) || j.contains("phases") || j.value("stages", 0) != N) continue;
+      if (!sp::is_crtbp_solution(j) || crtbp_stage_counts(j) != stages) continue;
       resumed = std::make_shared<CrtbpPayload>();
       resumed->solution = j;
       resumed->final_mass_kg = row.final_mass_kg;
@@ -120,8 +151,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       break;
     }
     if (!resumed)
-      throw ToolBadInput(fmt::format("--resume: archive {} holds no single-phase CRTBP solution on {} stages to "
-                                     "resume from", archive_path, N));
+      throw ToolBadInput(fmt::format("--resume: archive {} holds no CRTBP solution on {} stages to resume from",
+                                     archive_path, stages_text(stages)));
   }
 
   const auto start = Clock::now();
@@ -136,7 +167,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       const auto v = sp::verify_crtbp_solution(resumed->solution, "the resumed solution", kCrtbpSolveRtol);
       resumed->verified_psi = v.psi_norm;
       resumed->feasible = reintegrates(v);
-      r.x = controls_of(resumed->solution, problem);
+      r.x = controls_of(resumed->solution, cfg);
       r.objective = resumed->propellant_kg / m0;
       r.constraint_norm = resumed->solution.value("constraint_norm", NAN);
       r.feasible = resumed->feasible;
@@ -147,8 +178,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       return r;
     }
     const CrtbpPayload* from = payload_of(c.payload);
-    std::optional<Eigen::MatrixXd> u;
-    if (from) u = Eigen::Map<const Eigen::MatrixXd>(c.x.data(), nu, N);
+    std::optional<std::vector<Eigen::MatrixXd>> u;
+    if (from) u = controls_by_phase(c.x, stages);
     se::StopObserver stop([] { return stop_signalled(); });
     CrtbpSolveOutcome o;
     try {
@@ -166,7 +197,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     out->tof_days = o.solution.at("tof_days").get<double>();
     out->verified_psi = o.verified_psi;
     out->feasible = o.verified;
-    r.x = controls_of(out->solution, problem);
+    r.x = controls_of(out->solution, cfg);
     r.iterations = o.summary.iterations;
     r.constraint_norm = o.summary.constraint_norm;
     r.objective = out->propellant_kg / m0;
@@ -188,7 +219,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     fmt::print("Spiral search over the controls: {} -> run {} in {}\n", describe_config(doc), run_id, archive_path);
     fmt::print("  {}: {} stages over {:.4f} days, {} controls; {} steps of {} (trust-region units); seed {}, max hops "
                "{}, minutes {}\n",
-               s.name.empty() ? "CRTBP transfer" : s.name, N, s.tof_days, control_name(s.control), so.distribution,
+               s.name.empty() ? "CRTBP transfer" : s.name, stages_text(stages), s.tof_days, control_name(s.control), so.distribution,
                so.step, so.seed, so.max_hops, so.minutes);
     if (!notes.empty()) fmt::print("  {}\n", notes);
     fmt::print("  {:>5} {:>12} {:>12} {:>10} {:>6} {:>8} {:>10}  {}\n", "hop", "m_f (kg)", "prop. (kg)", "t_f (d)",
@@ -196,15 +227,22 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     std::fflush(stdout);
   }
 
-  // Bounds and step scales per control, stage by stage.
+  // Bounds and step scales per control, stage by stage, phase by phase.
   Eigen::VectorXd lo(nu), hi(nu), d = Eigen::VectorXd::Ones(nu);
-  problem.control_bounds(0, 0, lo, hi);
   const auto& cs = cfg.solver.control_scaling;
   for (int i = 0; i < nu; ++i)
     if (!cs.empty()) d[i] = cs.size() == 1 ? cs[0] : cs[static_cast<std::size_t>(i)];
   mbh::Options mo;
-  mo.lower = lo.replicate(N, 1);
-  mo.upper = hi.replicate(N, 1);
+  mo.lower.resize(static_cast<Eigen::Index>(nu) * N);
+  mo.upper.resize(mo.lower.size());
+  Eigen::Index at = 0;
+  for (std::size_t i = 0; i < stages.size(); ++i) {
+    problem->control_bounds(static_cast<int>(i), 0, lo, hi);  // the same on every stage of a phase
+    const Eigen::Index n = static_cast<Eigen::Index>(nu) * stages[i];
+    mo.lower.segment(at, n) = lo.replicate(stages[i], 1);
+    mo.upper.segment(at, n) = hi.replicate(stages[i], 1);
+    at += n;
+  }
   mo.step_scale = (so.step * d.cwiseInverse()).replicate(N, 1);
   mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;

@@ -460,7 +460,7 @@ CrtbpConfig parse_crtbp_config(const ConfigDocument& doc) {
       h->fail("energy_to_fuel", "needs a throttle: transfer.control = \"cartesian\" has none (its mass leaks "
                                 "transfer.mass_leak are its continuation)");
   }
-  c.search = read_crtbp_search(root, c.spec.phases.size());
+  c.search = read_optional_crtbp_search(root);
   if (root.contains("eclipse"))
     root.fail("eclipse", "the CRTBP kind has no Sun: the eclipse model is for planet-centred problems (kind = \"manyrev\")");
   root.reject_unknown();

@@ -17,14 +17,10 @@ CrtbpSearchOptions read_crtbp_search(const ConfigReader& t) {
   return o;
 }
 
-std::optional<CrtbpSearchOptions> read_crtbp_search(const ConfigReader& root, std::size_t phases) {
+std::optional<CrtbpSearchOptions> read_optional_crtbp_search(const ConfigReader& root) {
   const auto t = root.optional_table("search");
   if (!t) return std::nullopt;
-  CrtbpSearchOptions o = read_crtbp_search(*t);
-  if (phases > 0)
-    root.table("transfer").fail("phases", "`spiral search` hops the controls of a single-phase CRTBP transfer; a "
-                                          "multi-phase one has no [search]");
-  return o;
+  return read_crtbp_search(*t);
 }
 
 }  // namespace spiral::problems

@@ -1,6 +1,7 @@
-// [search] of a single-phase CRTBP config (kind = "crtbp"): `spiral search` then hops over
-// the transfer's controls (thesis sec. 3.9.2, Algorithm 1, with every stage's controls as
-// the decision vector), each hop re-solved from the incumbent, and archives every
+// [search] of a CRTBP config (kind = "crtbp", one phase or several): `spiral search` then
+// hops over the transfer's controls (thesis sec. 3.9.2, Algorithm 1, with every stage's
+// controls in every phase as the decision vector), each hop re-solved from the incumbent
+// (its multipliers, durations, target phase and later phases' initial states), and archives every
 // feasible optimum. Why: a CRTBP transfer has many local optima close together (DADDy's
 // Lyapunov case: 997.33-997.49 kg from cold starts that differ only in their settings),
 // and a cold start lands on one of them (CHANGELOG.md). tools/spiral/crtbp_search.cpp
@@ -31,8 +32,7 @@ struct CrtbpSearchOptions : SearchStops {  // seed and the stops (search_stops.h
 // Reads [search] (`t`); ConfigError naming the key and the value for an unknown key or an
 // impossible value.
 CrtbpSearchOptions read_crtbp_search(const ConfigReader& t);
-// The config's [search] (`root` the whole config), or none without one; a transfer of
-// `phases` > 0 phases (multi-phase) with one is refused naming transfer.phases.
-std::optional<CrtbpSearchOptions> read_crtbp_search(const ConfigReader& root, std::size_t phases);
+// The config's [search] (`root` the whole config), or none without one.
+std::optional<CrtbpSearchOptions> read_optional_crtbp_search(const ConfigReader& root);
 
 }  // namespace spiral::problems
