@@ -901,6 +901,42 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
   fs::remove_all(dir);
 }
 
+TEST_CASE("spiral search hops a free t_f and tau with the controls", "[crtbp][search][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_search_tf_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // Sec. 7.3.1's DRO with free t_f and tau on 40 stages (0.3-2 s a solve), steps of 0.2
+  // time units (0.87 d) on both.
+  std::ofstream(dir / "s.toml") << "extends = \"" << spiral_test::config_path("crtbp_dro_dro_free_time.toml")
+                                << "\"\n[transfer]\nstages = 40\n[search]\nseed = 2\nmax_hops = 2\nstep = 0.2\n"
+                                   "archive = \"a.db\"\n";
+  const auto a = spiral_test::run_spiral("search s.toml --hop-log a.jsonl", dir);
+  INFO(a.out << a.err);
+  REQUIRE(a.code == 0);
+  CHECK_THAT(a.out, Catch::Contains("2 time variable(s)"));
+  const auto cfg = parse_crtbp_config(load_config_document((dir / "s.toml").string()));
+  std::vector<nlohmann::json> hops;
+  {
+    std::ifstream is(dir / "a.jsonl");
+    for (std::string line; std::getline(is, line);) hops.push_back(nlohmann::json::parse(line));
+  }
+  REQUIRE(hops.size() == 3);
+  REQUIRE(hops[0]["feasible"].get<bool>());
+  const double tf0 = hops[0]["result"]["tof_days"].get<double>();
+  for (std::size_t i = 1; i < hops.size(); ++i) {
+    INFO("hop " << i);
+    const auto t = hops[i]["start"]["time_variables_days"];
+    REQUIRE(t.size() == 2);
+    // Each hop starts at perturbed times within the bounds: t_f then tau.
+    CHECK(t[0].get<double>() != tf0);
+    CHECK(t[0].get<double>() >= cfg.spec.tof_min_days);
+    CHECK(t[0].get<double>() <= cfg.spec.tof_max_days);
+    CHECK(t[1].get<double>() >= cfg.spec.phase_min_days);
+    CHECK(t[1].get<double>() <= cfg.spec.phase_max_days);
+    if (hops[i]["feasible"].get<bool>()) CHECK(hops[i]["result"]["verify_psi"].get<double>() <= 1e-7);
+  }
+  fs::remove_all(dir);
+}
+
 TEST_CASE("spiral search hops a two-phase CRTBP transfer's controls in both phases", "[crtbp][search][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_search2_" + std::to_string(::getpid()));
   fs::create_directories(dir);

@@ -4,9 +4,13 @@
 // why). Every feasible optimum goes to the archive.
 //
 // - MBH's decision vector is every stage's controls (throttle, yaw, pitch; or the three
-//   Cartesian components), column by column, phase after phase. A hop's random step on a control is
-//   search.step / d times a Pareto, Cauchy or uniform draw, d the control's trust-region
-//   scaling (solver.control_scaling, eq. 7.7-7.8), clipped to the control's bounds.
+//   Cartesian components), column by column, phase after phase, then the free time
+//   variables in days: t_f and tau of one phase (sec. 7.2), or each phase's free duration
+//   and tau (eq. 7.9). A hop's random step on a control is search.step / d times a
+//   Pareto, Cauchy or uniform draw, d the control's trust-region scaling
+//   (solver.control_scaling, eq. 7.7-7.8); on a time variable search.step times the draw
+//   in the nondimensional time unit (1/omega, the parameters' trust-region scaling being
+//   the identity); each clipped to its bounds.
 // - Each hop solves from the incumbent's solution with the perturbed controls: its
 //   multipliers, t_f and tau (with several phases: their durations, the target phase and
 //   the later phases' initial states), through the attempts of `spiral solve --initial-guess`
@@ -67,18 +71,35 @@ const CrtbpPayload* payload_of(const std::shared_ptr<const void>& p) {
   return static_cast<const CrtbpPayload*>(p.get());
 }
 
-// The controls of a solution as MBH's decision vector (3 x stages, column by column, phase
-// after phase).
-Eigen::VectorXd controls_of(const json& solution, const sp::CrtbpConfig& cfg) {
+// A free time variable (days) where a solution file holds it, with its bounds and the
+// config's value.
+struct TimeVariable {
+  json::json_pointer at;
+  double lo = 0.0, hi = 0.0, config = 0.0;
+};
+std::vector<TimeVariable> time_variables(const sp::CrtbpSpec& s) {
+  std::vector<TimeVariable> v;
+  if (s.phases.empty() && s.free_tof) v.push_back({json::json_pointer("/tof_days"), s.tof_min_days, s.tof_max_days, s.tof_days});
+  for (std::size_t i = 0; i < s.phases.size(); ++i)
+    if (const auto& p = s.phases[i]; p.free_tof)
+      v.push_back({json::json_pointer("/phases/" + std::to_string(i) + "/tof_days"), p.tof_min_days, p.tof_max_days, p.tof_days});
+  if (s.free_phase) v.push_back({json::json_pointer("/arrival/phase_days"), s.phase_min_days, s.phase_max_days, s.arrival_phase_days});
+  return v;
+}
+
+// A solution as MBH's decision vector: the controls (3 x stages, column by column, phase
+// after phase), then the time variables.
+Eigen::VectorXd decision_of(const json& solution, const sp::CrtbpConfig& cfg, const std::vector<TimeVariable>& tv) {
   const std::vector<Eigen::MatrixXd> u = crtbp_controls(cfg, solution, "the solution");
   Eigen::Index n = 0;
   for (const auto& m : u) n += m.size();
-  Eigen::VectorXd x(n);
+  Eigen::VectorXd x(n + static_cast<Eigen::Index>(tv.size()));
   n = 0;
   for (const auto& m : u) {
     x.segment(n, m.size()) = Eigen::Map<const Eigen::VectorXd>(m.data(), m.size());
     n += m.size();
   }
+  for (const auto& t : tv) x[n++] = solution.at(t.at).get<double>();
   return x;
 }
 
@@ -126,6 +147,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const int nu = sp::CrtbpTransferProblem::nu;
   int N = 0;  // stages in all
   for (const int n : stages) N += n;
+  const std::vector<TimeVariable> times = time_variables(cfg.spec);
+  const Eigen::Index n_controls = static_cast<Eigen::Index>(nu) * N;
   const double m0 = cfg.spec.mass_kg;
 
   const ar::OpenOptions oo = search_open_options(args.resume);
@@ -167,7 +190,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       const auto v = sp::verify_crtbp_solution(resumed->solution, "the resumed solution", kCrtbpSolveRtol);
       resumed->verified_psi = v.psi_norm;
       resumed->feasible = reintegrates(v);
-      r.x = controls_of(resumed->solution, cfg);
+      r.x = decision_of(resumed->solution, cfg, times);
       r.objective = resumed->propellant_kg / m0;
       r.constraint_norm = resumed->solution.value("constraint_norm", NAN);
       r.feasible = resumed->feasible;
@@ -179,11 +202,16 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     }
     const CrtbpPayload* from = payload_of(c.payload);
     std::optional<std::vector<Eigen::MatrixXd>> u;
-    if (from) u = controls_by_phase(c.x, stages);
+    json start;  // the incumbent at the hop's time variables
+    if (from) {
+      u = controls_by_phase(c.x, stages);
+      start = from->solution;
+      for (std::size_t i = 0; i < times.size(); ++i) start[times[i].at] = c.x[n_controls + static_cast<Eigen::Index>(i)];
+    }
     se::StopObserver stop([] { return stop_signalled(); });
     CrtbpSolveOutcome o;
     try {
-      o = solve_crtbp_transfer(cfg, from ? &from->solution : nullptr, u ? &*u : nullptr, &stop);
+      o = solve_crtbp_transfer(cfg, from ? &start : nullptr, u ? &*u : nullptr, &stop);
     } catch (const se::SolveAbandoned&) {
       r.x = c.x;
       r.iterations = -1;  // abandoned for a stop signal: not a result
@@ -197,7 +225,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     out->tof_days = o.solution.at("tof_days").get<double>();
     out->verified_psi = o.verified_psi;
     out->feasible = o.verified;
-    r.x = controls_of(out->solution, cfg);
+    r.x = decision_of(out->solution, cfg, times);
     r.iterations = o.summary.iterations;
     r.constraint_norm = o.summary.constraint_norm;
     r.objective = out->propellant_kg / m0;
@@ -217,10 +245,11 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const auto& s = cfg.spec;
   if (!args.quiet) {
     fmt::print("Spiral search over the controls: {} -> run {} in {}\n", describe_config(doc), run_id, archive_path);
-    fmt::print("  {}: {} stages over {:.4f} days, {} controls; {} steps of {} (trust-region units); seed {}, max hops "
-               "{}, minutes {}\n",
-               s.name.empty() ? "CRTBP transfer" : s.name, stages_text(stages), s.tof_days, control_name(s.control), so.distribution,
-               so.step, so.seed, so.max_hops, so.minutes);
+    fmt::print("  {}: {} stages over {:.4f} days, {} controls{}; {} steps of {} (trust-region units); seed {}, max "
+               "hops {}, minutes {}\n",
+               s.name.empty() ? "CRTBP transfer" : s.name, stages_text(stages), s.tof_days, control_name(s.control),
+               times.empty() ? "" : fmt::format(" and {} time variable(s)", times.size()), so.distribution, so.step,
+               so.seed, so.max_hops, so.minutes);
     if (!notes.empty()) fmt::print("  {}\n", notes);
     fmt::print("  {:>5} {:>12} {:>12} {:>10} {:>6} {:>8} {:>10}  {}\n", "hop", "m_f (kg)", "prop. (kg)", "t_f (d)",
                "iter", "seconds", "verify", "result");
@@ -233,8 +262,9 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   for (int i = 0; i < nu; ++i)
     if (!cs.empty()) d[i] = cs.size() == 1 ? cs[0] : cs[static_cast<std::size_t>(i)];
   mbh::Options mo;
-  mo.lower.resize(static_cast<Eigen::Index>(nu) * N);
+  mo.lower.resize(n_controls + static_cast<Eigen::Index>(times.size()));
   mo.upper.resize(mo.lower.size());
+  mo.step_scale.resize(mo.lower.size());
   Eigen::Index at = 0;
   for (std::size_t i = 0; i < stages.size(); ++i) {
     problem->control_bounds(static_cast<int>(i), 0, lo, hi);  // the same on every stage of a phase
@@ -243,7 +273,14 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     mo.upper.segment(at, n) = hi.replicate(stages[i], 1);
     at += n;
   }
-  mo.step_scale = (so.step * d.cwiseInverse()).replicate(N, 1);
+  mo.step_scale.head(n_controls) = (so.step * d.cwiseInverse()).replicate(N, 1);
+  const double time_unit_days = cfg.spec.time_s / 86400.0;
+  for (std::size_t i = 0; i < times.size(); ++i) {
+    const Eigen::Index k = n_controls + static_cast<Eigen::Index>(i);
+    mo.lower[k] = times[i].lo;
+    mo.upper[k] = times[i].hi;
+    mo.step_scale[k] = so.step * time_unit_days;
+  }
   mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;
   set_search_stops(mo, so);
@@ -284,6 +321,12 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       json line = hop_line(seconds(), e);
       const CrtbpPayload* from = payload_of(e.start.payload);
       line["start"] = {{"final_mass_kg", from ? json(from->final_mass_kg) : json()}};
+      if (!times.empty() && from) {
+        // The hop's time variables (days), in time_variables' order; the result's are in its solution.
+        json t = json::array();
+        for (std::size_t i = 0; i < times.size(); ++i) t.push_back(e.start.x[n_controls + static_cast<Eigen::Index>(i)]);
+        line["start"]["time_variables_days"] = t;
+      }
       json& r = line["result"];
       r["final_mass_kg"] = ok ? json(out->final_mass_kg) : json();
       r["propellant_kg"] = ok ? json(out->propellant_kg) : json();
@@ -303,7 +346,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     }
   };
 
-  mbh::Candidate initial{Eigen::VectorXd::Zero(static_cast<Eigen::Index>(nu) * N), nullptr};
+  mbh::Candidate initial{Eigen::VectorXd::Zero(mo.lower.size()), nullptr};  // the cold start's: not read
+  for (std::size_t i = 0; i < times.size(); ++i) initial.x[n_controls + static_cast<Eigen::Index>(i)] = times[i].config;
   const SearchEnd end = run_search_to_end(solve, initial, mo, archive, queue, sink, run_id);
   const int sig = end.signal;
   fmt::print("CRTBP search {}: run {} {}, {} hops, {} feasible, {} solution(s) archived ({} duplicate(s) counted) in "
