@@ -79,11 +79,13 @@ struct TimeVariable {
 };
 std::vector<TimeVariable> time_variables(const sp::CrtbpSpec& s) {
   std::vector<TimeVariable> v;
-  if (s.phases.empty() && s.free_tof) v.push_back({json::json_pointer("/tof_days"), s.tof_min_days, s.tof_max_days, s.tof_days});
+  using ptr = json::json_pointer;
+  if (s.phases.empty() && s.free_tof) v.push_back({ptr("/tof_days"), s.tof_min_days, s.tof_max_days, s.tof_days});
   for (std::size_t i = 0; i < s.phases.size(); ++i)
     if (const auto& p = s.phases[i]; p.free_tof)
-      v.push_back({json::json_pointer("/phases/" + std::to_string(i) + "/tof_days"), p.tof_min_days, p.tof_max_days, p.tof_days});
-  if (s.free_phase) v.push_back({json::json_pointer("/arrival/phase_days"), s.phase_min_days, s.phase_max_days, s.arrival_phase_days});
+      v.push_back({ptr("/phases/" + std::to_string(i) + "/tof_days"), p.tof_min_days, p.tof_max_days, p.tof_days});
+  if (s.free_phase)
+    v.push_back({ptr("/arrival/phase_days"), s.phase_min_days, s.phase_max_days, s.arrival_phase_days});
   return v;
 }
 
@@ -206,7 +208,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     if (from) {
       u = controls_by_phase(c.x, stages);
       start = from->solution;
-      for (std::size_t i = 0; i < times.size(); ++i) start[times[i].at] = c.x[n_controls + static_cast<Eigen::Index>(i)];
+      for (std::size_t i = 0; i < times.size(); ++i)
+        start[times[i].at] = c.x[n_controls + static_cast<Eigen::Index>(i)];
     }
     se::StopObserver stop([] { return stop_signalled(); });
     CrtbpSolveOutcome o;
@@ -324,7 +327,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
       if (!times.empty() && from) {
         // The hop's time variables (days), in time_variables' order; the result's are in its solution.
         json t = json::array();
-        for (std::size_t i = 0; i < times.size(); ++i) t.push_back(e.start.x[n_controls + static_cast<Eigen::Index>(i)]);
+        for (std::size_t i = 0; i < times.size(); ++i)
+          t.push_back(e.start.x[n_controls + static_cast<Eigen::Index>(i)]);
         line["start"]["time_variables_days"] = t;
       }
       json& r = line["result"];
