@@ -20,6 +20,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <string>
 #include <unistd.h>
 #include <vector>
@@ -881,16 +882,36 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
   // archived one are counted on it, so it may be a few micrograms from the best hop.
   CHECK(lr[0]["result"]["final_mass_kg"].get<double>() == Approx(best).margin(1e-3));
 
+  // Two solves at once (search.concurrency): every hop is logged once, and each feasible
+  // one re-integrates and is archived.
+  write("k2.toml", "crtbp_dro_dro.toml",
+        "[transfer]\nstages = 40\n[search]\nseed = 3\nmax_hops = 4\nconcurrency = 2\narchive = \"k2.db\"\n");
+  const auto k2 = spiral_test::run_spiral("search k2.toml --hop-log k2.jsonl", dir);
+  INFO(k2.out << k2.err);
+  REQUIRE(k2.code == 0);
+  CHECK_THAT(k2.out, Catch::Contains("2 solves at once"));
+  const auto lk = hops("k2.jsonl");
+  REQUIRE(lk.size() == 5);
+  std::set<int> numbers;
+  for (const auto& h : lk) {
+    numbers.insert(h["hop"].get<int>());
+    if (h["feasible"].get<bool>()) CHECK(h["result"]["verify_psi"].get<double>() <= 1e-7);
+  }
+  CHECK(numbers == std::set<int>{0, 1, 2, 3, 4});
+  CHECK(spiral_test::run_spiral("archive best --archive k2.db", dir).code == 0);
+
   // Bad input: exit 2 naming the key, no archive written.
   write("step.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nstep = 0.0\narchive = \"x.db\"\n");
   write("seed.toml", "crtbp_dro_dro.toml", "[search]\nmax_hops = 1\narchive = \"x.db\"\n");
   write("stop.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\narchive = \"x.db\"\n");
   write("typo.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nstpe = 0.1\narchive = \"x.db\"\n");
+  write("k0.toml", "crtbp_dro_dro.toml", "[search]\nseed = 1\nmax_hops = 1\nconcurrency = 0\narchive = \"x.db\"\n");
   write("none.toml", "crtbp_dro_dro.toml", "");
   for (const auto& [name, key] : std::vector<std::pair<std::string, std::string>>{{"step", "search.step"},
                                                                                  {"seed", "search.seed"},
                                                                                  {"stop", "max_hops"},
                                                                                  {"typo", "search.stpe"},
+                                                                                 {"k0", "search.concurrency"},
                                                                                  {"none", "search"}}) {
     const auto e = spiral_test::run_spiral("search " + name + ".toml", dir);
     INFO(name << "\n" << e.out << e.err);

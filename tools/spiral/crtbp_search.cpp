@@ -21,7 +21,8 @@
 //   the propellant over the initial mass; a hop is accepted when it is lower.
 // - The archive's records have no epoch (the CRTBP has none): departure JD 0 and
 //   arrival JD t_f in days, so `spiral archive list --departure-from` does not apply.
-// - One solve at a time; a seed reproduces a search. SIGINT, SIGTERM or SIGHUP abandons
+// - One solve at a time by default, and a seed then reproduces a search; search.concurrency
+//   K > 1 runs K solves at once (MBH's task arena), each with its share of the cores. SIGINT, SIGTERM or SIGHUP abandons
 //   the solve in flight at its next DDP iteration (not a result) and ends the run
 //   'interrupted', every result before it archived; --resume starts from the archive's
 //   heaviest CRTBP solution, re-verified; --hop-log as for the other searches (hop_log.hpp).
@@ -48,6 +49,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <omp.h>
 #include <optional>
 #include <string>
 
@@ -144,8 +146,19 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   const std::string archive_path = args.archive.empty() ? so.archive : args.archive;
   const std::unique_ptr<ddp::Problem> problem = crtbp_problem(cfg);
   const std::vector<int> stages = crtbp_stage_counts(cfg);
-  sp::require_solver_memory(*problem, 1, stages.size() > 1 ? "transfer.phases" : "transfer.stages",
+  sp::require_solver_memory(*problem, static_cast<std::uint64_t>(so.concurrency),
+                            stages.size() > 1 ? "transfer.phases" : "transfer.stages",
                             stages.size() > 1 ? std::to_string(stages.size()) : std::to_string(cfg.spec.stages));
+  // Concurrent solves share the cores: each chooses its OpenMP threads up to its share
+  // (as the rendezvous portfolio's), unless [solver] or the entry fixes them.
+  if (so.concurrency > 1) {
+    const int share = std::max(1, omp_get_max_threads() / so.concurrency);
+    auto limit = [&](ddp::Options& o) {
+      if (o.threads == 0 && o.max_threads == 0) o.max_threads = share;
+    };
+    limit(cfg.solver);
+    for (auto& e : cfg.portfolio.entries) limit(e.options);
+  }
   const int nu = sp::CrtbpTransferProblem::nu;
   int N = 0;  // stages in all
   for (const int n : stages) N += n;
@@ -249,10 +262,11 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   if (!args.quiet) {
     fmt::print("Spiral search over the controls: {} -> run {} in {}\n", describe_config(doc), run_id, archive_path);
     fmt::print("  {}: {} stages over {:.4f} days, {} controls{}; {} steps of {} (trust-region units); seed {}, max "
-               "hops {}, minutes {}\n",
+               "hops {}, minutes {}{}\n",
                s.name.empty() ? "CRTBP transfer" : s.name, stages_text(stages), s.tof_days, control_name(s.control),
                times.empty() ? "" : fmt::format(" and {} time variable(s)", times.size()), so.distribution, so.step,
-               so.seed, so.max_hops, so.minutes);
+               so.seed, so.max_hops, so.minutes,
+               so.concurrency > 1 ? fmt::format("; {} solves at once", so.concurrency) : std::string());
     if (!notes.empty()) fmt::print("  {}\n", notes);
     fmt::print("  {:>5} {:>12} {:>12} {:>10} {:>6} {:>8} {:>10}  {}\n", "hop", "m_f (kg)", "prop. (kg)", "t_f (d)",
                "iter", "seconds", "verify", "result");
@@ -287,6 +301,7 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   mo.distribution = mbh::step_distribution(so.distribution);
   mo.pareto_alpha = so.pareto_alpha;
   set_search_stops(mo, so);
+  mo.concurrency = so.concurrency;
   int feasible = 0;
   double best_mass = 0.0;
   HopLog hop_log;

@@ -11,6 +11,7 @@ CrtbpSearchOptions read_crtbp_search(const ConfigReader& t) {
   o.step = t.number_or("step", o.step, Bounds::positive());
   o.distribution = t.one_of_or("distribution", o.distribution, {"pareto", "cauchy", "uniform"});
   o.pareto_alpha = t.number_or("pareto_alpha", o.pareto_alpha, Bounds::positive());
+  o.concurrency = t.integer_or("concurrency", o.concurrency, Bounds::closed(1, 1024));
   o.archive = t.string_or("archive", o.archive);
   if (o.archive.empty()) t.fail("archive", "must not be empty");
   t.reject_unknown();

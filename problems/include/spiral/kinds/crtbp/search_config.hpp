@@ -27,6 +27,9 @@ struct CrtbpSearchOptions : SearchStops {  // seed and the stops (search_stops.h
   std::string distribution = "uniform";  // pareto | cauchy | uniform
   double pareto_alpha = 1.5;
   std::string archive = "spiral.db";
+  // Solves at once (MBH's concurrency, each hop from the incumbent when it starts, in a
+  // TBB task arena); 1, the default, is one solve at a time, which a seed reproduces.
+  int concurrency = 1;
 };
 
 // Reads [search] (`t`); ConfigError naming the key and the value for an unknown key or an
