@@ -21,11 +21,13 @@
 //   the propellant over the initial mass; a hop is accepted when it is lower.
 // - The archive's records have no epoch (the CRTBP has none): departure JD 0 and
 //   arrival JD t_f in days, so `spiral archive list --departure-from` does not apply.
-// - One solve at a time by default, and a seed then reproduces a search; search.concurrency
-//   K > 1 runs K solves at once (MBH's task arena), each with its share of the cores. SIGINT, SIGTERM or SIGHUP abandons
-//   the solve in flight at its next DDP iteration (not a result) and ends the run
-//   'interrupted', every result before it archived; --resume starts from the archive's
-//   heaviest CRTBP solution, re-verified; --hop-log as for the other searches (hop_log.hpp).
+// - One solve at a time by default, and a seed then reproduces a search;
+//   search.concurrency K > 1 runs K solves at once (MBH's task arena), each with its share
+//   of the cores (the first solve, alone, with all of them).
+// - SIGINT, SIGTERM or SIGHUP abandons the solve in flight at its next DDP iteration (not
+//   a result) and ends the run 'interrupted', every result before it archived; --resume
+//   starts from the archive's heaviest CRTBP solution, re-verified; --hop-log as for the
+//   other searches (hop_log.hpp).
 #include "crtbp_cmd.hpp"
 #include "hop_log.hpp"
 #include "kinds.hpp"
@@ -150,7 +152,9 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
                             stages.size() > 1 ? "transfer.phases" : "transfer.stages",
                             stages.size() > 1 ? std::to_string(stages.size()) : std::to_string(cfg.spec.stages));
   // Concurrent solves share the cores: each chooses its OpenMP threads up to its share
-  // (as the rendezvous portfolio's), unless [solver] or the entry fixes them.
+  // (as the rendezvous portfolio's), unless [solver] or the entry fixes them. The first
+  // solve (the cold start) runs alone, on all of them.
+  const sp::CrtbpConfig cfg_alone = cfg;
   if (so.concurrency > 1) {
     const int share = std::max(1, omp_get_max_threads() / so.concurrency);
     auto limit = [&](ddp::Options& o) {
@@ -227,7 +231,8 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
     se::StopObserver stop([] { return stop_signalled(); });
     CrtbpSolveOutcome o;
     try {
-      o = solve_crtbp_transfer(cfg, from ? &start : nullptr, u ? &*u : nullptr, &stop);
+      o = from ? solve_crtbp_transfer(cfg, &start, &*u, &stop)
+               : solve_crtbp_transfer(cfg_alone, nullptr, nullptr, &stop);
     } catch (const se::SolveAbandoned&) {
       r.x = c.x;
       r.iterations = -1;  // abandoned for a stop signal: not a result
