@@ -37,6 +37,14 @@ CrtbpConfig shipped(const std::string& name) {
   return parse_crtbp_config(load_config_document(spiral_test::config_path(name)));
 }
 
+// A search's hop log (--hop-log): one JSON object per line.
+std::vector<nlohmann::json> read_hop_log(const fs::path& file) {
+  std::vector<nlohmann::json> out;
+  std::ifstream is(file);
+  for (std::string line; std::getline(is, line);) out.push_back(nlohmann::json::parse(line));
+  return out;
+}
+
 struct Solved {
   spiral::ddp::Summary summary;
   nlohmann::json solution;
@@ -832,12 +840,7 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
   };
   // The 40-stage DRO (0.3 s a solve): the cold start and four hops from it.
   write("s.toml", "crtbp_dro_dro.toml", "[transfer]\nstages = 40\n[search]\nseed = 3\nmax_hops = 4\narchive = \"a.db\"\n");
-  const auto hops = [&](const std::string& log) {
-    std::vector<nlohmann::json> out;
-    std::ifstream is(dir / log);
-    for (std::string line; std::getline(is, line);) out.push_back(nlohmann::json::parse(line));
-    return out;
-  };
+  const auto hops = [&](const std::string& log) { return read_hop_log(dir / log); };
   const auto a = spiral_test::run_spiral("search s.toml --hop-log a.jsonl", dir);
   INFO(a.out << a.err);
   REQUIRE(a.code == 0);
@@ -935,11 +938,7 @@ TEST_CASE("spiral search hops a free t_f and tau with the controls", "[crtbp][se
   REQUIRE(a.code == 0);
   CHECK_THAT(a.out, Catch::Contains("2 time variable(s)"));
   const auto cfg = parse_crtbp_config(load_config_document((dir / "s.toml").string()));
-  std::vector<nlohmann::json> hops;
-  {
-    std::ifstream is(dir / "a.jsonl");
-    for (std::string line; std::getline(is, line);) hops.push_back(nlohmann::json::parse(line));
-  }
+  const std::vector<nlohmann::json> hops = read_hop_log(dir / "a.jsonl");
   REQUIRE(hops.size() == 3);
   REQUIRE(hops[0]["feasible"].get<bool>());
   const double tf0 = hops[0]["result"]["tof_days"].get<double>();
@@ -969,11 +968,7 @@ TEST_CASE("spiral search hops a two-phase CRTBP transfer's controls in both phas
   INFO(a.out << a.err);
   REQUIRE(a.code == 0);
   CHECK_THAT(a.out, Catch::Contains("20 + 20 stages"));
-  std::vector<nlohmann::json> hops;
-  {
-    std::ifstream is(dir / "a.jsonl");
-    for (std::string line; std::getline(is, line);) hops.push_back(nlohmann::json::parse(line));
-  }
+  const std::vector<nlohmann::json> hops = read_hop_log(dir / "a.jsonl");
   REQUIRE(hops.size() == 4);
   double best = 0.0;
   int feasible = 0;
@@ -998,10 +993,9 @@ TEST_CASE("spiral search hops a two-phase CRTBP transfer's controls in both phas
   const auto r = spiral_test::run_spiral("search s.toml --resume --hops 1 --hop-log r.jsonl --quiet", dir);
   INFO(r.out << r.err);
   CHECK(r.code == 0);
-  std::ifstream is(dir / "r.jsonl");
-  std::string first;
-  std::getline(is, first);
-  CHECK(nlohmann::json::parse(first)["result"]["iterations"].get<int>() == 0);
+  const auto resumed = read_hop_log(dir / "r.jsonl");
+  REQUIRE(!resumed.empty());
+  CHECK(resumed[0]["result"]["iterations"].get<int>() == 0);
   // A single-phase config finds nothing of its shape to resume from: exit 2.
   std::ofstream(dir / "one.toml") << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml")
                                   << "\"\n[search]\nseed = 1\nmax_hops = 1\narchive = \"a.db\"\n";
