@@ -961,7 +961,7 @@ TEST_CASE("archive: a version-2 archive (no rank) is read as it is and migrated 
   CHECK(ro.count() == 2);
 }
 
-TEST_CASE("archive: near-identical optima of a run are counted, not stored twice", "[archive]") {
+TEST_CASE("archive: near-identical optima of a run are counted, not stored twice, the heaviest kept", "[archive]") {
   TempDir dir;
   auto a = Archive::open(dir.path / "dup.db");
   const auto run = a.begin_run(make_run());
@@ -979,6 +979,26 @@ TEST_CASE("archive: near-identical optima of a run are counted, not stored twice
     CHECK(d.id == first.id);
   }
   CHECK(a.get(first.id)->duplicates == 3);
+  // `near` is 0.5 g heavier than r0: the row holds it now, with r0's id, run and parent.
+  {
+    const auto row = a.get(first.id);
+    CHECK(row->final_mass_kg == near.final_mass_kg);
+    CHECK(row->hop == 7);
+    CHECK(row->solution_json == near.solution_json);
+    CHECK(row->t0_jd == near.t0_jd);
+    CHECK(row->run_id == run);
+  }
+  // A lighter duplicate is only counted: the row keeps the heaviest.
+  auto lighter = make_record(run, 9);
+  lighter.t0_jd = r0.t0_jd;
+  lighter.tf_jd = r0.tf_jd;
+  lighter.final_mass_kg = near.final_mass_kg - 8e-4;
+  const auto l = a.insert_or_count(lighter);
+  CHECK(l.duplicate);
+  CHECK(l.id == first.id);
+  CHECK(a.get(first.id)->duplicates == 4);
+  CHECK(a.get(first.id)->hop == 7);
+  CHECK(a.get(first.id)->final_mass_kg == near.final_mass_kg);
   auto far = near;
   far.final_mass_kg = r0.final_mass_kg + 0.1;  // another optimum at the same dates
   CHECK_FALSE(a.insert_or_count(far).duplicate);
@@ -986,7 +1006,7 @@ TEST_CASE("archive: near-identical optima of a run are counted, not stored twice
   elsewhere.run_id = other;  // other runs keep their own rows
   CHECK_FALSE(a.insert_or_count(elsewhere).duplicate);
   CHECK(a.count() == 3);
-  CHECK(a.export_json(first.id).at("duplicates") == 3);
+  CHECK(a.export_json(first.id).at("duplicates") == 4);
   CHECK(error_of([&] { a.insert_or_count(near, DuplicateTolerance{-1.0, 0.0}); }));
 }
 

@@ -881,9 +881,9 @@ TEST_CASE("spiral search on a CRTBP config hops over the controls, archives its 
   const auto lr = hops("r.jsonl");
   REQUIRE(lr.size() == 2);
   CHECK(lr[0]["result"]["iterations"].get<int>() == 0);
-  // The heaviest record: optima within the archive's duplicate tolerance (1e-3 kg) of an
-  // archived one are counted on it, so it may be a few micrograms from the best hop.
-  CHECK(lr[0]["result"]["final_mass_kg"].get<double>() == Approx(best).margin(1e-3));
+  // The heaviest record, which is the best hop: a heavier optimum within the archive's
+  // duplicate tolerance (1e-3 kg) of an archived one takes that row's place.
+  CHECK(lr[0]["result"]["final_mass_kg"].get<double>() == Approx(best).epsilon(1e-14));
 
   // Two solves at once (search.concurrency): every hop is logged once, and each feasible
   // one re-integrates and is archived.

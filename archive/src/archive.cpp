@@ -620,7 +620,7 @@ struct Archive::Impl {
   Db db;  // declared before the statements so that it is closed after them
   Statement begin, commit, rollback;
   Statement insert_run, end_run, get_run, list_runs, running_runs, mark_interrupted;
-  Statement insert_solution, get_solution, find_duplicate, count_duplicate;
+  Statement insert_solution, get_solution, find_duplicate, count_duplicate, replace_duplicate;
   const char* record_columns = kRecordColumns;
   std::unordered_map<std::string, Statement> queries;  // keyed by SQL text
   std::vector<std::int64_t> open_runs;                  // begun here, not yet ended
@@ -679,6 +679,15 @@ struct Archive::Impl {
                                label("insert_solution"));
     count_duplicate = Statement(d, "UPDATE solutions SET duplicates = duplicates + 1 WHERE id = ?1",
                                 label("insert_solution"));
+    // A heavier duplicate takes the row's place: its fields but the id, run, parent and
+    // creation time, with the count incremented (insert_or_count).
+    replace_duplicate = Statement(d,
+                                  "UPDATE solutions SET hop = ?2, wall_time_s = ?3, objective = ?4, "
+                                  "final_mass_kg = ?5, t0_jd = ?6, tf_jd = ?7, tof_days = ?8, constraint_norm = ?9, "
+                                  "ddp_iterations = ?10, solve_time_s = ?11, perturbation = ?12, synodic_hop = ?13, "
+                                  "solution_json = ?14, rank = ?15, revolutions = ?16, duplicates = duplicates + 1 "
+                                  "WHERE id = ?1 AND final_mass_kg < ?5",
+                                  label("insert_solution"));
   }
 
   void require_writable() const {
@@ -949,9 +958,36 @@ Archive::Insert Archive::insert_or_count(const SolutionRecord& r, const Duplicat
       if (u->step()) out = {m.find_duplicate.col_int(0), true};
     }
     if (out.duplicate) {
-      Use u(m.count_duplicate);
-      u->bind_int(1, out.id);
-      u->run();
+      bool replaced = false;
+      {
+        Use u(m.replace_duplicate);
+        u->bind_int(1, out.id);
+        u->bind_int(2, r.hop);
+        u->bind_double(3, r.wall_time_s);
+        u->bind_double(4, r.objective);
+        u->bind_double(5, r.final_mass_kg);
+        u->bind_double(6, r.t0_jd);
+        u->bind_double(7, r.tf_jd);
+        u->bind_double(8, r.tof_days);
+        u->bind_double(9, r.constraint_norm);
+        u->bind_int(10, r.ddp_iterations);
+        u->bind_double(11, r.solve_time_s);
+        u->bind_text(12, r.perturbation);
+        u->bind_int(13, r.synodic_hop ? 1 : 0);
+        u->bind_text(14, r.solution_json);
+        u->bind_int(15, r.rank);
+        if (r.revolutions)
+          u->bind_double(16, *r.revolutions);
+        else
+          u->bind_null(16);
+        u->run();
+        replaced = sqlite3_changes(m.db.get()) > 0;
+      }
+      if (!replaced) {
+        Use u(m.count_duplicate);
+        u->bind_int(1, out.id);
+        u->run();
+      }
     } else {
       out.id = m.insert_row(r);
     }

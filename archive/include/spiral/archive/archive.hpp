@@ -224,6 +224,9 @@ class Archive {
   // As insert_solution, unless a solution of the same run lies within `tol`
   // of the record: then that row's duplicates count is incremented instead
   // (one transaction either way) and its id returned with duplicate = true.
+  // A duplicate heavier than the row (final_mass_kg) takes its place, keeping
+  // the row's id, run, parent and creation time: each row holds the best of
+  // the optima counted on it, so a search's best is never only a count.
   struct Insert {
     std::int64_t id = 0;
     bool duplicate = false;
