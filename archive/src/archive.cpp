@@ -148,6 +148,30 @@ class Use {
   Statement& s_;
 };
 
+// What a solve found, as insert_solution numbers its parameters (?2-?13 hop to
+// synodic_hop, ?16 solution_json, ?18 rank, ?19 revolutions); replace_duplicate uses
+// the same numbers.
+void bind_found(Statement& s, const SolutionRecord& r) {
+  s.bind_int(2, r.hop);
+  s.bind_double(3, r.wall_time_s);
+  s.bind_double(4, r.objective);
+  s.bind_double(5, r.final_mass_kg);
+  s.bind_double(6, r.t0_jd);
+  s.bind_double(7, r.tf_jd);
+  s.bind_double(8, r.tof_days);
+  s.bind_double(9, r.constraint_norm);
+  s.bind_int(10, r.ddp_iterations);
+  s.bind_double(11, r.solve_time_s);
+  s.bind_text(12, r.perturbation);
+  s.bind_int(13, r.synodic_hop ? 1 : 0);
+  s.bind_text(16, r.solution_json);
+  s.bind_int(18, r.rank);
+  if (r.revolutions)
+    s.bind_double(19, *r.revolutions);
+  else
+    s.bind_null(19);
+}
+
 std::string one_value(sqlite3* db, std::string_view sql, const std::string& label) {
   Statement s(db, sql, label);
   Use u(s);
@@ -680,12 +704,13 @@ struct Archive::Impl {
     count_duplicate = Statement(d, "UPDATE solutions SET duplicates = duplicates + 1 WHERE id = ?1",
                                 label("insert_solution"));
     // A heavier duplicate takes the row's place: its fields but the id, run, parent and
-    // creation time, with the count incremented (insert_or_count).
+    // creation time, with the count incremented (insert_or_count). Its parameters are
+    // insert_solution's numbers (bind_found), ?1 the row's id.
     replace_duplicate = Statement(d,
                                   "UPDATE solutions SET hop = ?2, wall_time_s = ?3, objective = ?4, "
                                   "final_mass_kg = ?5, t0_jd = ?6, tf_jd = ?7, tof_days = ?8, constraint_norm = ?9, "
                                   "ddp_iterations = ?10, solve_time_s = ?11, perturbation = ?12, synodic_hop = ?13, "
-                                  "solution_json = ?14, rank = ?15, revolutions = ?16, duplicates = duplicates + 1 "
+                                  "solution_json = ?16, rank = ?18, revolutions = ?19, duplicates = duplicates + 1 "
                                   "WHERE id = ?1 AND final_mass_kg < ?5",
                                   label("insert_solution"));
   }
@@ -962,24 +987,7 @@ Archive::Insert Archive::insert_or_count(const SolutionRecord& r, const Duplicat
       {
         Use u(m.replace_duplicate);
         u->bind_int(1, out.id);
-        u->bind_int(2, r.hop);
-        u->bind_double(3, r.wall_time_s);
-        u->bind_double(4, r.objective);
-        u->bind_double(5, r.final_mass_kg);
-        u->bind_double(6, r.t0_jd);
-        u->bind_double(7, r.tf_jd);
-        u->bind_double(8, r.tof_days);
-        u->bind_double(9, r.constraint_norm);
-        u->bind_int(10, r.ddp_iterations);
-        u->bind_double(11, r.solve_time_s);
-        u->bind_text(12, r.perturbation);
-        u->bind_int(13, r.synodic_hop ? 1 : 0);
-        u->bind_text(14, r.solution_json);
-        u->bind_int(15, r.rank);
-        if (r.revolutions)
-          u->bind_double(16, *r.revolutions);
-        else
-          u->bind_null(16);
+        bind_found(m.replace_duplicate, r);
         u->run();
         replaced = sqlite3_changes(m.db.get()) > 0;
       }
@@ -999,30 +1007,13 @@ std::int64_t Archive::Impl::insert_row(const SolutionRecord& r) {
   {
     Use u(insert_solution);
     u->bind_int(1, r.run_id);
-    u->bind_int(2, r.hop);
-    u->bind_double(3, r.wall_time_s);
-    u->bind_double(4, r.objective);
-    u->bind_double(5, r.final_mass_kg);
-    u->bind_double(6, r.t0_jd);
-    u->bind_double(7, r.tf_jd);
-    u->bind_double(8, r.tof_days);
-    u->bind_double(9, r.constraint_norm);
-    u->bind_int(10, r.ddp_iterations);
-    u->bind_double(11, r.solve_time_s);
-    u->bind_text(12, r.perturbation);
-    u->bind_int(13, r.synodic_hop ? 1 : 0);
+    bind_found(insert_solution, r);
     if (r.parent_id)
       u->bind_int(14, *r.parent_id);
     else
       u->bind_null(14);
     u->bind_text(15, r.created_at.empty() ? utc_now_iso() : r.created_at);
-    u->bind_text(16, r.solution_json);
     u->bind_int(17, r.duplicates);
-    u->bind_int(18, r.rank);
-    if (r.revolutions)
-      u->bind_double(19, *r.revolutions);
-    else
-      u->bind_null(19);
     u->run();
   }
   return sqlite3_last_insert_rowid(db.get());
