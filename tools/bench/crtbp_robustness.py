@@ -1,0 +1,246 @@
+#!/usr/bin/env python3
+"""Robustness benchmark of Spiral's CRTBP cold starts (issue 13).
+
+Generates Earth-Moon CRTBP transfers from a seed, each written as a user would write
+it: one of the shipped single-phase configs (the DRO pair of Table 7.1, the halo pair of
+Table 7.5, the planar Lyapunov pair of Table 7.4) with the time of flight, thrust,
+stage count and the departure and arrival points along their periodic orbits
+(`[departure] phase_days`, `[arrival] phase_days`) changed, half of them in the reverse
+direction, and no [solver] section. Each is solved once from a coast with the library
+defaults, one solve at a time on one thread, and every converged solution is checked
+by `spiral verify` (exit 0 = feasible).
+
+Prints one line per case and a summary: how many converged and verified, how many
+ended locally infeasible or at the iteration limit, and the median and total solve
+time. Writes results.json to --out. Exit status 0; 2 on bad usage.
+
+  nice -n 15 tools/bench/crtbp_robustness.sh            # 30 cases of seed 1
+  tools/bench/crtbp_robustness.sh --cases 60 --seed 2
+Python 3 standard library only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+G0_M_S2 = 9.80665
+ISP_S = 1950.0
+
+# The families. Orbits: the shipped configs' initial conditions (thesis Tables 7.1, 7.4,
+# 7.5); "periods" bound the phases drawn along each orbit (any phase is a point on the
+# orbit, so a period only spreads the draws). Times of flight span from under the faster
+# orbit's period to twice the thesis' transfer; thrusts (log-uniform) from under half the
+# thesis' spacecraft to about twice it (DRO 0.25 N, halo and Lyapunov 1.5 N), so that
+# some cases are short of thrust and end locally infeasible: a correct outcome, not a
+# failure of the cold start, when the solve used (nearly) full thrust throughout (the
+# "burn" column). Stages keep the thesis' density per day (DRO 80 in 17.5 d, halo 120 in
+# 12.7 d, Lyapunov 160 in 41.5 d).
+FAMILIES = {
+    "dro": {
+        "config": "crtbp_dro_dro.toml",
+        "periods_days": (13.4, 21.6),
+        "tof_days": (10.0, 35.0),
+        "thrust_n": (0.1, 1.0),
+        "stages_per_day": 80 / 17.5,
+    },
+    "halo": {
+        "config": "crtbp_halo_l2_l1.toml",
+        "periods_days": (14.2, 11.2),
+        "tof_days": (8.0, 25.0),
+        "thrust_n": (0.5, 3.0),
+        "stages_per_day": 120 / 12.7,
+    },
+    "lyapunov": {
+        "config": "crtbp_lyapunov_l1_l2.toml",
+        "periods_days": (12.0, 14.0),
+        "tof_days": (15.0, 45.0),
+        "thrust_n": (0.3, 3.0),
+        "stages_per_day": 160 / 41.5,
+    },
+}
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cases", type=int, default=30, help="generated cases (default 30)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the generated cases (default 1)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="solves at once, each on one thread (default 1; the times are then the figure)")
+    p.add_argument("--spiral", default=str(ROOT / "build" / "release" / "spiral"), help="spiral executable")
+    p.add_argument("--out", default=str(ROOT / "build" / "crtbp_robustness"), help="output directory")
+    p.add_argument("--timeout", type=float, default=600.0, help="seconds per solve (default 600)")
+    p.add_argument("--control", default="",
+                   help='write [transfer] control = "..." into every case (default: none, the library\'s)')
+    p.add_argument("--only", default="", help="solve only the cases whose names contain this")
+    a = p.parse_args(argv)
+    if a.cases < 1:
+        p.error(f"--cases = {a.cases}: must be at least 1")
+    if a.jobs < 1:
+        p.error(f"--jobs = {a.jobs}: must be at least 1")
+    if not a.timeout > 0:
+        p.error(f"--timeout = {a.timeout}: must be positive")
+    if not os.access(a.spiral, os.X_OK):
+        p.error(f"--spiral = {a.spiral}: not an executable (build with cmake --build --preset release)")
+    return a
+
+
+def read_boundaries(config):
+    """The departure and arrival states of a shipped config (the lines `state = [...]`
+    of its [departure] and [arrival] tables)."""
+    states, table = {}, None
+    for line in (ROOT / "configs" / config).read_text().splitlines():
+        s = line.split("#")[0].strip()
+        if s.startswith("["):
+            table = s.strip("[]")
+        elif s.startswith("state") and table in ("departure", "arrival"):
+            states[table] = [float(v) for v in s.split("=", 1)[1].strip(" []").split(",")]
+    return states["departure"], states["arrival"]
+
+
+def generate_cases(n, seed):
+    """n cases over the families in turn; within a family, times of flight stratified
+    over their range, the direction alternating."""
+    rng = random.Random(seed)
+    names = list(FAMILIES)
+    per = {f: [i for i in range(n) if names[i % len(names)] == f] for f in names}
+    cases = []
+    for fam, idx in per.items():
+        spec = FAMILIES[fam]
+        m = len(idx)
+        strata = list(range(m))
+        rng.shuffle(strata)
+        for j, i in enumerate(idx):
+            lo, hi = spec["tof_days"]
+            tof = round(lo + (strata[j] + rng.random()) / m * (hi - lo), 2)
+            tlo, thi = spec["thrust_n"]
+            thrust = round(tlo * (thi / tlo) ** rng.random(), 3)  # log-uniform
+            reverse = j % 2 == 1
+            p_dep, p_arr = spec["periods_days"][::-1] if reverse else spec["periods_days"]
+            cases.append({
+                "name": f"c{i:02d}_{fam}{'_rev' if reverse else ''}",
+                "family": fam, "reverse": reverse, "tof_days": tof, "thrust_n": thrust,
+                "stages": max(20, round(tof * spec["stages_per_day"])),
+                "departure_phase_days": round(rng.random() * p_dep, 3),
+                "arrival_phase_days": round(rng.random() * p_arr, 3),
+            })
+    cases.sort(key=lambda c: c["name"])
+    return cases
+
+
+def full_throttle_propellant_kg(case):
+    """The propellant of full thrust over the whole transfer, m0 - m_f <= T t / (g0 Isp):
+    a locally infeasible end that used (nearly) all of it was short of thrust."""
+    return case["thrust_n"] * case["tof_days"] * 86400.0 / (G0_M_S2 * ISP_S)
+
+
+def fmt_state(v):
+    return "[" + ", ".join(repr(x) for x in v) + "]"
+
+
+def case_config(case, control=""):
+    """The config a user would write for the case: the family's spacecraft and orbits,
+    the case's numbers, no [solver]."""
+    spec = FAMILIES[case["family"]]
+    dep, arr = read_boundaries(spec["config"])
+    if case["reverse"]:
+        dep, arr = arr, dep
+    return "\n".join([
+        f"# crtbp_robustness.py case {case['name']}: configs/{spec['config']}'s orbits"
+        + (", reversed" if case["reverse"] else ""),
+        "[problem]", 'kind = "crtbp"', f'name = "{case["name"]}"',
+        "[spacecraft]", "mass_kg = 2000.0", f"thrust_n = {case['thrust_n']}", f"isp_s = {ISP_S}",
+        "[transfer]", f"tof_days = {case['tof_days']}", f"stages = {case['stages']}",
+        *([f'control = "{control}"'] if control else []),
+        "[departure]", f"state = {fmt_state(dep)}", f"phase_days = {case['departure_phase_days']}",
+        "[arrival]", f"state = {fmt_state(arr)}", f"phase_days = {case['arrival_phase_days']}",
+        "[initial_guess]", "throttle = 0.0", ""])
+
+
+def solve_case(case, a, out):
+    cfg = out / f"{case['name']}.toml"
+    sol = out / f"{case['name']}.json"
+    cfg.write_text(case_config(case, a.control))
+    sol.unlink(missing_ok=True)
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run([a.spiral, "solve", str(cfg), "--output", str(sol), "--quiet"], env=env,
+                           capture_output=True, text=True, timeout=a.timeout)
+        rc, err = r.returncode, (r.stdout + r.stderr).strip().splitlines()
+    except subprocess.TimeoutExpired:
+        rc, err = None, ["timeout"]
+    wall = time.monotonic() - t0
+    res = dict(case, wall_s=round(wall, 3), exit=rc)
+    # `spiral solve` exits 1 when the solve did not converge and still writes the iterate.
+    if sol.exists() and rc in (0, 1):
+        d = json.loads(sol.read_text())
+        s = d["summary"]
+        res.update(termination=s["termination"], message=s["message"], iterations=s["iterations"],
+                   psi=s["constraint_norm"], mass_kg=d["final_mass_kg"],
+                   min_moon_km=d.get("min_moon_distance_km"),
+                   full_throttle_fraction=(2000.0 - d["final_mass_kg"]) / full_throttle_propellant_kg(case))
+        res["verified"] = rc == 0 and subprocess.run(
+            [a.spiral, "verify", str(sol)], capture_output=True, text=True, timeout=a.timeout).returncode == 0
+    else:
+        res.update(termination="error", message=err[-1] if err else "", verified=False)
+    return res
+
+
+def outcome(r):
+    if r["termination"] == "converged" and r["exit"] == 0:
+        return "converged" if r["verified"] else "converged, NOT verified"
+    return r["termination"]
+
+
+def main(argv):
+    a = parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [c for c in generate_cases(a.cases, a.seed) if a.only in c["name"]]
+    print(f"{len(cases)} cases (seed {a.seed}), defaults{', control = ' + a.control if a.control else ''}, from a coast, one thread per solve, {a.jobs} at a time")
+    print(f"{'case':18} {'tof d':>6} {'T N':>6} {'stg':>4} {'dep ph':>6} {'arr ph':>6} "
+          f"{'m_f kg':>10} {'burn':>5} {'iter':>5} {'wall s':>7} {'||psi||':>9}  end")
+    print("(burn: propellant used over full thrust's; 1.00 = full thrust throughout)")
+    results = []
+    import concurrent.futures as cf
+    with cf.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+        for r in ex.map(lambda c: solve_case(c, a, out), cases):
+            results.append(r)
+            mass = f"{r['mass_kg']:10.4f}" if "mass_kg" in r else f"{'-':>10}"
+            it = f"{r['iterations']:5d}" if "iterations" in r else f"{'-':>5}"
+            psi = f"{r['psi']:9.2e}" if "psi" in r else f"{'-':>9}"
+            burn = f"{r['full_throttle_fraction']:5.2f}" if "full_throttle_fraction" in r else f"{'-':>5}"
+            print(f"{r['name']:18} {r['tof_days']:6.2f} {r['thrust_n']:6.3f} {r['stages']:4d} "
+                  f"{r['departure_phase_days']:6.2f} {r['arrival_phase_days']:6.2f} {mass} {burn} {it} "
+                  f"{r['wall_s']:7.2f} {psi}  {outcome(r)}", flush=True)
+    (out / "results.json").write_text(json.dumps(results, indent=1))
+    ends = {}
+    for r in results:
+        ends[outcome(r)] = ends.get(outcome(r), 0) + 1
+    for fam in FAMILIES:
+        rs = [r for r in results if r["family"] == fam]
+        if rs:
+            short = sum(1 for r in rs if outcome(r) == "locally_infeasible" and r.get("full_throttle_fraction", 0) >= 0.98)
+            print(f"  {fam}: {sum(1 for r in rs if outcome(r) == 'converged')}/{len(rs)} converged and verified, "
+                  f"{short} locally infeasible at full thrust throughout (burn >= 0.98), "
+                  f"{sum(1 for r in rs if outcome(r) not in ('converged', 'locally_infeasible'))} stalled or other")
+    walls = [r["wall_s"] for r in results]
+    ok = ends.get("converged", 0)
+    print(f"summary: {ok}/{len(results)} converged and verified; "
+          + ", ".join(f"{k} {v}" for k, v in sorted(ends.items()) if k != "converged")
+          + f"; median solve {statistics.median(walls):.2f} s, total {sum(walls):.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
