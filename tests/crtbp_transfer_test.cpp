@@ -600,6 +600,56 @@ TEST_CASE("a CRTBP cold start that nothing solves is solved once more through th
   const auto ok = spiral_test::run_spiral("solve ok.toml -o ok.json --quiet", dir);
   CHECK(ok.code == 0);
   CHECK_THAT(ok.out, !Catch::Contains(line));
+  CHECK_THAT(ok.out, !Catch::Contains("synodic angles: nothing converged"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a CRTBP cold start that RSW angles do not solve is solved once more with synodic angles",
+          "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_synodic_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // Case c17 of tools/bench/crtbp_robustness.sh (seed 1): the L2 Lyapunov orbit of Table
+  // 7.4 to the L1 one in 17.6 days, 0.851 N, 68 stages, from points 10.558 and 3.374 days
+  // along the orbits. With RSW angles about the Moon every attempt, the coarse mesh and
+  // the energy-to-fuel continuation stall at the minimum trust-region radius (||psi||
+  // about 5e-3: the frame turns with r2 x v through a radial lunar passage); with the
+  // angles in the synodic frame the same first iterate converges.
+  const auto write = [&](const std::string& name, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "[problem]\nkind = \"crtbp\"\n[spacecraft]\nmass_kg = 2000.0\nthrust_n = 0.851\nisp_s = 1950.0\n"
+          "[transfer]\ntof_days = 17.6\nstages = 68\n" << more
+       << "[departure]\nstate = [1.151358, 0.11526, 0.0, 0.107474, -0.116568, 0.0]\nphase_days = 10.558\n"
+          "[arrival]\nstate = [0.868113, 0.1243646, 0.0, 0.080688, -0.022968, 0.0]\nphase_days = 3.374\n";
+  };
+  write("rsw.toml", "");
+  write("off.toml", "[portfolio]\nenabled = false\n");
+  const std::string line = "synodic angles: nothing converged and re-integrated with RSW angles";
+  const auto r = spiral_test::run_spiral("solve rsw.toml -o rsw.json --quiet", dir);
+  INFO(r.out << r.err);
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains(line));
+  CHECK_THAT(r.out, Catch::Contains("controls: \"synodic\", not the config's \"rsw\""));
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "rsw.json"));
+  CHECK(j["control"] == "synodic");
+  CHECK(j["summary"]["termination"] == "converged");
+  CHECK(j["propellant_kg"].get<double>() > 0.0);
+  // The file verifies (its own control set), and solving from it with synodic angles
+  // starts at the solution; with the config's RSW angles it is refused, naming the key.
+  CHECK(spiral_test::run_spiral("verify rsw.json", dir).code == 0);
+  write("syn.toml", "control = \"synodic\"\n");
+  const auto again = spiral_test::run_spiral("solve syn.toml --initial-guess rsw.json -o again.json --quiet", dir);
+  INFO(again.out << again.err);
+  CHECK(again.code == 0);
+  CHECK_THAT(again.out, !Catch::Contains(line));
+  const auto mismatch = spiral_test::run_spiral("solve rsw.toml --initial-guess rsw.json -o m.json --quiet", dir);
+  CHECK(mismatch.code == 2);
+  CHECK_THAT(mismatch.err, Catch::Contains("transfer.control"));
+  // Off with the portfolio: the RSW solve fails (exit 1) and its file keeps RSW angles.
+  const auto off = spiral_test::run_spiral("solve off.toml -o off.json --quiet", dir);
+  INFO(off.out << off.err);
+  CHECK(off.code == 1);
+  CHECK_THAT(off.out, !Catch::Contains(line));
+  CHECK(nlohmann::json::parse(std::ifstream(dir / "off.json"))["control"] == "rsw");
   fs::remove_all(dir);
 }
 

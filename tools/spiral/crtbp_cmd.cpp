@@ -185,6 +185,18 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   return best;
 }
 
+// Of a solve's result and its fallback's, the fallback's if better() (else the first),
+// with the iterations and seconds of both.
+SolveResult keep_better(SolveResult res, SolveResult fb) {
+  const int iterations = res.summary.iterations + fb.summary.iterations;
+  const double seconds = res.summary.total_seconds + fb.summary.total_seconds;
+  SolveResult out = better(fb, res) ? std::move(fb) : std::move(res);
+  out.summary.iterations = iterations;
+  out.summary.total_seconds = seconds;
+  out.solution["summary"] = sp::summary_to_json(out.summary);
+  return out;
+}
+
 // The last resort of a cold start (the config's first iterate) that nothing solved: when
 // the config has no [continuation], its throttle controls and the portfolio on, the
 // whole solve (`solve`, a callable taking the config) once more with the energy-to-fuel
@@ -204,14 +216,44 @@ SolveResult with_energy_fallback(const sp::CrtbpConfig& cfg, SolveResult res, co
   std::fflush(stdout);
   sp::CrtbpConfig ce = cfg;
   ce.energy_to_fuel = {1.0, 0.0};
-  SolveResult fb = solve(ce);
-  const int iterations = res.summary.iterations + fb.summary.iterations;
-  const double seconds = res.summary.total_seconds + fb.summary.total_seconds;
-  SolveResult out = better(fb, res) ? std::move(fb) : std::move(res);
-  out.summary.iterations = iterations;
-  out.summary.total_seconds = seconds;
-  out.solution["summary"] = sp::summary_to_json(out.summary);
-  return out;
+  return keep_better(std::move(res), solve(ce));
+}
+
+// Whether the config's first iterate coasts on every stage (of every phase): then it is
+// the same whichever frame its angles are read in.
+bool coasting_first_iterate(const sp::CrtbpConfig& cfg) {
+  if (cfg.spec.phases.empty()) return cfg.initial_guess.throttle == 0.0;
+  for (const auto& p : cfg.spec.phases)
+    if (p.throttle != 0.0) return false;
+  return true;
+}
+
+// The last resort of a cold start with RSW angles that nothing solved, the energy-to-fuel
+// fallback included: the whole solve (`solve`, a callable taking the config) once more
+// with the thrust angles in the synodic frame (transfer.control = "synodic"), when the
+// first iterate coasts (the same iterate in either frame) and the portfolio is on. The
+// better of the two results (better(), the first on a tie); a synodic solution file says
+// so in its "control". Why (CHANGELOG.md): the RSW frame about the Moon (eq. 2.10-2.11)
+// turns with r2 x v and is singular where that vanishes; through a close or radial lunar
+// passage the thrust direction of fixed angles then swings with the state, the closed-loop
+// forward pass departs from its quadratic model at any trust-region radius, and the solve
+// stalls at the minimum radius. On tools/bench/crtbp_robustness.sh's 30 generated
+// transfers the RSW cold starts converged on 12 and stalled on 10 (8 of the 10 planar
+// Lyapunov ones); synodic angles converged on 16, 5 of them where RSW had stalled, and
+// on every RSW success but one. A transfer RSW angles solve is solved exactly as before.
+template <class Solve>
+SolveResult with_synodic_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Solve& solve,
+                                  const SolveArgs& args, bool allowed) {
+  if (!allowed || rank(res) == 2 || cfg.spec.control != sp::CrtbpControl::rsw || !cfg.portfolio.enabled ||
+      !coasting_first_iterate(cfg))
+    return res;
+  say(args, "synodic angles: nothing converged and re-integrated with RSW angles about the Moon; solving again from "
+      "the first iterate with the thrust angles in the synodic frame (transfer.control = \"synodic\"; the RSW frame "
+      "is singular where r2 x v vanishes; [portfolio] enabled = false turns this off)\n");
+  std::fflush(stdout);
+  sp::CrtbpConfig cs = cfg;
+  cs.spec.control = sp::CrtbpControl::synodic;
+  return keep_better(std::move(res), solve(cs));
 }
 
 // A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
@@ -267,6 +309,14 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
   return out;
 }
 
+// A line when the solution's control set is not the config's (with_synodic_fallback).
+void note_control(const nlohmann::json& j, const sp::CrtbpSpec& s0) {
+  const std::string c = j.value("control", std::string("rsw"));
+  if (c != s0.control_name())
+    fmt::print("controls: \"{}\", not the config's \"{}\" (transfer.control): the solution file's \"control\" says "
+               "so; solve from it with that control set\n", c, s0.control_name());
+}
+
 // Exit 0 converged (a warning when it does not re-integrate), 1 not converged.
 int exit_code(const SolveResult& r, int max_steps_per_stage) {
   const dd::Summary& sum = r.summary;
@@ -314,13 +364,17 @@ dd::Trajectory first_iterate(const sp::CrtbpMultiPhaseProblem& problem, const st
 
 // A multi-phase solve from `traj`: a cold start (`cold`) through the attempts and the
 // energy-to-fuel fallback, any other first iterate through the attempts.
+// `control_fallback`: with_synodic_fallback after that (not in a search, whose hops keep
+// the config's control set).
 template <class ToJson>
 SolveResult solve_phases(const sp::CrtbpConfig& cfg, const dd::Trajectory& traj, bool cold, const ToJson& to_json,
-                         const SolveArgs& args, dd::TablePrinter& printer) {
+                         const SolveArgs& args, dd::TablePrinter& printer, bool control_fallback) {
   const auto solve = [&](const sp::CrtbpConfig& c) {
     return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
   };
-  return cold ? with_energy_fallback(cfg, solve(cfg), solve, args) : solve(cfg);
+  if (!cold) return solve(cfg);
+  const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
+  return with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback);
 }
 
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
@@ -354,13 +408,14 @@ int solve_multi_phase(const sp::ConfigDocument& doc, sp::CrtbpConfig cfg, const 
   const auto to_json = [&](const sp::CrtbpMultiPhaseProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
     return multi_phase_json(p, t, su, s0, cfg.text);
   };
-  const SolveResult res = solve_phases(cfg, traj, gfile.empty(), to_json, args, printer);
+  const SolveResult res = solve_phases(cfg, traj, gfile.empty(), to_json, args, printer, true);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
   std::string phases;
   for (const auto& ph : j["phases"])
     phases += fmt::format("{}{:.4f}", phases.empty() ? "" : " + ", ph["tof_days"].get<double>());
+  note_control(j, s0);
   fmt::print("phases {} = {:.4f} days, target phase {:+.4f} days\n", phases, j["tof_days"].get<double>(),
              j["arrival"]["phase_days"].get<double>());
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), ||psi|| {:.3e} (target miss {:.3f} km, {:.3e} km/s), "
@@ -403,12 +458,15 @@ dd::PhaseTrajectory first_iterate(const sp::CrtbpConfig& cfg, const sp::CrtbpTra
 // A single-phase solve from `guess`: a cold start (`cold`, the config's constant
 // controls) through mesh sequencing and the energy-to-fuel fallback, any other first
 // iterate through the attempts.
+// `control_fallback`: with_synodic_fallback after that (not in a search).
 template <class ToJson>
 SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& guess, bool cold,
-                               const ToJson& to_json, const SolveArgs& args, dd::TablePrinter& printer) {
+                               const ToJson& to_json, const SolveArgs& args, dd::TablePrinter& printer,
+                               bool control_fallback) {
   if (!cold) return solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const auto solve = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
-  return with_energy_fallback(cfg, solve(cfg), solve, args);
+  const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
+  return with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback);
 }
 
 }  // namespace
@@ -464,7 +522,7 @@ CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohman
                                : first_iterate(problem, cfg.initial_guess.file);
     if (controls)
       for (std::size_t i = 0; i < traj.size(); ++i) traj[i].u = (*controls)[i];
-    res = solve_phases(cfg, traj, !from && cfg.initial_guess.file.empty(), to_json, args, printer);
+    res = solve_phases(cfg, traj, !from && cfg.initial_guess.file.empty(), to_json, args, printer, false);
   } else {
     const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
       return single_phase_json(p, t, su, s0, "");
@@ -479,7 +537,7 @@ CrtbpSolveOutcome solve_crtbp_transfer(const sp::CrtbpConfig& cfg, const nlohman
       res = solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
     } else {
       const dd::PhaseTrajectory guess = first_iterate(cfg, sp::CrtbpTransferProblem(cfg.spec), cfg.initial_guess.file);
-      res = solve_single_phase(cfg, guess, cfg.initial_guess.file.empty(), to_json, args, printer);
+      res = solve_single_phase(cfg, guess, cfg.initial_guess.file.empty(), to_json, args, printer, false);
     }
   }
   CrtbpSolveOutcome out;
@@ -532,10 +590,11 @@ int run_solve_crtbp(const sp::ConfigDocument& doc, const SolveArgs& args) {
   const auto to_json = [&](const sp::CrtbpTransferProblem& p, const dd::Trajectory& t, const dd::Summary& su) {
     return single_phase_json(p, t, su, s0, cfg.text);
   };
-  const SolveResult res = solve_single_phase(cfg, guess, gfile.empty(), to_json, args, printer);
+  const SolveResult res = solve_single_phase(cfg, guess, gfile.empty(), to_json, args, printer, true);
   const dd::Summary& sum = res.summary;
   const nlohmann::json& j = res.solution;
   sp::write_json_file(args.output_path, j);
+  note_control(j, s0);
   if (s0.free_tof || s0.free_phase)
     fmt::print("time of flight {:.4f} days, target phase {:+.4f} days ({:+.4f} from the config's)\n",
                j["tof_days"].get<double>(), j["arrival"]["phase_days"].get<double>(),
