@@ -653,6 +653,42 @@ TEST_CASE("a CRTBP cold start that RSW angles do not solve is solved once more w
   fs::remove_all(dir);
 }
 
+TEST_CASE("a CRTBP cold start that stops at its iteration limit near a solution is solved again from it",
+          "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_restart_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // The 40-stage DRO with synodic angles (no synodic fallback), one mesh and 185
+  // iterations a solve: every attempt and the energy-to-fuel continuation stop at the
+  // limit, the best within 100x the feasibility tolerance (about 1e-6); the restart from
+  // it, with 185 more, converges.
+  const auto write = [&](const std::string& name, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml")
+       << "\"\n[transfer]\nstages = 40\ncoarse_mesh_factor = 1\ncontrol = \"synodic\"\n[solver]\nmax_iterations = "
+       << more;
+  };
+  write("near.toml", "185\n");
+  write("far.toml", "20\n");
+  const std::string line = "restart: the best attempt stopped at its iteration limit";
+  const auto r = spiral_test::run_spiral("solve near.toml -o near.json --quiet", dir);
+  INFO(r.out << r.err);
+  // The premise: the attempts and the continuation all stopped at the limit.
+  REQUIRE_THAT(r.out, Catch::Contains("energy-to-fuel continuation: no attempt converged"));
+  CHECK_THAT(r.out, Catch::Contains(line));
+  CHECK(r.code == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "near.json"));
+  CHECK(j["summary"]["termination"] == "converged");
+  CHECK(j["control"] == "synodic");
+  // Every solve's iterations are counted: at least the three attempts, twice, and one more.
+  CHECK(j["summary"]["iterations"].get<int>() > 6 * 185);
+  CHECK(spiral_test::run_spiral("verify near.json", dir).code == 0);
+  // Far from a solution (20 iterations a solve) there is no restart.
+  const auto f = spiral_test::run_spiral("solve far.toml -o far.json --quiet", dir);
+  CHECK(f.code == 1);
+  CHECK_THAT(f.out, !Catch::Contains(line));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("a CRTBP solve that no attempt solves keeps the attempt nearest a solution", "[crtbp][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_nearest_" + std::to_string(::getpid()));
   fs::create_directories(dir);

@@ -256,6 +256,31 @@ SolveResult with_synodic_fallback(const sp::CrtbpConfig& cfg, SolveResult res, c
   return keep_better(std::move(res), solve(cs));
 }
 
+// The last step of a cold start: when its best result stopped at the iteration limit
+// within 100 times the feasibility tolerance (the augmented Lagrangian's end game,
+// crawling one small cost step per iteration), the attempts once more from that iterate
+// (`restart`, a callable taking the config and the solution), as `spiral solve
+// --initial-guess FILE` runs them: its control set, controls, multipliers and time
+// variables, no continuation, a fresh trust region and penalty. The better result
+// (better()). Why (CHANGELOG.md): four of tools/bench/crtbp_robustness.sh's Lyapunov
+// transfers stopped at the 2000-iteration limit at ||psi|| 8e-8 to 3e-7, each accepted
+// step lowering the cost by about 1.5e-8; from its iterate one (c29) converged in 677
+// iterations, at 1966.91 kg (1963.54 kg at the limit).
+template <class Restart>
+SolveResult with_restart(const sp::CrtbpConfig& cfg, SolveResult res, const Restart& restart, const SolveArgs& args) {
+  if (rank(res) > 0 || res.summary.termination != dd::Termination::IterationLimit ||
+      !(res.summary.constraint_norm <= 100.0 * cfg.solver.feasibility_tolerance))
+    return res;
+  say(args, "restart: the best attempt stopped at its iteration limit at ||psi|| {:.3e}, near a solution; solving "
+      "again from it as --initial-guess would\n", res.summary.constraint_norm);
+  std::fflush(stdout);
+  sp::CrtbpConfig cr = cfg;
+  cr.spec.set_control(res.solution.value("control", std::string("rsw")));
+  cr.energy_to_fuel.clear();  // a start from a solution: no continuation again
+  SolveResult fb = restart(cr, res.solution);
+  return keep_better(std::move(res), std::move(fb));
+}
+
 // A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
 // converges and re-integrates, mesh sequencing (CrtbpConfig::coarse_mesh_factor): the
 // same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
@@ -374,7 +399,12 @@ SolveResult solve_phases(const sp::CrtbpConfig& cfg, const dd::Trajectory& traj,
   };
   if (!cold) return solve(cfg);
   const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
-  return with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback);
+  const auto restart = [&](const sp::CrtbpConfig& c, const nlohmann::json& sol) {
+    const dd::Trajectory t = sp::crtbp_guess_from_json(sol, "the best attempt", sp::CrtbpMultiPhaseProblem(c.spec));
+    return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, t, to_json, args, printer);
+  };
+  return with_restart(cfg, with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback), restart,
+                      args);
 }
 
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
@@ -466,7 +496,16 @@ SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajec
   if (!cold) return solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const auto solve = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
   const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
-  return with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback);
+  const auto restart = [&](const sp::CrtbpConfig& c, const nlohmann::json& sol) {
+    // The problem at the t_f and tau of the solution, so that the guess's w starts there.
+    sp::CrtbpSpec at = c.spec;
+    at.tof_days = sol["tof_days"].get<double>();
+    at.arrival_phase_days = sol["arrival"]["phase_days"].get<double>();
+    const dd::PhaseTrajectory g = sp::crtbp_guess_from_json(sol, "the best attempt", sp::CrtbpTransferProblem(at));
+    return solve_attempts<sp::CrtbpTransferProblem>(c, dd::Trajectory{g}, to_json, args, printer);
+  };
+  return with_restart(cfg, with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback), restart,
+                      args);
 }
 
 }  // namespace
