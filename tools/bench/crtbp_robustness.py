@@ -22,6 +22,7 @@ Python 3 standard library only.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import json
 import os
 import random
@@ -33,6 +34,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 G0_M_S2 = 9.80665
+MASS_KG = 2000.0  # the thesis' spacecraft of ch. 7: m_0 2000 kg, Isp 1950 s
 ISP_S = 1950.0
 
 # The families. Orbits: the shipped configs' initial conditions (thesis Tables 7.1, 7.4,
@@ -158,7 +160,7 @@ def case_config(case, control=""):
         f"# crtbp_robustness.py case {case['name']}: configs/{spec['config']}'s orbits"
         + (", reversed" if case["reverse"] else ""),
         "[problem]", 'kind = "crtbp"', f'name = "{case["name"]}"',
-        "[spacecraft]", "mass_kg = 2000.0", f"thrust_n = {case['thrust_n']}", f"isp_s = {ISP_S}",
+        "[spacecraft]", f"mass_kg = {MASS_KG}", f"thrust_n = {case['thrust_n']}", f"isp_s = {ISP_S}",
         "[transfer]", f"tof_days = {case['tof_days']}", f"stages = {case['stages']}",
         *([f'control = "{control}"'] if control else []),
         "[departure]", f"state = {fmt_state(dep)}", f"phase_days = {case['departure_phase_days']}",
@@ -188,7 +190,7 @@ def solve_case(case, a, out):
         res.update(termination=s["termination"], message=s["message"], iterations=s["iterations"],
                    psi=s["constraint_norm"], mass_kg=d["final_mass_kg"],
                    min_moon_km=d.get("min_moon_distance_km"),
-                   full_throttle_fraction=(2000.0 - d["final_mass_kg"]) / full_throttle_propellant_kg(case))
+                   full_throttle_fraction=(MASS_KG - d["final_mass_kg"]) / full_throttle_propellant_kg(case))
         res["verified"] = rc == 0 and subprocess.run(
             [a.spiral, "verify", str(sol)], capture_output=True, text=True, timeout=a.timeout).returncode == 0
     else:
@@ -212,8 +214,7 @@ def main(argv):
           f"{'m_f kg':>10} {'burn':>5} {'iter':>5} {'wall s':>7} {'||psi||':>9}  end")
     print("(burn: propellant used over full thrust's; 1.00 = full thrust throughout)")
     results = []
-    import concurrent.futures as cf
-    with cf.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+    with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as ex:
         for r in ex.map(lambda c: solve_case(c, a, out), cases):
             results.append(r)
             mass = f"{r['mass_kg']:10.4f}" if "mass_kg" in r else f"{'-':>10}"

@@ -185,6 +185,16 @@ SolveResult solve_attempts(const sp::CrtbpConfig& cfg0, const dd::Trajectory& fi
   return best;
 }
 
+// A single-phase first iterate from a solution file `sol` on `spec`'s transfer (its
+// stages, control set): its controls and multipliers, and w (initial_parameters) at the
+// t_f and tau it found.
+dd::PhaseTrajectory guess_at_solution(const sp::CrtbpSpec& spec, const nlohmann::json& sol, const std::string& src) {
+  sp::CrtbpSpec at = spec;
+  at.tof_days = sol["tof_days"].get<double>();
+  at.arrival_phase_days = sol["arrival"]["phase_days"].get<double>();
+  return sp::crtbp_guess_from_json(sol, src, sp::CrtbpTransferProblem(at));
+}
+
 // Of a solve's result and its fallback's, the fallback's if better() (else the first),
 // with the iterations and seconds of both.
 SolveResult keep_better(SolveResult res, SolveResult fb) {
@@ -281,6 +291,19 @@ SolveResult with_restart(const sp::CrtbpConfig& cfg, SolveResult res, const Rest
   return keep_better(std::move(res), std::move(fb));
 }
 
+// A cold start's fallbacks, in their order, after `solve` (a callable taking the config:
+// the attempts, and for one phase mesh sequencing): the energy-to-fuel continuation,
+// then synodic angles (`control_fallback`: not in a search, whose hops keep the config's
+// control set), each a whole solve again, and last the restart from a result stopped at
+// its iteration limit (`restart`, taking the config and the solution).
+template <class Solve, class Restart>
+SolveResult with_cold_fallbacks(const sp::CrtbpConfig& cfg, const Solve& solve, const Restart& restart,
+                                const SolveArgs& args, bool control_fallback) {
+  const auto with_energy = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
+  return with_restart(cfg, with_synodic_fallback(cfg, with_energy(cfg), with_energy, args, control_fallback), restart,
+                      args);
+}
+
 // A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
 // converges and re-integrates, mesh sequencing (CrtbpConfig::coarse_mesh_factor): the
 // same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
@@ -309,13 +332,8 @@ SolveResult solve_cold(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& gu
   double seconds = res.summary.total_seconds + rc.summary.total_seconds;
   SolveResult out = std::move(res);
   if (rc.summary.converged()) {
-    // The full mesh's problem at the t_f and tau the coarse solve found, so that the
-    // guess's w (initial_parameters) starts from them.
-    sp::CrtbpSpec at = cfg.spec;
-    at.tof_days = rc.solution["tof_days"].get<double>();
-    at.arrival_phase_days = rc.solution["arrival"]["phase_days"].get<double>();
-    const dd::PhaseTrajectory fg =
-        sp::crtbp_guess_from_json(rc.solution, "the coarse mesh's solution", sp::CrtbpTransferProblem(at));
+    // On the full mesh, from the t_f and tau the coarse solve found.
+    const dd::PhaseTrajectory fg = guess_at_solution(cfg.spec, rc.solution, "the coarse mesh's solution");
     say(args, "coarse mesh: {:.4f} kg on {} stages{}; solving on {} stages from it\n",
         rc.solution["final_mass_kg"].get<double>(), coarse, rc.verified ? "" : " (not re-integrating)", n);
     std::fflush(stdout);
@@ -387,10 +405,8 @@ dd::Trajectory first_iterate(const sp::CrtbpMultiPhaseProblem& problem, const st
   return gfile.empty() ? problem.first_iterate() : sp::crtbp_guess_from_json(sp::read_json_file(gfile), gfile, problem);
 }
 
-// A multi-phase solve from `traj`: a cold start (`cold`) through the attempts and the
-// energy-to-fuel fallback, any other first iterate through the attempts.
-// `control_fallback`: with_synodic_fallback after that (not in a search, whose hops keep
-// the config's control set).
+// A multi-phase solve from `traj`: a cold start (`cold`) through the attempts and
+// with_cold_fallbacks, any other first iterate through the attempts.
 template <class ToJson>
 SolveResult solve_phases(const sp::CrtbpConfig& cfg, const dd::Trajectory& traj, bool cold, const ToJson& to_json,
                          const SolveArgs& args, dd::TablePrinter& printer, bool control_fallback) {
@@ -398,13 +414,11 @@ SolveResult solve_phases(const sp::CrtbpConfig& cfg, const dd::Trajectory& traj,
     return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, traj, to_json, args, printer);
   };
   if (!cold) return solve(cfg);
-  const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
   const auto restart = [&](const sp::CrtbpConfig& c, const nlohmann::json& sol) {
     const dd::Trajectory t = sp::crtbp_guess_from_json(sol, "the best attempt", sp::CrtbpMultiPhaseProblem(c.spec));
     return solve_attempts<sp::CrtbpMultiPhaseProblem>(c, t, to_json, args, printer);
   };
-  return with_restart(cfg, with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback), restart,
-                      args);
+  return with_cold_fallbacks(cfg, solve, restart, args, control_fallback);
 }
 
 // The multi-phase solve (kinds/crtbp/multi_phase.hpp), with the same re-solve rule.
@@ -486,26 +500,19 @@ dd::PhaseTrajectory first_iterate(const sp::CrtbpConfig& cfg, const sp::CrtbpTra
 }
 
 // A single-phase solve from `guess`: a cold start (`cold`, the config's constant
-// controls) through mesh sequencing and the energy-to-fuel fallback, any other first
-// iterate through the attempts.
-// `control_fallback`: with_synodic_fallback after that (not in a search).
+// controls) through mesh sequencing and with_cold_fallbacks, any other first iterate
+// through the attempts.
 template <class ToJson>
 SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajectory& guess, bool cold,
                                const ToJson& to_json, const SolveArgs& args, dd::TablePrinter& printer,
                                bool control_fallback) {
   if (!cold) return solve_attempts<sp::CrtbpTransferProblem>(cfg, dd::Trajectory{guess}, to_json, args, printer);
   const auto solve = [&](const sp::CrtbpConfig& c) { return solve_cold(c, guess, to_json, args, printer); };
-  const auto cold_solve = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
   const auto restart = [&](const sp::CrtbpConfig& c, const nlohmann::json& sol) {
-    // The problem at the t_f and tau of the solution, so that the guess's w starts there.
-    sp::CrtbpSpec at = c.spec;
-    at.tof_days = sol["tof_days"].get<double>();
-    at.arrival_phase_days = sol["arrival"]["phase_days"].get<double>();
-    const dd::PhaseTrajectory g = sp::crtbp_guess_from_json(sol, "the best attempt", sp::CrtbpTransferProblem(at));
-    return solve_attempts<sp::CrtbpTransferProblem>(c, dd::Trajectory{g}, to_json, args, printer);
+    const dd::Trajectory t{guess_at_solution(c.spec, sol, "the best attempt")};
+    return solve_attempts<sp::CrtbpTransferProblem>(c, t, to_json, args, printer);
   };
-  return with_restart(cfg, with_synodic_fallback(cfg, cold_solve(cfg), cold_solve, args, control_fallback), restart,
-                      args);
+  return with_cold_fallbacks(cfg, solve, restart, args, control_fallback);
 }
 
 }  // namespace
