@@ -425,6 +425,8 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"cartesian\"\nmass_leak = [1e-8, -1e-12]\n"),
           "transfer.mass_leak");
   refused(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"polar\"\n"), "transfer.control");
+  refused(replace(base, "[transfer]\n", "[transfer]\nobjective = \"time\"\n"), "transfer.objective");
+  refused(replace(base, "[transfer]\n", "[transfer]\nobjective = \"fuel\"\n"), "transfer.objective");
   refused(replace(replace(base, "[transfer]\n", "[transfer]\ncontrol = \"cartesian\"\n"), "throttle = 0.0", "throttle = 0.5"),
           "initial_guess.throttle");
   // Multi-phase: a phase with zero stages, a missing [phase_N], per-transfer keys with
@@ -433,6 +435,7 @@ TEST_CASE("the CRTBP schema refuses bad input naming the key", "[crtbp][config]"
   refused(replace(two, "[phase_2]\ntof_days = 8.75\nstages = 40", "[phase_2]\ntof_days = 8.75\nstages = 0"),
           "phase_2.stages");
   refused(replace(two, "phases = 2", "phases = 3"), "[phase_3]");
+  refused(replace(two, "phases = 2", "phases = 2\nobjective = \"time\""), "transfer.objective");
   refused(replace(two, "phases = 2", "phases = 2\nstages = 80"), "transfer.stages");
   refused(two + "\n[phase_3]\ntof_days = 1.0\nstages = 4\n", "phase_3");
   refused(replace(two, "[phase_1]\n", "[phase_1]\ninitial_state = \"target\"\n"), "phase_1.initial_state");
@@ -719,6 +722,48 @@ TEST_CASE("a CRTBP solve that no attempt solves keeps the attempt nearest a solu
   CHECK_THAT(o_both, Catch::Contains("no attempt converged and re-integrated: keeping attempt 1 (solver)"));
   // The kept file is [solver]'s, or the fallback's when that ended nearer still.
   CHECK(p_both <= p_long);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("a minimum-time CRTBP transfer thrusts throughout, bounds the feasible times of flight and verifies",
+          "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_mintime_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const auto write = [&](const std::string& name, const std::string& more) {
+    std::ofstream os(dir / name);
+    os << "extends = \"" << spiral_test::config_path("crtbp_dro_dro.toml") << "\"\n" << more;
+  };
+  // The DRO of Table 7.1 (17.5 d at 0.25 N, feasible), t_f free in the default [8.75, 35] d.
+  write("mintime.toml", "[transfer]\nobjective = \"time\"\nfree_tof = true\n");
+  const auto s = spiral_test::run_spiral("solve mintime.toml -o mintime.json --quiet", dir);
+  INFO(s.out << s.err);
+  REQUIRE(s.code == 0);
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "mintime.json"));
+  const double tf = j["tof_days"].get<double>();
+  // No longer than a feasible time of flight (17.5 d), and above the lower bound; the
+  // same transfer in 14 days ends locally infeasible at full thrust (the test below).
+  CHECK(tf < 17.5);
+  CHECK(tf > 14.0);
+  // The fastest transfer thrusts at the maximum throughout: its propellant is full
+  // thrust's over t_f (0.25 N / (1950 s g0)), to 0.5 %, the throttle's last stages'
+  // rounding at the bound.
+  CHECK(j["propellant_kg"].get<double>() == Approx(0.25 / (1950.0 * 9.80665) * tf * 86400.0).epsilon(5e-3));
+  const auto v = spiral_test::run_spiral("verify mintime.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE"));
+  // Refused with exit 2: a minimum time without a free t_f, and a search of one.
+  write("fixed.toml", "[transfer]\nobjective = \"time\"\n");
+  const auto f = spiral_test::run_spiral("solve fixed.toml -o fixed.json --quiet", dir);
+  CHECK(f.code == 2);
+  CHECK_THAT(f.err, Catch::Contains("transfer.objective") && Catch::Contains("free_tof"));
+  CHECK_FALSE(fs::exists(dir / "fixed.json"));
+  write("search.toml", "[transfer]\nobjective = \"time\"\nfree_tof = true\n[search]\nseed = 1\nmax_hops = 1\n"
+                       "archive = \"search.db\"\n");
+  const auto q = spiral_test::run_spiral("search search.toml", dir);
+  CHECK(q.code == 2);
+  CHECK_THAT(q.err, Catch::Contains("transfer.objective"));
+  CHECK_FALSE(fs::exists(dir / "search.db"));
   fs::remove_all(dir);
 }
 

@@ -12,7 +12,13 @@ by `spiral verify` (exit 0 = feasible).
 
 Prints one line per case and a summary: how many converged and verified, how many
 ended locally infeasible or at the iteration limit, and the median and total solve
-time. Writes results.json to --out. Exit status 0; 2 on bad usage.
+time. Every case that did not converge and verify then gets a minimum-time solve (the
+same config with `objective = "time"` and t_f free in [tof / 4, 2 tof], from the same
+coast; `--no-min-time` skips it): a verified minimum time longer than the case's time
+of flight counts the case infeasible, one no longer feasible, and without a verified
+one it is "unknown" (evidence, not proof: the minimum time is a local one). The last
+line gives the converged count over the feasible-or-unknown cases. Writes results.json
+to --out. Exit status 0; 2 on bad usage.
 
   nice -n 15 tools/bench/crtbp_robustness.sh            # 30 cases of seed 1
   tools/bench/crtbp_robustness.sh --cases 60 --seed 2
@@ -84,6 +90,8 @@ def parse_args(argv):
     p.add_argument("--control", default="",
                    help='write [transfer] control = "..." into every case (default: none, the library\'s)')
     p.add_argument("--only", default="", help="solve only the cases whose names contain this")
+    p.add_argument("--no-min-time", dest="min_time", action="store_false",
+                   help="no minimum-time solves of the failed cases (no feasibility evidence)")
     a = p.parse_args(argv)
     if a.cases < 1:
         p.error(f"--cases = {a.cases}: must be at least 1")
@@ -149,9 +157,10 @@ def fmt_state(v):
     return "[" + ", ".join(repr(x) for x in v) + "]"
 
 
-def case_config(case, control=""):
+def case_config(case, control="", min_time=False):
     """The config a user would write for the case: the family's spacecraft and orbits,
-    the case's numbers, no [solver]."""
+    the case's numbers, no [solver]. With min_time, its minimum-time problem: t_f free
+    in [tof / 4, 2 tof] (at most 2 tof: the heaviest thrust would burn 1.2 of 2 t)."""
     spec = FAMILIES[case["family"]]
     dep, arr = read_boundaries(spec["config"])
     if case["reverse"]:
@@ -163,15 +172,18 @@ def case_config(case, control=""):
         "[spacecraft]", f"mass_kg = {MASS_KG}", f"thrust_n = {case['thrust_n']}", f"isp_s = {ISP_S}",
         "[transfer]", f"tof_days = {case['tof_days']}", f"stages = {case['stages']}",
         *([f'control = "{control}"'] if control else []),
+        *(['objective = "time"', "free_tof = true", f"tof_min_days = {case['tof_days'] / 4}",
+           f"tof_max_days = {2 * case['tof_days']}"] if min_time else []),
         "[departure]", f"state = {fmt_state(dep)}", f"phase_days = {case['departure_phase_days']}",
         "[arrival]", f"state = {fmt_state(arr)}", f"phase_days = {case['arrival_phase_days']}",
         "[initial_guess]", "throttle = 0.0", ""])
 
 
-def solve_case(case, a, out):
-    cfg = out / f"{case['name']}.toml"
-    sol = out / f"{case['name']}.json"
-    cfg.write_text(case_config(case, a.control))
+def solve_case(case, a, out, min_time=False):
+    name = case["name"] + ("_mintime" if min_time else "")
+    cfg = out / f"{name}.toml"
+    sol = out / f"{name}.json"
+    cfg.write_text(case_config(case, a.control, min_time))
     sol.unlink(missing_ok=True)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     t0 = time.monotonic()
@@ -188,7 +200,7 @@ def solve_case(case, a, out):
         d = json.loads(sol.read_text())
         s = d["summary"]
         res.update(termination=s["termination"], message=s["message"], iterations=s["iterations"],
-                   psi=s["constraint_norm"], mass_kg=d["final_mass_kg"],
+                   psi=s["constraint_norm"], mass_kg=d["final_mass_kg"], solved_tof_days=d["tof_days"],
                    min_moon_km=d.get("min_moon_distance_km"),
                    full_throttle_fraction=(MASS_KG - d["final_mass_kg"]) / full_throttle_propellant_kg(case))
         res["verified"] = rc == 0 and subprocess.run(
@@ -240,7 +252,41 @@ def main(argv):
     print(f"summary: {ok}/{len(results)} converged and verified; "
           + ", ".join(f"{k} {v}" for k, v in sorted(ends.items()) if k != "converged")
           + f"; median solve {statistics.median(walls):.2f} s, total {sum(walls):.1f} s")
+    if a.min_time:
+        classify(results, a, out)
+    (out / "results.json").write_text(json.dumps(results, indent=1))
     return 0
+
+
+def classify(results, a, out):
+    """Feasibility evidence for every case that did not converge and verify: its
+    minimum-time solve (see the module's doc). Sets r["class"]; prints a line per such
+    case and the converged count over the feasible-or-unknown cases."""
+    failed = [r for r in results if outcome(r) != "converged"]
+    for r in results:
+        r["class"] = "feasible" if outcome(r) == "converged" else "unknown"
+    print(f"minimum-time solves of the {len(failed)} cases that did not converge and verify "
+          "(t_f free in [tof/4, 2 tof]):")
+    with concurrent.futures.ThreadPoolExecutor(max_workers=a.jobs) as ex:
+        for r, m in zip(failed, ex.map(lambda c: solve_case(c, a, out, min_time=True), failed)):
+            r["min_time"] = {k: m.get(k) for k in ("termination", "verified", "solved_tof_days", "iterations", "wall_s")}
+            if outcome(m) == "converged":
+                r["class"] = "infeasible" if m["solved_tof_days"] > r["tof_days"] else "feasible"
+                what = f"min tof {m['solved_tof_days']:7.2f} d against {r['tof_days']:6.2f} d: {r['class']}"
+            else:
+                what = f"{outcome(m)}: no evidence, unknown"
+            print(f"  {r['name']:18} {what} ({m.get('iterations', '-')} iterations, {m['wall_s']:.1f} s)", flush=True)
+    n = {c: sum(1 for r in results if r["class"] == c) for c in ("feasible", "infeasible", "unknown")}
+    ok = sum(1 for r in results if outcome(r) == "converged")
+    fu = n["feasible"] + n["unknown"]
+    print(f"classes: feasible {n['feasible']}, infeasible {n['infeasible']} (minimum time longer than the time of "
+          f"flight), unknown {n['unknown']}")
+    for fam in FAMILIES:
+        rs = [r for r in results if r["family"] == fam and r["class"] != "infeasible"]
+        if rs:
+            print(f"  {fam}: {sum(1 for r in rs if outcome(r) == 'converged')}/{len(rs)} feasible-or-unknown converged")
+    print(f"defaults: converged and verified {ok} of {fu} feasible-or-unknown cases"
+          + (f" = {100.0 * ok / fu:.1f} %" if fu else ""))
 
 
 if __name__ == "__main__":

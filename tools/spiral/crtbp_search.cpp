@@ -142,6 +142,10 @@ int run_search_crtbp(const sp::ConfigDocument& doc, const SearchArgs& args) {
   if (!cfg.search)
     throw sp::ConfigError("search", "", "`spiral search` on a CRTBP config needs a [search] table (seed, and max_hops, "
                                         "minutes or max_hops_without_improvement)", doc.source);
+  if (cfg.spec.minimum_time)
+    throw sp::ConfigError("transfer.objective", "\"time\"",
+                          "a search archives and hops on propellant; solve a minimum-time transfer with `spiral solve`",
+                          doc.source);
   auto& so = *cfg.search;
   check_one_process_args(args, kWhat);
   apply_search_args(args, so);

@@ -85,6 +85,11 @@ CrtbpTransferProblem::CrtbpTransferProblem(const CrtbpSpec& spec) : spec_(spec),
   if (spec.free_tof && !(spec.tof_min_days > 0 && spec.tof_min_days <= spec.tof_days && spec.tof_days <= spec.tof_max_days))
     throw std::invalid_argument("CrtbpTransferProblem: a free t_f needs 0 < tof_min_days <= tof_days <= tof_max_days");
   if (!spec.phases.empty()) throw std::invalid_argument("CrtbpTransferProblem: one phase (CrtbpMultiPhaseProblem for more)");
+  if (spec.minimum_time && !spec.free_tof) throw std::invalid_argument("CrtbpTransferProblem: minimum time needs a free t_f");
+  if (spec.minimum_time) {
+    objective_index_ = nx;  // w = [t_f, ...]
+    objective_sign_ = 1.0;
+  }
   model_ = crtbp_rsw_model(spec, units_);
   nw_ = spec.time_variables();
   set_stages(make_crtbp_stage_map(spec, units_, spec.stages, spec.free_tof, spec.free_phase),
@@ -150,6 +155,7 @@ CrtbpSpec CrtbpTransferProblem::fixed_spec(const ddp::VectorXd& w) const {
   if (spec_.free_tof) s.tof_days = units_.time_days(w[i++]);
   if (spec_.free_phase) s.arrival_phase_days = units_.time_days(w[i++]);
   s.free_tof = s.free_phase = false;
+  s.minimum_time = false;  // the solution's transfer at its t_f
   return s;
 }
 
@@ -275,8 +281,8 @@ void CrtbpTransferProblem::stage_cost(int, int k, const ddp::VectorXd& x, const 
 
 void CrtbpTransferProblem::phase_objective(int, const ddp::VectorXd& y, ddp::ScalarExpansion& out, bool derivs) const {
   out.resize(static_cast<int>(y.size()));
-  out.value = -y[6];  // eq. 7.4a
-  if (derivs) out.grad[6] = -1.0;
+  out.value = objective_sign_ * y[objective_index_];  // eq. 7.4a: -m_f; or t_f
+  if (derivs) out.grad[objective_index_] = objective_sign_;
 }
 
 void CrtbpTransferProblem::phase_constraints(int, const ddp::VectorXd& y, ddp::VectorExpansion& out,
@@ -372,6 +378,9 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
   if (c.max_steps_per_stage < s.steps_per_stage)
     t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
   if (phases == 1) read_free_tof(t, s.tof_days, s.free_tof, s.tof_min_days, s.tof_max_days);
+  s.minimum_time = t.one_of_or("objective", "mass", {"mass", "time"}) == "time";
+  if (s.minimum_time && phases > 1) t.fail("objective", "\"time\" is for a single-phase transfer");
+  if (s.minimum_time && !s.free_tof) t.fail("objective", "\"time\" needs transfer.free_tof = true");
   if (phases > 1 && t.contains("coarse_mesh_factor"))
     t.fail("coarse_mesh_factor", "is for a single-phase transfer (transfer.phases = " + std::to_string(phases) + ")");
   c.coarse_mesh_factor = t.integer_or("coarse_mesh_factor", c.coarse_mesh_factor, Bounds::closed(1, 64));

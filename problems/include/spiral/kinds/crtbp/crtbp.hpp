@@ -107,6 +107,10 @@ struct CrtbpSpec {
   bool free_phase = false;
   double phase_min_days = 0.0, phase_max_days = 0.0;
   [[nodiscard]] int time_variables() const { return (free_tof ? 1 : 0) + (free_phase ? 1 : 0); }
+  // [transfer] objective = "time": phi = t_f (TU) instead of -m_f (eq. 7.4a), with a free
+  // t_f (a single phase). The fastest transfer the thrust allows between the boundary
+  // points; a fixed-time transfer shorter than it is infeasible.
+  bool minimum_time = false;
   // The control set (visit_crtbp_model maps it to its dynamics).
   CrtbpControl control = CrtbpControl::rsw;
   [[nodiscard]] bool cartesian() const { return control == CrtbpControl::cartesian; }
@@ -370,6 +374,9 @@ class CrtbpTransferProblem final : public IntegratedPhase {
   CrtbpThrust model_;
   CrtbpVec6 x0_, xt_;
   int nw_ = 0;
+  // phi = objective_sign_ * y[objective_index_]: -m_f (index 6), or t_f (index nx, w's first).
+  int objective_index_ = 6;
+  double objective_sign_ = -1.0;
   StageCostT cost_;
 };
 
