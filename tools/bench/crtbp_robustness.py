@@ -15,10 +15,13 @@ ended locally infeasible or at the iteration limit, and the median and total sol
 time. Every case that did not converge and verify then gets a minimum-time solve (the
 same config with `objective = "time"` and t_f free in [tof / 4, 2 tof], from the same
 coast; `--no-min-time` skips it): a verified minimum time longer than the case's time
-of flight counts the case infeasible, one no longer feasible, and without a verified
-one it is "unknown" (evidence, not proof: the minimum time is a local one). The last
-line gives the converged count over the feasible-or-unknown cases. Writes results.json
-to --out. Exit status 0; 2 on bad usage.
+of flight counts the case infeasible (evidence, not proof: the minimum time is a local
+one); otherwise it stays "unknown". A minimum time no longer than the time of flight
+does not make the case feasible: with the arrival point fixed on its orbit, a longer
+transfer is not always possible (case c09 of seed 1 is reached in 22.29 d, and by
+fixed-time steps from there in 25.0 d, but not in 25.6 d or beyond, its 27.58 d). The
+last line gives the converged count over the cases not shown infeasible. Writes
+results.json to --out. Exit status 0; 2 on bad usage.
 
   nice -n 15 tools/bench/crtbp_robustness.sh            # 30 cases of seed 1
   tools/bench/crtbp_robustness.sh --cases 60 --seed 2
@@ -259,9 +262,11 @@ def main(argv):
 
 
 def classify(results, a, out):
-    """Feasibility evidence for every case that did not converge and verify: its
-    minimum-time solve (see the module's doc). Sets r["class"]; prints a line per such
-    case and the converged count over the feasible-or-unknown cases."""
+    """Infeasibility evidence for every case that did not converge and verify: its
+    minimum-time solve (see the module's doc). Sets r["class"] (feasible: converged and
+    verified; infeasible: a verified minimum time longer than the time of flight;
+    unknown: the others); prints a line per failed case and the converged count over the
+    cases not shown infeasible."""
     failed = [r for r in results if outcome(r) != "converged"]
     for r in results:
         r["class"] = "feasible" if outcome(r) == "converged" else "unknown"
@@ -271,21 +276,22 @@ def classify(results, a, out):
         for r, m in zip(failed, ex.map(lambda c: solve_case(c, a, out, min_time=True), failed)):
             r["min_time"] = {k: m.get(k) for k in ("termination", "verified", "solved_tof_days", "iterations", "wall_s")}
             if outcome(m) == "converged":
-                r["class"] = "infeasible" if m["solved_tof_days"] > r["tof_days"] else "feasible"
-                what = f"min tof {m['solved_tof_days']:7.2f} d against {r['tof_days']:6.2f} d: {r['class']}"
+                r["class"] = "infeasible" if m["solved_tof_days"] > r["tof_days"] else "unknown"
+                what = (f"min tof {m['solved_tof_days']:7.2f} d against {r['tof_days']:6.2f} d: "
+                        + ("infeasible" if r["class"] == "infeasible" else "not excluded, unknown"))
             else:
                 what = f"{outcome(m)}: no evidence, unknown"
             print(f"  {r['name']:18} {what} ({m.get('iterations', '-')} iterations, {m['wall_s']:.1f} s)", flush=True)
     n = {c: sum(1 for r in results if r["class"] == c) for c in ("feasible", "infeasible", "unknown")}
     ok = sum(1 for r in results if outcome(r) == "converged")
     fu = n["feasible"] + n["unknown"]
-    print(f"classes: feasible {n['feasible']}, infeasible {n['infeasible']} (minimum time longer than the time of "
-          f"flight), unknown {n['unknown']}")
+    print(f"classes: feasible (converged) {n['feasible']}, infeasible {n['infeasible']} (minimum time longer than "
+          f"the time of flight), unknown {n['unknown']}")
     for fam in FAMILIES:
         rs = [r for r in results if r["family"] == fam and r["class"] != "infeasible"]
         if rs:
-            print(f"  {fam}: {sum(1 for r in rs if outcome(r) == 'converged')}/{len(rs)} feasible-or-unknown converged")
-    print(f"defaults: converged and verified {ok} of {fu} feasible-or-unknown cases"
+            print(f"  {fam}: {sum(1 for r in rs if outcome(r) == 'converged')}/{len(rs)} not shown infeasible converged")
+    print(f"defaults: converged and verified {ok} of {fu} cases not shown infeasible"
           + (f" = {100.0 * ok / fu:.1f} %" if fu else ""))
 
 
