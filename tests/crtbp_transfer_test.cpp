@@ -782,7 +782,8 @@ TEST_CASE("a CRTBP solve that fails with the thrust at its maximum on every stag
   };
   write("short.toml", "[transfer]\ntof_days = 14.0\n");
   write("early.toml", "[solver]\nmax_iterations = 30\n");
-  const std::string hint = "likely needs more thrust (spacecraft.thrust_n) or a longer time of flight";
+  const std::string hint = "likely needs more thrust (spacecraft.thrust_n) or another time of flight "
+                           "(transfer.free_tof = true finds the fuel-optimal one near it";
   const auto s = spiral_test::run_spiral("solve short.toml -o short.json --quiet", dir);
   INFO(s.out << s.err);
   CHECK(s.code == 1);

@@ -375,8 +375,10 @@ int exit_code(const SolveResult& r, int max_steps_per_stage) {
       }
     if (stages > 0)
       fmt::print(stderr, "spiral: the thrust is at its maximum on {} of {} stages{}\n", full, stages,
-                 full == stages ? ": this transfer likely needs more thrust (spacecraft.thrust_n) or a longer time of "
-                                  "flight than the config gives"
+                 full == stages ? ": this transfer likely needs more thrust (spacecraft.thrust_n) or another time "
+                                  "of flight (transfer.free_tof = true finds the fuel-optimal one near it, and with "
+                                  "transfer.objective = \"time\" the shortest the thrust allows; a longer one is not "
+                                  "always possible with the arrival point fixed)"
                                 : "");
     return 1;
   }
