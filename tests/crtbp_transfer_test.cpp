@@ -656,6 +656,42 @@ TEST_CASE("a CRTBP cold start that RSW angles do not solve is solved once more w
   fs::remove_all(dir);
 }
 
+TEST_CASE("a CRTBP cold start that ends infeasible is solved through its fastest transfer", "[crtbp][cli]") {
+  const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_time_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  // Case c27 of tools/bench/crtbp_robustness.sh (seed 1): the DRO pair of Table 7.1
+  // reversed, 15.83 days at 0.527 N, 72 stages. Every attempt, the coarse mesh, the
+  // energy-to-fuel continuation and synodic angles end locally infeasible at full thrust;
+  // the fastest transfer takes 14.80 d, and from it the fuel optimum with t_f free up to
+  // 15.83 d converges at that bound.
+  const auto write = [&](const std::string& name, const std::string& tof) {
+    std::ofstream os(dir / name);
+    os << "[problem]\nkind = \"crtbp\"\n[spacecraft]\nmass_kg = 2000.0\nthrust_n = 0.527\nisp_s = 1950.0\n"
+          "[transfer]\ntof_days = " << tof << "\nstages = 72\n"
+          "[departure]\nstate = [1.301844, 0.0, 0.0, 0.0, -0.642177, 0.0]\nphase_days = 15.362\n"
+          "[arrival]\nstate = [1.171359, 0.0, 0.0, 0.0, -0.489458, 0.0]\nphase_days = 12.548\n";
+  };
+  write("c27.toml", "15.83");
+  const std::string line = "time of flight: nothing converged and re-integrated in 15.8300 d";
+  const auto r = spiral_test::run_spiral("solve c27.toml -o c27.json --quiet", dir);
+  INFO(r.out << r.err);
+  CHECK(r.code == 0);
+  CHECK_THAT(r.out, Catch::Contains(line) && Catch::Contains("time of flight: the fastest transfer takes 14.8"));
+  const nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "c27.json"));
+  // The config's problem: its fixed time of flight, converged, and it verifies.
+  CHECK(j["tof_days"].get<double>() == Approx(15.83).epsilon(1e-12));
+  CHECK(j["summary"]["termination"] == "converged");
+  CHECK_FALSE(j["time_variables"]["free_tof"].get<bool>());
+  // It coasts part of the way: the propellant (20.92 kg measured) is below full thrust's
+  // over 15.83 d (37.69 kg), which the failed attempts all spent.
+  CHECK(j["propellant_kg"].get<double>() < 0.9 * 0.527 / (1950.0 * 9.80665) * 15.83 * 86400.0);
+  const auto v = spiral_test::run_spiral("verify c27.json", dir);
+  INFO(v.out << v.err);
+  CHECK(v.code == 0);
+  CHECK_THAT(v.out, Catch::Contains("FEASIBLE"));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("a CRTBP cold start that stops at its iteration limit near a solution is solved again from it",
           "[crtbp][cli]") {
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_restart_" + std::to_string(::getpid()));

@@ -304,6 +304,84 @@ SolveResult with_cold_fallbacks(const sp::CrtbpConfig& cfg, const Solve& solve, 
                       args);
 }
 
+// `r` with the iterations and seconds of `other` (a solve whose result is not kept) added.
+SolveResult& add_effort(SolveResult& r, const SolveResult& other) {
+  r.summary.iterations += other.summary.iterations;
+  r.summary.total_seconds += other.summary.total_seconds;
+  r.solution["summary"] = sp::summary_to_json(r.summary);
+  return r;
+}
+
+// The last resort of a fixed-time single-phase cold start from a coast that nothing else
+// solved: a homotopy in the time of flight from the fastest transfer. (1) The
+// minimum-time transfer (objective = "time", t_f free in [tof / 4, 2 tof], starting at
+// tof; longer than tof, it ends here, saying the transfer is most likely infeasible) by the cold
+// start `cold` (a callable taking the config); (2) from it (`from`, a callable taking the
+// config and a solution, as the restart), the fuel-optimal transfer with t_f free in
+// [t_min, tof]; (3) from that, the config's fixed-time transfer. A fuel optimum at t_f =
+// tof, the bound, is a solution of the fixed-time problem, which (3) then polishes in a
+// few iterations; one inside the interval is only a start for (3). The better of the
+// result and (3)'s (better()); the minimum-time and free-time results are never kept,
+// their iterations and seconds are counted. Why (CHANGELOG.md): case c27 of
+// tools/bench/crtbp_robustness.sh (seed 1; a DRO transfer of 15.83 d at 0.527 N) ends
+// locally infeasible at full thrust on every path above, yet its fastest transfer takes
+// 14.80 d, and from it the fuel optimum with t_f free up to 15.83 d converges at 15.83 d.
+template <class Cold, class From>
+SolveResult with_time_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Cold& cold, const From& from,
+                               const SolveArgs& args, bool allowed) {
+  const sp::CrtbpSpec& s = cfg.spec;
+  if (!allowed || rank(res) == 2 || !s.phases.empty() || s.free_tof || s.minimum_time || !cfg.portfolio.enabled ||
+      !coasting_first_iterate(cfg))
+    return res;
+  say(args, "time of flight: nothing converged and re-integrated in {:.4f} d; solving for the fastest transfer "
+      "(transfer.objective = \"time\", t_f free in [{:.4f}, {:.4f}] d), then, if it is no longer, from it for the "
+      "fuel-optimal one with t_f free up to {:.4f} d, then from that in {:.4f} d ([portfolio] enabled = false turns "
+      "this off)\n",
+      s.tof_days, s.tof_days / 4, 2 * s.tof_days, s.tof_days, s.tof_days);
+  std::fflush(stdout);
+  sp::CrtbpConfig mt = cfg;
+  mt.energy_to_fuel.clear();
+  mt.spec.free_tof = true;
+  mt.spec.minimum_time = true;
+  mt.spec.tof_min_days = s.tof_days / 4;
+  mt.spec.tof_max_days = 2 * s.tof_days;  // room to find the target first: the start t_f = tof may be too short
+  const SolveResult rm = cold(mt);
+  if (rank(rm) < 2) {
+    say(args, "time of flight: the fastest transfer did not converge and re-integrate ({})\n",
+        dd::to_string(rm.summary.termination));
+    return add_effort(res, rm);
+  }
+  const double t_min = rm.solution["tof_days"].get<double>();
+  if (t_min > s.tof_days) {
+    say(args, "time of flight: the fastest transfer found takes {:.4f} d, longer than the config's {:.4f} d: the "
+        "transfer is most likely infeasible with this thrust\n", t_min, s.tof_days);
+    return add_effort(res, rm);
+  }
+  say(args, "time of flight: the fastest transfer takes {:.4f} d; the fuel-optimal one with t_f in [{:.4f}, {:.4f}] d "
+      "from it\n", t_min, t_min, s.tof_days);
+  std::fflush(stdout);
+  sp::CrtbpConfig ff = mt;
+  ff.spec.minimum_time = false;
+  ff.spec.tof_min_days = t_min;
+  ff.spec.tof_max_days = s.tof_days;
+  ff.spec.set_control(rm.solution.value("control", std::string("rsw")));
+  SolveResult rf = from(ff, rm.solution);
+  add_effort(rf, rm);
+  if (rank(rf) == 0) {
+    say(args, "time of flight: that did not converge ({})\n", dd::to_string(rf.summary.termination));
+    return add_effort(res, rf);
+  }
+  say(args, "time of flight: {:.4f} kg at t_f {:.4f} d; solving in {:.4f} d from it\n",
+      rf.solution["final_mass_kg"].get<double>(), rf.solution["tof_days"].get<double>(), s.tof_days);
+  std::fflush(stdout);
+  sp::CrtbpConfig fx = cfg;
+  fx.energy_to_fuel.clear();
+  fx.spec.set_control(rf.solution.value("control", std::string("rsw")));
+  SolveResult r3 = from(fx, rf.solution);
+  add_effort(r3, rf);
+  return keep_better(std::move(res), std::move(r3));
+}
+
 // A cold start (constant controls `guess`): the attempts (solve_attempts) and, when none
 // converges and re-integrates, mesh sequencing (CrtbpConfig::coarse_mesh_factor): the
 // same on stages / factor stages (at least kCrtbpMinCoarseStages, sequenced in turn
@@ -514,7 +592,15 @@ SolveResult solve_single_phase(const sp::CrtbpConfig& cfg, const dd::PhaseTrajec
     const dd::Trajectory t{guess_at_solution(c.spec, sol, "the best attempt")};
     return solve_attempts<sp::CrtbpTransferProblem>(c, t, to_json, args, printer);
   };
-  return with_cold_fallbacks(cfg, solve, restart, args, control_fallback);
+  // The fastest transfer's cold start: the attempts and mesh sequencing, then synodic angles.
+  const auto fastest = [&](const sp::CrtbpConfig& c) {
+    dd::PhaseTrajectory g = guess;  // w = [t_f] at the start
+    g.w = sp::CrtbpTransferProblem(c.spec).initial_parameters();
+    const auto cold = [&](const sp::CrtbpConfig& cc) { return solve_cold(cc, g, to_json, args, printer); };
+    return with_synodic_fallback(c, cold(c), cold, args, control_fallback);
+  };
+  return with_time_fallback(cfg, with_cold_fallbacks(cfg, solve, restart, args, control_fallback), fastest, restart,
+                            args, control_fallback);
 }
 
 }  // namespace
