@@ -195,16 +195,27 @@ dd::PhaseTrajectory guess_at_solution(const sp::CrtbpSpec& spec, const nlohmann:
   return sp::crtbp_guess_from_json(sol, src, sp::CrtbpTransferProblem(at));
 }
 
+// `r` with the iterations and seconds of `other` (a solve whose result is not kept) added.
+SolveResult& add_effort(SolveResult& r, const SolveResult& other) {
+  r.summary.iterations += other.summary.iterations;
+  r.summary.total_seconds += other.summary.total_seconds;
+  r.solution["summary"] = sp::summary_to_json(r.summary);
+  return r;
+}
+
 // Of a solve's result and its fallback's, the fallback's if better() (else the first),
 // with the iterations and seconds of both.
 SolveResult keep_better(SolveResult res, SolveResult fb) {
-  const int iterations = res.summary.iterations + fb.summary.iterations;
-  const double seconds = res.summary.total_seconds + fb.summary.total_seconds;
-  SolveResult out = better(fb, res) ? std::move(fb) : std::move(res);
-  out.summary.iterations = iterations;
-  out.summary.total_seconds = seconds;
-  out.solution["summary"] = sp::summary_to_json(out.summary);
-  return out;
+  if (better(fb, res)) return std::move(add_effort(fb, res));
+  return std::move(add_effort(res, fb));
+}
+
+// `cfg` set up to solve from the solution `sol`: its control set, and no continuation
+// (a start from a solution does not go through the energy-to-fuel steps again).
+sp::CrtbpConfig config_from_solution(sp::CrtbpConfig cfg, const nlohmann::json& sol) {
+  cfg.spec.set_control(sol.value("control", std::string("rsw")));
+  cfg.energy_to_fuel.clear();
+  return cfg;
 }
 
 // The last resort of a cold start (the config's first iterate) that nothing solved: when
@@ -284,10 +295,7 @@ SolveResult with_restart(const sp::CrtbpConfig& cfg, SolveResult res, const Rest
   say(args, "restart: the best attempt stopped at its iteration limit at ||psi|| {:.3e}, near a solution; solving "
       "again from it as --initial-guess would\n", res.summary.constraint_norm);
   std::fflush(stdout);
-  sp::CrtbpConfig cr = cfg;
-  cr.spec.set_control(res.solution.value("control", std::string("rsw")));
-  cr.energy_to_fuel.clear();  // a start from a solution: no continuation again
-  SolveResult fb = restart(cr, res.solution);
+  SolveResult fb = restart(config_from_solution(cfg, res.solution), res.solution);
   return keep_better(std::move(res), std::move(fb));
 }
 
@@ -302,14 +310,6 @@ SolveResult with_cold_fallbacks(const sp::CrtbpConfig& cfg, const Solve& solve, 
   const auto with_energy = [&](const sp::CrtbpConfig& c) { return with_energy_fallback(c, solve(c), solve, args); };
   return with_restart(cfg, with_synodic_fallback(cfg, with_energy(cfg), with_energy, args, control_fallback), restart,
                       args);
-}
-
-// `r` with the iterations and seconds of `other` (a solve whose result is not kept) added.
-SolveResult& add_effort(SolveResult& r, const SolveResult& other) {
-  r.summary.iterations += other.summary.iterations;
-  r.summary.total_seconds += other.summary.total_seconds;
-  r.solution["summary"] = sp::summary_to_json(r.summary);
-  return r;
 }
 
 // The last resort of a fixed-time single-phase cold start from a coast that nothing else
@@ -330,7 +330,7 @@ template <class Cold, class From>
 SolveResult with_time_fallback(const sp::CrtbpConfig& cfg, SolveResult res, const Cold& cold, const From& from,
                                const SolveArgs& args, bool allowed) {
   const sp::CrtbpSpec& s = cfg.spec;
-  if (!allowed || rank(res) == 2 || !s.phases.empty() || s.free_tof || s.minimum_time || !cfg.portfolio.enabled ||
+  if (!allowed || rank(res) == 2 || !s.phases.empty() || s.free_tof || !cfg.portfolio.enabled ||
       !coasting_first_iterate(cfg))
     return res;
   say(args, "time of flight: nothing converged and re-integrated in {:.4f} d; solving for the fastest transfer "
@@ -360,11 +360,10 @@ SolveResult with_time_fallback(const sp::CrtbpConfig& cfg, SolveResult res, cons
   say(args, "time of flight: the fastest transfer takes {:.4f} d; the fuel-optimal one with t_f in [{:.4f}, {:.4f}] d "
       "from it\n", t_min, t_min, s.tof_days);
   std::fflush(stdout);
-  sp::CrtbpConfig ff = mt;
+  sp::CrtbpConfig ff = config_from_solution(mt, rm.solution);
   ff.spec.minimum_time = false;
   ff.spec.tof_min_days = t_min;
   ff.spec.tof_max_days = s.tof_days;
-  ff.spec.set_control(rm.solution.value("control", std::string("rsw")));
   SolveResult rf = from(ff, rm.solution);
   add_effort(rf, rm);
   if (rank(rf) == 0) {
@@ -374,10 +373,7 @@ SolveResult with_time_fallback(const sp::CrtbpConfig& cfg, SolveResult res, cons
   say(args, "time of flight: {:.4f} kg at t_f {:.4f} d; solving in {:.4f} d from it\n",
       rf.solution["final_mass_kg"].get<double>(), rf.solution["tof_days"].get<double>(), s.tof_days);
   std::fflush(stdout);
-  sp::CrtbpConfig fx = cfg;
-  fx.energy_to_fuel.clear();
-  fx.spec.set_control(rf.solution.value("control", std::string("rsw")));
-  SolveResult r3 = from(fx, rf.solution);
+  SolveResult r3 = from(config_from_solution(cfg, rf.solution), rf.solution);
   add_effort(r3, rf);
   return keep_better(std::move(res), std::move(r3));
 }
