@@ -166,6 +166,16 @@ if(SPIRAL_TESTS)
            COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/robustness.py --smoke
                    --spiral $<TARGET_FILE:spiral> --out ${CMAKE_BINARY_DIR}/robustness_smoke)
   set_tests_properties(robustness_smoke PROPERTIES TIMEOUT 300)
+  # The many-revolution cold-start benchmark's CI version: four generated transfers with
+  # no [solver] table; fails if one does not converge or does not pass `spiral verify`.
+  add_test(NAME manyrev_robustness_smoke
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/manyrev_robustness.py --smoke
+                   --spiral $<TARGET_FILE:spiral> --out ${CMAKE_BINARY_DIR}/manyrev_robustness_smoke)
+  set_tests_properties(manyrev_robustness_smoke PROPERTIES TIMEOUT 300)
+  add_test(NAME manyrev_robustness_smoke_can_fail
+           COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/tools/bench/manyrev_robustness.py --smoke
+                   --spiral /bin/false --out ${CMAKE_BINARY_DIR}/manyrev_robustness_smoke_fail)
+  set_tests_properties(manyrev_robustness_smoke_can_fail PROPERTIES TIMEOUT 60 WILL_FAIL TRUE)
   # The MPI islands through mpirun -np 2 on loopback (tests/islands_test.py).
   if(SPIRAL_HAVE_MPI AND MPIEXEC_EXECUTABLE)
     add_test(NAME islands_mpirun
