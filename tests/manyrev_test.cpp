@@ -170,6 +170,33 @@ TEST_CASE("Many-revolution problems: both representations start on the same orbi
   CHECK(pm.stages() == 10812);
 }
 
+TEST_CASE("A many-revolution config without a penalty starts Sigma at m_0 in its mass unit", "[manyrev][config]") {
+  // config.cpp: Sigma = max(1, m_0 / MU), MU = T_max TU^2 / DU (eq. 4.27), unless
+  // [solver] sets it. Computed here from the definitions, not from Units.
+  const auto sigma_of = [](const std::string& text) {
+    return problems::parse_manyrev_config(text, "t.toml").solver.penalty;
+  };
+  const auto mass_unit_kg = [](double thrust_n, double du_km, double mu, double factor) {
+    const double tu = factor * std::sqrt(du_km * du_km * du_km / mu);
+    return thrust_n * 1e-3 * tu * tu / du_km;
+  };
+  // GTO-GEO of Table 4.11 without its [solver] and [continuation] tables: 17.94.
+  std::string gto = read_text(config_path("gto_geo_mee24_two_body.toml"));
+  gto = gto.substr(0, gto.find("[initial_guess]"));
+  const double m0 = 2000.0 / mass_unit_kg(0.25, 42164.0, 398600.44, 10.0);
+  CHECK(m0 == Approx(17.94).margin(0.01));
+  REQUIRE(sigma_of(gto).size() == 1);
+  CHECK(sigma_of(gto)[0] == Approx(m0).epsilon(1e-12));
+  // Twice the thrust halves it; [solver] penalty is kept as written.
+  CHECK(sigma_of(replace(gto, "thrust_n = 0.25", "thrust_n = 0.5"))[0] == Approx(m0 / 2).epsilon(1e-12));
+  CHECK(sigma_of(gto + "\n[solver]\npenalty = 3.0\n") == std::vector<double>{3.0});
+  // Never below the library's Sigma = 1: the 3 N test transfer (m_0 = 1.50 MU) with its
+  // penalty removed, and with 6 N (0.75 MU).
+  const std::string base = replace(read_text(data("manyrev_short_mee.toml")), "penalty = 10.0\n", "");
+  CHECK(sigma_of(base)[0] == Approx(2000.0 / mass_unit_kg(3.0, 42164.0, 398600.4418, 10.0)).epsilon(1e-3));
+  CHECK(sigma_of(replace(base, "thrust_n = 3.0", "thrust_n = 6.0")) == std::vector<double>{1.0});
+}
+
 TEST_CASE("Many-revolution configs: bad input names the key and the value", "[manyrev][config]") {
   const std::string base = read_text(data("manyrev_short_mee.toml"));
   struct Case {

@@ -270,6 +270,15 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   // instead of 1824 and Case E at 100 revolutions converges; without apsis bounds
   // the bound everywhere does better (the Mars transfer's eclipse-duration penalty).
   if (s.path.apsis()) c.solver.bound_convex_gains = false;
+  // The penalty's default, Sigma = 1 (ddp::Options), weighs psi against an objective of
+  // order one: the other kinds' masses are fractions of m_0. This kind's objective is in
+  // the thrust-scaled mass unit of eq. 4.27, MU = T_max TU^2 / DU, in which m_0 is the
+  // inverse of the nondimensional acceleration: 17.9 for the GTO transfer of Table 4.11
+  // (0.25 N, 2000 kg), so that Sigma = 1 let the first steps trade psi for propellant
+  // and the solve wandered off (||psi|| 0.05 -> 1.4, stuck at the minimum radius) where
+  // Sigma = 10 (eq. 4.26b) converges. So Sigma starts at max(1, m_0 / MU) unless [solver]
+  // sets `penalty`: the same weight against the objective as in the other kinds.
+  c.solver.penalty = {std::max(1.0, s.mass_kg / manyrev_units(s).mu_kg)};
   if (auto o = root.optional_table("solver")) c.solver = read_solver_options(*o, c.solver);
   // Energy-to-fuel continuation (ManyRevProblem::set_energy_homotopy).
   if (auto h = root.optional_table("continuation")) c.energy_to_fuel = read_energy_to_fuel(*h);
