@@ -36,10 +36,10 @@ import json
 import os
 import random
 import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
+
+from _cold_start import outcome, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 G0_M_S2 = 9.80665
@@ -185,38 +185,14 @@ def case_config(case, control="", min_time=False):
 def solve_case(case, a, out, min_time=False):
     name = case["name"] + ("_mintime" if min_time else "")
     cfg = out / f"{name}.toml"
-    sol = out / f"{name}.json"
     cfg.write_text(case_config(case, a.control, min_time))
-    sol.unlink(missing_ok=True)
-    env = dict(os.environ, OMP_NUM_THREADS="1")
-    t0 = time.monotonic()
-    try:
-        r = subprocess.run([a.spiral, "solve", str(cfg), "--output", str(sol), "--quiet"], env=env,
-                           capture_output=True, text=True, timeout=a.timeout)
-        rc, err = r.returncode, (r.stdout + r.stderr).strip().splitlines()
-    except subprocess.TimeoutExpired:
-        rc, err = None, ["timeout"]
-    wall = time.monotonic() - t0
-    res = dict(case, wall_s=round(wall, 3), exit=rc)
-    # `spiral solve` exits 1 when the solve did not converge and still writes the iterate.
-    if sol.exists() and rc in (0, 1):
-        d = json.loads(sol.read_text())
-        s = d["summary"]
-        res.update(termination=s["termination"], message=s["message"], iterations=s["iterations"],
-                   psi=s["constraint_norm"], mass_kg=d["final_mass_kg"], solved_tof_days=d["tof_days"],
+    r, d = solve_and_verify(a.spiral, cfg, out / f"{name}.json", a.timeout, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    res = dict(case, **r)
+    if d is not None:
+        res.update(mass_kg=d["final_mass_kg"], solved_tof_days=d["tof_days"],
                    min_moon_km=d.get("min_moon_distance_km"),
                    full_throttle_fraction=(MASS_KG - d["final_mass_kg"]) / full_throttle_propellant_kg(case))
-        res["verified"] = rc == 0 and subprocess.run(
-            [a.spiral, "verify", str(sol)], capture_output=True, text=True, timeout=a.timeout).returncode == 0
-    else:
-        res.update(termination="error", message=err[-1] if err else "", verified=False)
     return res
-
-
-def outcome(r):
-    if r["termination"] == "converged" and r["exit"] == 0:
-        return "converged" if r["verified"] else "converged, NOT verified"
-    return r["termination"]
 
 
 def main(argv):

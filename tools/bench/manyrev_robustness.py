@@ -46,10 +46,10 @@ import math
 import os
 import random
 import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
+
+from _cold_start import outcome, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 MU_KM3S2 = 398600.4418
@@ -184,34 +184,13 @@ def solve_case(case, a, out, min_time=False):
     name = case["name"] + ("_mintime" if min_time else "")
     cfg, sol = out / f"{name}.toml", out / f"{name}.json"
     cfg.write_text(case_config(case, a.settings, min_time))
-    sol.unlink(missing_ok=True)
-    t0 = time.monotonic()
-    try:
-        r = subprocess.run([a.spiral, "solve", str(cfg), "--output", str(sol), "--quiet"],
-                           capture_output=True, text=True, timeout=a.timeout)
-        rc, err = r.returncode, (r.stdout + r.stderr).strip().splitlines()
-    except subprocess.TimeoutExpired:
-        rc, err = None, ["timeout"]
-    res = dict(case, wall_s=round(time.monotonic() - t0, 3), exit=rc)
-    # `spiral solve` exits 1 when the solve did not converge and still writes the iterate.
-    if sol.exists() and rc in (0, 1):
-        d = json.loads(sol.read_text())
-        s = d["summary"]
+    r, d = solve_and_verify(a.spiral, cfg, sol, a.timeout)
+    res = dict(case, **r)
+    if d is not None:
         full = case["thrust_n"] * abs(d["tof_days"]) * 86400.0 / (G0_M_S2 * case["isp_s"])
-        res.update(termination=s["termination"], message=s["message"], iterations=s["iterations"],
-                   psi=s["constraint_norm"], final_mass_kg=d["final_mass_kg"], solved_tof_days=d["tof_days"],
+        res.update(final_mass_kg=d["final_mass_kg"], solved_tof_days=d["tof_days"],
                    burn=(case["mass_kg"] - d["final_mass_kg"]) / full if full > 0 else 0.0)
-        res["verified"] = rc == 0 and subprocess.run(
-            [a.spiral, "verify", str(sol)], capture_output=True, text=True, timeout=a.timeout).returncode == 0
-    else:
-        res.update(termination="error", message=err[-1] if err else "", verified=False)
     return res
-
-
-def outcome(r):
-    if r["termination"] == "converged" and r["exit"] == 0:
-        return "converged" if r["verified"] else "converged, NOT verified"
-    return r["termination"]
 
 
 def line(r):
