@@ -484,13 +484,14 @@ TEST_CASE("spiral solve, verify and export on a CRTBP config", "[crtbp][cli]") {
   CHECK(b.code == 2);
   CHECK_THAT(b.err, Catch::Contains("path.moon_distance_min_km") && Catch::Contains("-5"));
   CHECK_FALSE(fs::exists(dir / "bad.json"));
-  // The two-phase DRO: the kind's [solver] does not converge, the portfolio's next
-  // attempt does, and the solution verifies.
+  // The two-phase DRO (sec. 7.3.3) converges at 1991.5x kg (the thesis' 1991.54 kg) and
+  // verifies. (Its [solver] attempt converges since controls leaving a bound take no
+  // feedback, ddp/src/solver.cpp; before, the portfolio's second attempt did.)
   const auto m = spiral_test::run_spiral(
       "solve " + spiral_test::config_path("crtbp_dro_dro_two_phase.toml") + " -o two.json --quiet", dir);
   INFO(m.out << m.err);
   CHECK(m.code == 0);
-  CHECK_THAT(m.out, Catch::Contains("attempt 2 of 3: [portfolio] penalty_100"));
+  CHECK_THAT(m.out, Catch::Contains("final mass 1991.5"));
   CHECK(spiral_test::run_spiral("verify two.json", dir).code == 0);
   // [portfolio] concurrent is refused: the attempts run one after another.
   {
@@ -732,7 +733,7 @@ TEST_CASE("a CRTBP solve that no attempt solves keeps the attempt nearest a solu
   const fs::path dir = fs::temp_directory_path() / ("spiral_crtbp_nearest_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   // The 40-stage DRO on one mesh: [solver] stops after 60 iterations, near a solution
-  // (||psi|| about 1e-4), and the last attempt, "short", after 5, far from one (||psi||
+  // (||psi|| about 1e-2), and the last attempt, "short", after 5, far from one (||psi||
   // about 0.7, 150,000 km off). Neither converges, nor does the energy-to-fuel fallback
   // within those limits, so the solve fails (exit 1); the file it writes must be the
   // nearer one, not the last attempt's (as it was).
@@ -754,7 +755,7 @@ TEST_CASE("a CRTBP solve that no attempt solves keeps the attempt nearest a solu
   const auto [p_long, o_long] = psi("long");
   const auto [p_short, o_short] = psi("short");
   const auto [p_both, o_both] = psi("both");
-  REQUIRE(p_long < 1e-2 * p_short);  // the premise: [solver]'s 60 iterations end far nearer
+  REQUIRE(p_long < 0.1 * p_short);  // the premise: [solver]'s 60 iterations end far nearer
   CHECK_THAT(o_both, Catch::Contains("no attempt converged and re-integrated: keeping attempt 1 (solver)"));
   // The kept file is [solver]'s, or the fallback's when that ended nearer still.
   CHECK(p_both <= p_long);

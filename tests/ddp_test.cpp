@@ -357,6 +357,85 @@ TEST_CASE("control bounds are honoured in the backward sweep and the forward pas
   CHECK(t[0].u.cwiseAbs().maxCoeff() == Approx(b.umax).margin(1e-9));  // the bound is active
 }
 
+TEST_CASE("a control leaving its bound gets no feedback, so the model predicts the clipped forward pass", "[ddp]") {
+  // x+ = x + b_k u_k from x_0 = 0, b = (2, 1), u_0 in [0, 1], u_1 in [0, 10];
+  // J = -u_0 + (x_2 - 1)^2, a linear-quadratic problem, so the model of the first
+  // iteration from u = (0, 0) is exact for the step the forward pass takes (rho = 1,
+  // eq. 3.39) unless the forward pass clips a control the model did not.
+  // With feedback on u_1 (a free variable of its TRQP, A_1 = 1, gain -1 on x_1) the
+  // step A_0 = 1 moves x_1 by 2 and the law asks u_1 = 1 - 2 = -1, which the bound
+  // clips to 0: the actual change is -1 where the model says -2 (rho 0.5). u_1 sits at
+  // its bound in the nominal, so it takes its feed-forward step alone.
+  // The optimum: u_1 = 0 at its bound, u_0 = 5/8 (-1 + 4 (2 u_0 - 1) = 0), J = -9/16.
+  struct ClipToy final : public Problem {
+    int num_phases() const override { return 1; }
+    PhaseDims dims(int) const override { return PhaseDims{1, 1, 0, 0, 2}; }
+    void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
+      out.resize(1, static_cast<int>(w.size()));
+    }
+    static double b(int k) { return k == 0 ? 2.0 : 1.0; }
+    void transition(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                    Eigen::Ref<VectorXd> xn) const override {
+      xn[0] = x[0] + b(k) * u[0];
+    }
+    void transition_derivatives(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                                TransitionOut& out) const override {
+      out.x_next[0] = x[0] + b(k) * u[0];
+      out.stm.setZero();
+      out.stm(0, 0) = 1.0;
+      out.stm(0, 1) = b(k);
+      out.stt.setZero();
+    }
+    bool has_stage_cost(int) const override { return true; }
+    void stage_cost(int, int k, const VectorXd&, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
+                    bool derivs) const override {
+      out.resize(2);
+      if (k != 0) return;
+      out.value = -u[0];
+      if (derivs) out.grad[1] = -1.0;
+    }
+    void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
+      out.resize(static_cast<int>(y.size()));
+      const double d = y[0] - 1.0;
+      out.value = d * d;
+      if (derivs) {
+        out.grad[0] = 2.0 * d;
+        out.hess(0, 0) = 2.0;
+      }
+    }
+    void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool) const override {
+      out.resize(0, static_cast<int>(y.size()));
+    }
+    void control_bounds(int, int k, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override {
+      lo[0] = 0.0;
+      hi[0] = k == 0 ? 1.0 : 10.0;
+    }
+  };
+  struct Ratios final : public Observer {
+    std::vector<IterationInfo> it;
+    void on_iteration(const IterationInfo& info) override { it.push_back(info); }
+  };
+  ClipToy p;
+  Options o;
+  o.trust_region_initial = 10.0;  // no radius: the steps are the TRQPs' box-bounded minimizers
+  o.optimality_tolerance = 1e-14;
+  o.max_iterations = 50;
+  Trajectory t = make_trajectory(p, {VectorXd::Zero(1)}, {VectorXd::Zero(0)});
+  Ratios obs;
+  Solver s(p, o);
+  const Summary sum = s.solve(t, &obs);
+  INFO(sum.brief_report());
+  REQUIRE(!obs.it.empty());
+  // The first step: A_0 = 1/8 (min -s + 4 s^2, V_xx = 2 through u_1 without feedback),
+  // A_1 = 1; the model is exact, so rho = 1 to rounding.
+  CHECK(obs.it[0].ratio == Approx(1.0).margin(1e-12));
+  CHECK(obs.it[0].accepted);
+  REQUIRE(sum.converged());
+  CHECK(t[0].u(0, 0) == Approx(0.625).margin(1e-9));
+  CHECK(t[0].u(0, 1) == 0.0);
+  CHECK(sum.cost == Approx(-9.0 / 16.0).margin(1e-12));
+}
+
 TEST_CASE("a path penalty of eq. 6.2 that binds on many stages converges to its optimum", "[ddp]") {
   // The penalty's curvature jumps from 0 to 2c where a stage crosses v_max, the case the
   // trust region (eq. 3.40) must absorb. The optimum rides the limit: the fastest stage

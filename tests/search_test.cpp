@@ -328,9 +328,16 @@ TEST_CASE("a search killed by SIGKILL leaves a consistent archive, and --resume 
     CHECK(a.integrity_check());
     CHECK(a.count() >= 1);
   }
-  const Run r = run_spiral("search s.toml --archive k.db --resume --hops 2 --quiet", dir);
+  const Run r = run_spiral("search s.toml --archive k.db --resume --hops 2 --quiet --hop-log resumed.jsonl", dir);
   INFO(r.err);
   REQUIRE(r.code == 0);
+  // The resumed run counts its hops from 0 again, the first a solve from run 1's best.
+  {
+    std::ifstream log(dir / "resumed.jsonl");
+    std::string line;
+    REQUIRE(std::getline(log, line));
+    CHECK(nlohmann::json::parse(line).at("hop") == 0);
+  }
   const auto a = ar::Archive::open(dir / "k.db", ar::OpenMode::read_only);
   CHECK(a.integrity_check());
   const auto runs = a.runs();
@@ -341,8 +348,9 @@ TEST_CASE("a search killed by SIGKILL leaves a consistent archive, and --resume 
   f.run_id = runs[1].id;
   f.order = ar::Order::id;
   const auto resumed = a.query(f);
+  // Its first row need not be hop 0's: a later hop that lands on the same optimum
+  // (a duplicate, archive/) replaces the row when it is heavier.
   REQUIRE(!resumed.empty());
-  CHECK(resumed[0].hop == 0);
   REQUIRE(resumed[0].parent_id.has_value());
   CHECK(a.get(*resumed[0].parent_id)->run_id == runs[0].id);  // resumed from run 1's best
   fs::remove_all(dir);

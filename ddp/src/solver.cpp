@@ -163,11 +163,20 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   if (!out.A.allFinite()) return false;
 
   // Feedback gains on the free variables from the shifted Hessian (HDDP null-space method).
+  // A variable at a bound in the nominal (lower or upper = 0 here) gets none, even when
+  // its step leaves the bound: feedback that pushed it back past the bound would be
+  // clipped by the forward pass, a first-order change the model does not predict, so
+  // that rho stays away from 1 however small the radius (eq. 3.39-3.40) and the solve
+  // stalls at the minimum radius. (Measured on a CRTBP cold start: throttles leaving 0
+  // were clipped by 1e-9 against feed-forward steps of 2e-10 at a radius of 5e-10, rho
+  // 0.5 for a thousand iterations.) With its feed-forward step alone the forward pass
+  // stays in the box, and the model, with that row of K zero, is exact to first order
+  // for the law the forward pass applies (the substitution below holds for any K).
   out.K.setZero(nb, nr);
   int nf = 0;
   std::array<int, kTrqpMaxDim> free_idx{};
   for (int i = 0; i < nb; ++i)
-    if (tr.is_free(i)) free_idx[static_cast<std::size_t>(nf++)] = i;
+    if (tr.is_free(i) && ws.lo[i] < 0.0 && ws.hi[i] > 0.0) free_idx[static_cast<std::size_t>(nf++)] = i;
   if (nf > 0 && nr > 0) {
     ws.S.resize(nf, nf);
     ws.R.resize(nf, nr);
