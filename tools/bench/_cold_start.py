@@ -1,9 +1,21 @@
 """One cold-start solve of a generated config, for crtbp_robustness.py and
 manyrev_robustness.py: `spiral solve` with a timeout, the solution's summary, and
-`spiral verify` of a converged solution."""
+`spiral verify` of a converged solution; and the checks of the options both take."""
 import json
+import os
 import subprocess
 import time
+
+
+def check_common_args(parser, a):
+    """Refuses (parser.error: the option and its value, exit 2) a --cases below 1, a
+    --timeout that is not positive and a --spiral that is not an executable."""
+    if a.cases < 1:
+        parser.error(f"--cases = {a.cases}: must be at least 1")
+    if not a.timeout > 0:
+        parser.error(f"--timeout = {a.timeout}: must be positive")
+    if not os.access(a.spiral, os.X_OK):
+        parser.error(f"--spiral = {a.spiral}: not an executable (build with cmake --build --preset release)")
 
 
 def solve_and_verify(spiral, cfg, sol, timeout, env=None):

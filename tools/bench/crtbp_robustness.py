@@ -39,7 +39,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from _cold_start import outcome, solve_and_verify
+from _cold_start import check_common_args, outcome, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 G0_M_S2 = 9.80665
@@ -96,14 +96,9 @@ def parse_args(argv):
     p.add_argument("--no-min-time", dest="min_time", action="store_false",
                    help="no minimum-time solves of the failed cases (no feasibility evidence)")
     a = p.parse_args(argv)
-    if a.cases < 1:
-        p.error(f"--cases = {a.cases}: must be at least 1")
+    check_common_args(p, a)
     if a.jobs < 1:
         p.error(f"--jobs = {a.jobs}: must be at least 1")
-    if not a.timeout > 0:
-        p.error(f"--timeout = {a.timeout}: must be positive")
-    if not os.access(a.spiral, os.X_OK):
-        p.error(f"--spiral = {a.spiral}: not an executable (build with cmake --build --preset release)")
     return a
 
 

@@ -43,13 +43,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import random
 import statistics
 import sys
 from pathlib import Path
 
-from _cold_start import outcome, solve_and_verify
+from _cold_start import check_common_args, outcome, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 MU_KM3S2 = 398600.4418
@@ -88,16 +87,11 @@ def parse_args(argv):
     p.add_argument("--no-min-time", dest="min_time", action="store_false",
                    help="no minimum-time solves of the failed cases (no feasibility evidence)")
     a = p.parse_args(argv)
-    if a.cases < 1:
-        p.error(f"--cases = {a.cases}: must be at least 1")
+    check_common_args(p, a)
     if not 1 <= a.revolutions[0] <= a.revolutions[1]:
         p.error(f"--revolutions = {a.revolutions[0]} {a.revolutions[1]}: need 1 <= LO <= HI")
     if a.smoke:
         a.seed, a.cases, a.revolutions, a.min_time = 1, 24, list(REVOLUTIONS), False
-    if not a.timeout > 0:
-        p.error(f"--timeout = {a.timeout}: must be positive")
-    if not os.access(a.spiral, os.X_OK):
-        p.error(f"--spiral = {a.spiral}: not an executable (build with cmake --build --preset release)")
     return a
 
 
