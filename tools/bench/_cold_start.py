@@ -4,6 +4,7 @@ manyrev_robustness.py: `spiral solve` with a timeout, the solution's summary, an
 import json
 import os
 import subprocess
+import sys
 import time
 
 
@@ -16,6 +17,13 @@ def check_common_args(parser, a):
         parser.error(f"--timeout = {a.timeout}: must be positive")
     if not os.access(a.spiral, os.X_OK):
         parser.error(f"--spiral = {a.spiral}: not an executable (build with cmake --build --preset release)")
+
+
+def require_cases(cases, only):
+    """Exits 2, naming --only, when no generated case is left to solve."""
+    if not cases:
+        print(f"--only = {only!r}: no generated case's name contains it", file=sys.stderr)
+        sys.exit(2)
 
 
 def solve_and_verify(spiral, cfg, sol, timeout, env=None):

@@ -39,7 +39,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from _cold_start import check_common_args, outcome, solve_and_verify
+from _cold_start import check_common_args, outcome, require_cases, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 G0_M_S2 = 9.80665
@@ -195,6 +195,7 @@ def main(argv):
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     cases = [c for c in generate_cases(a.cases, a.seed) if a.only in c["name"]]
+    require_cases(cases, a.only)
     print(f"{len(cases)} cases (seed {a.seed}), defaults{', control = ' + a.control if a.control else ''}, from a coast, one thread per solve, {a.jobs} at a time")
     print(f"{'case':18} {'tof d':>6} {'T N':>6} {'stg':>4} {'dep ph':>6} {'arr ph':>6} "
           f"{'m_f kg':>10} {'burn':>5} {'iter':>5} {'wall s':>7} {'||psi||':>9}  end")

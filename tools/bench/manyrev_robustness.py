@@ -48,7 +48,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from _cold_start import check_common_args, outcome, solve_and_verify
+from _cold_start import check_common_args, outcome, require_cases, solve_and_verify
 
 ROOT = Path(__file__).resolve().parents[2]
 MU_KM3S2 = 398600.4418
@@ -205,6 +205,7 @@ def main(argv):
     out.mkdir(parents=True, exist_ok=True)
     cases = [c for c in generate_cases(a.cases, a.seed, a.revolutions)
              if a.only in c["name"] and (not a.smoke or c["name"] in SMOKE)]
+    require_cases(cases, a.only)
     print(f"{len(cases)} cases (seed {a.seed}, {a.revolutions[0]}-{a.revolutions[1]} revolutions), settings: "
           f"{a.settings}, from a coast, one solve at a time")
     print(f"{'case':12} {'a/e/i -> a/e/i (km, deg)':>47} {'rev':>4} {'spr':>3} {'ano':>3} {'':2} {'T N':>7} "
