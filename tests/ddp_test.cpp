@@ -436,6 +436,92 @@ TEST_CASE("a control leaving its bound gets no feedback, so the model predicts t
   CHECK(sum.cost == Approx(-9.0 / 16.0).margin(1e-12));
 }
 
+TEST_CASE("at the minimum radius, feedback the forward pass clipped is dropped instead of stalling", "[ddp]") {
+  // x+ = x + b_k u_k from x_0 = 0, b = (2, 1), u_0 in [0, 1], u_1 >= 0; J = -c u_0 +
+  // (x_2 - eps)^2 from u = (0, eps): u_1 sits eps above its bound, free in its TRQP
+  // (Q_u = 0, A_1 = 0, gain -1 on x_1: u_1 cancels any deviation of x_1, so V_xx = 0
+  // at x_1 and stage 0's step is the radius, A_0 = Delta). The law then asks u_1 =
+  // eps - 2 Delta < 0, which the forward pass clips to 0: the model's -c Delta becomes
+  // -c Delta + (2 Delta - eps)^2 > 0, a rejection at any radius down to eps / 2. With
+  // the radius held at its minimum, the solver drops u_1's feedback (Solver::Impl::
+  // solve): the model over u_0 alone, -c s + 4 s^2, is exact for the unclipped law
+  // (rho = 1) and the solve reaches the optimum u = ((eps + c / 4) / 2, 0), J = -c u_0 +
+  // (c / 4)^2. Without the rule it stalls at the first iterate.
+  struct NearBoundToy final : public Problem {
+    double c = 1e-3, eps = 1e-3;
+    int num_phases() const override { return 1; }
+    PhaseDims dims(int) const override { return PhaseDims{1, 1, 0, 0, 2}; }
+    void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
+      out.resize(1, static_cast<int>(w.size()));
+    }
+    static double b(int k) { return k == 0 ? 2.0 : 1.0; }
+    void transition(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                    Eigen::Ref<VectorXd> xn) const override {
+      xn[0] = x[0] + b(k) * u[0];
+    }
+    void transition_derivatives(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                                TransitionOut& out) const override {
+      out.x_next[0] = x[0] + b(k) * u[0];
+      out.stm.setZero();
+      out.stm(0, 0) = 1.0;
+      out.stm(0, 1) = b(k);
+      out.stt.setZero();
+    }
+    bool has_stage_cost(int) const override { return true; }
+    void stage_cost(int, int k, const VectorXd&, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
+                    bool derivs) const override {
+      out.resize(2);
+      if (k != 0) return;
+      out.value = -c * u[0];
+      if (derivs) out.grad[1] = -c;
+    }
+    void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
+      out.resize(static_cast<int>(y.size()));
+      const double d = y[0] - eps;
+      out.value = d * d;
+      if (derivs) {
+        out.grad[0] = 2.0 * d;
+        out.hess(0, 0) = 2.0;
+      }
+    }
+    void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool) const override {
+      out.resize(0, static_cast<int>(y.size()));
+    }
+    void control_bounds(int, int k, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override {
+      lo[0] = 0.0;
+      hi[0] = k == 0 ? 1.0 : 10.0;
+    }
+  };
+  struct Ratios final : public Observer {
+    std::vector<IterationInfo> it;
+    void on_iteration(const IterationInfo& info) override { it.push_back(info); }
+  };
+  NearBoundToy p;
+  Options o;
+  o.trust_region_min = 1e-2;  // every radius is the minimum one, and eps < 2 Delta
+  o.trust_region_initial = 1e-2;
+  o.trust_region_max = 1e-2;
+  o.optimality_tolerance = 1e-16;
+  o.max_iterations = 100;
+  Trajectory t = make_trajectory(p, {VectorXd::Zero(1)}, {VectorXd::Zero(0)});
+  t[0].u(0, 1) = p.eps;
+  Ratios obs;
+  Solver s(p, o);
+  const Summary sum = s.solve(t, &obs);
+  INFO(sum.brief_report());
+  REQUIRE(obs.it.size() >= 2);
+  // The first trial clips u_1 and is rejected: dJ = -c Delta + (2 Delta - eps)^2.
+  CHECK_FALSE(obs.it[0].accepted);
+  CHECK(obs.it[0].ratio == Approx((-p.c * 1e-2 + std::pow(2e-2 - p.eps, 2)) / (-p.c * 1e-2)).epsilon(1e-9));
+  // The second, without u_1's feedback, is exact: s = c / 8 inside the radius.
+  CHECK(obs.it[1].accepted);
+  CHECK(obs.it[1].ratio == Approx(1.0).margin(1e-9));
+  REQUIRE(sum.converged());
+  CHECK(t[0].u(0, 0) == Approx((p.eps + p.c / 4) / 2).epsilon(1e-9));
+  CHECK(t[0].u(0, 1) == Approx(0.0).margin(1e-12));
+  CHECK(sum.cost == Approx(-p.c * (p.eps + p.c / 4) / 2 + std::pow(p.c / 4, 2)).epsilon(1e-9));
+}
+
 TEST_CASE("a path penalty of eq. 6.2 that binds on many stages converges to its optimum", "[ddp]") {
   // The penalty's curvature jumps from 0 to 2c where a stage crosses v_max, the case the
   // trust region (eq. 3.40) must absorb. The optimum rides the limit: the fastest stage

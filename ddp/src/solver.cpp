@@ -138,7 +138,7 @@ struct EliminationWorkspace {
 bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd* lower, const VectorXd* upper,
                      const VectorXd* scaling, double delta, double max_gain, bool bound_convex_gains,
                      int trailing_multipliers, BlockElimination& out, Quadratic& rest, Reduction& er,
-                     EliminationWorkspace& ws) {
+                     EliminationWorkspace& ws, const unsigned char* no_feedback = nullptr) {
   const int n = static_cast<int>(in.g.size());
   const int nr = n - nb;
   if (nb == 0) {
@@ -172,11 +172,14 @@ bool eliminate_block(const Quadratic& in, int nb, bool maximize, const VectorXd*
   // 0.5 for a thousand iterations.) With its feed-forward step alone the forward pass
   // stays in the box, and the model, with that row of K zero, is exact to first order
   // for the law the forward pass applies (the substitution below holds for any K).
+  // The same holds for a variable near its bound whose feedback the forward pass did
+  // clip (no_feedback, set by the solver after such a trial; see Solver::Impl::solve).
   out.K.setZero(nb, nr);
   int nf = 0;
   std::array<int, kTrqpMaxDim> free_idx{};
   for (int i = 0; i < nb; ++i)
-    if (tr.is_free(i) && ws.lo[i] < 0.0 && ws.hi[i] > 0.0) free_idx[static_cast<std::size_t>(nf++)] = i;
+    if (tr.is_free(i) && ws.lo[i] < 0.0 && ws.hi[i] > 0.0 && !(no_feedback && no_feedback[i]))
+      free_idx[static_cast<std::size_t>(nf++)] = i;
   if (nf > 0 && nr > 0) {
     ws.S.resize(nf, nf);
     ws.R.resize(nf, nr);
@@ -314,6 +317,9 @@ struct Solver::Impl {
     MatrixXd Lg;    // nz x N stage-cost gradients (if any)
     MatrixXd LH;    // nz x (nz N) stage-cost Hessians (if any)
     MatrixXd vx;    // nx x N: V_x at x_{k+1} of the last backward sweep (for orient_idle_controls)
+    // nu x N flags. clipped: the last forward pass clipped this control to its bound;
+    // no_feedback: the backward sweep gives it no feedback gains (see solve()).
+    Eigen::Matrix<unsigned char, Eigen::Dynamic, Eigen::Dynamic> clipped, no_feedback;
     bool stage_cost = false;
     // Inter-phase gains (eq. 3.33, 3.36): dlambda = A_l + K_l [dw, prev]; dw = A_w + K_w prev.
     BlockElimination lam, par;
@@ -359,6 +365,8 @@ struct Solver::Impl {
       P.ff.setZero(d.nu, N);
       P.fb.setZero(d.nu, P.nr * N);
       P.vx.setZero(d.nx, N);
+      P.clipped.setZero(d.nu, N);
+      P.no_feedback.setZero(d.nu, N);
       P.ulo.resize(d.nu, N);
       P.uhi.resize(d.nu, N);
       for (int k = 0; k < N; ++k) prob.control_bounds(i, k, P.ulo.col(k), P.uhi.col(k));
@@ -568,7 +576,9 @@ struct Solver::Impl {
         hi = P.uhi.col(k) - a.u.col(k);
         lo = lo.cwiseMin(0.0);
         hi = hi.cwiseMax(0.0);
-        if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, opt.bound_convex_gains, nc, el, V, er, ews)) return false;
+        if (!eliminate_block(Q, nu, false, &lo, &hi, uscale, delta, opt.max_feedback_gain, opt.bound_convex_gains, nc, el, V, er, ews,
+                             P.no_feedback.col(k).data()))
+          return false;
         P.ff.col(k) = el.A;
         er.radius_active = er.radius_active || el.nu > 0.0;
         P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) = el.K;
@@ -659,10 +669,15 @@ struct Solver::Impl {
     H.block(nu + nx, nu, nw, nx) += Z.block(nx + nu, 0, nw, nx);
   }
 
+  int trial_clips = 0;  // controls the last forward pass clipped (PhaseData::clipped)
+
   // Forward pass with the feedback law (eq. 3.6, 3.15, 3.33, 3.36). Returns
-  // false if a non-finite value appears (the trial is then rejected).
+  // false if a non-finite value appears (the trial is then rejected). Records
+  // the controls it clips to their bounds (PhaseData::clipped, trial_clips).
   bool forward_pass(const Trajectory& nom, Trajectory& trial) {
     VectorXd prev_dx, prev_dw, prev_dl;  // deviations of the previous phase
+    trial_clips = 0;
+    for (auto& P : ph) P.clipped.setZero();
     VectorExpansion g0;
     for (int i = 0; i < M; ++i) {
       auto& P = ph[static_cast<std::size_t>(i)];
@@ -689,7 +704,14 @@ struct Solver::Impl {
         rr.head(nx) = b.x.col(k) - a.x.col(k);
         uk = a.u.col(k) + P.ff.col(k);
         uk.noalias() += P.fb.middleCols(static_cast<Eigen::Index>(k) * nr, nr) * rr;
-        uk = uk.cwiseMax(P.ulo.col(k)).cwiseMin(P.uhi.col(k));
+        for (int j = 0; j < nu; ++j) {
+          const double v = std::clamp(uk[j], P.ulo(j, k), P.uhi(j, k));
+          if (v != uk[j]) {
+            P.clipped(j, k) = 1;
+            ++trial_clips;
+          }
+          uk[j] = v;
+        }
         xk = b.x.col(k);
         prob.orient_idle_controls(i, k, xk, b.w, P.vx.col(k), uk);
         b.u.col(k) = uk;
@@ -834,6 +856,26 @@ struct Solver::Impl {
             tc.cnorm > opt.max_constraint_growth * std::max(cur.cnorm, 100.0 * opt.feasibility_tolerance))
           accept = false;
       }
+      // A trial rejected at the minimum radius in which the feedback drove controls
+      // past their bounds (the feed-forward step stays in the box, so only feedback
+      // does): the clip is a first-order change the model did not predict, and no
+      // smaller radius is left to cure it; the feedback's size follows the state
+      // deviations, not the radius. (Measured on a CRTBP Lyapunov cold start: a
+      // throttle 2.6e-9 above 0 asked for -5.5e-8 at the radius 1e-10, rho -7, and
+      // the solve stalled.) Those controls get no feedback gains for the rest of the
+      // solve, and the sweep is repeated without counting a stalled iteration: the
+      // model is then exact to first order for the law applied (see eliminate_block).
+      // Each retry removes gains, so retries are finite. Only at the minimum radius:
+      // above it the radius is left to deal with clipping (dropping the gains there,
+      // flags cleared on acceptance, took Earth-Mars 361 iterations instead of 49).
+      bool clip_retry = false;
+      if (!accept && fok && trial_clips > 0 && delta <= opt.trust_region_min) {
+        for (auto& P : ph) {
+          const auto fresh = (P.clipped.array() > 0 && P.no_feedback.array() == 0).count();
+          if (fresh > 0) clip_retry = true;
+          P.no_feedback = P.no_feedback.cwiseMax(P.clipped);
+        }
+      }
       info.ratio = rho;
       info.accepted = accept;
       info.seconds = seconds_since(t0);
@@ -863,7 +905,7 @@ struct Solver::Impl {
           }
           check_cnorm = cur.cnorm;
         }
-      } else {
+      } else if (!clip_retry) {
         if (delta <= opt.trust_region_min && ++stall >= opt.max_stall_iterations)
           return finish(Termination::Stalled, "no acceptable step at the minimum trust-region radius");
         delta = std::max((1.0 - opt.trust_region_kappa) * delta, opt.trust_region_min);
@@ -898,7 +940,8 @@ struct Solver::Impl {
     for (const auto& P : ph) {
       b += sizeof(double) * static_cast<std::size_t>(P.stm.size() + P.stt.size() + P.ff.size() + P.fb.size() +
                                                      P.ulo.size() + P.uhi.size() + P.Lg.size() + P.LH.size() +
-                                                     P.vx.size());
+                                                     P.vx.size()) +
+           static_cast<std::size_t>(P.clipped.size() + P.no_feedback.size());
     }
     return b;
   }
@@ -909,7 +952,7 @@ Solver::~Solver() = default;
 Summary Solver::solve(Trajectory& traj, Observer* observer) { return impl_->solve(traj, observer); }
 std::size_t Solver::storage_bytes() const { return impl_->storage_bytes(); }
 std::size_t Solver::storage_bytes(const Problem& problem) {
-  // Mirrors the allocations of Impl's constructor (stm, stt, ff, fb, vx, ulo, uhi, Lg, LH).
+  // Mirrors the allocations of Impl's constructor (stm, stt, ff, fb, vx, ulo, uhi, Lg, LH, the flags).
   std::size_t b = 0;
   for (int i = 0; i < problem.num_phases(); ++i) {
     const PhaseDims d = problem.dims(i);
@@ -918,7 +961,7 @@ std::size_t Solver::storage_bytes(const Problem& problem) {
                       N = static_cast<std::size_t>(d.stages);
     std::size_t per = nx * nz + nz * nx * nz + nu + nu * nr + nx + 2 * nu;
     if (problem.has_stage_cost(i)) per += nz + nz * nz;
-    b += sizeof(double) * per * N;
+    b += sizeof(double) * per * N + 2 * nu * N;  // and the clipped / no_feedback flags
   }
   return b;
 }
