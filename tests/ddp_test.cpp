@@ -162,6 +162,63 @@ Trajectory toy_guess(const TwoPhaseToy& p) {
   return make_trajectory(p, u, w);
 }
 
+// x+ = x + b_k u_k from x_0 = 0 over two stages, b = (2, 1), u_0 in [0, 1], u_1 in
+// [0, 10]; J = -c u_0 + (x_2 - target)^2: linear dynamics and a quadratic cost, so the
+// model of a step is exact for the law the forward pass applies unless it clips a
+// control (the two bound-feedback tests below).
+struct TwoStageBoxToy final : public Problem {
+  double c = 1.0, target = 1.0;
+  TwoStageBoxToy(double c_, double target_) : c(c_), target(target_) {}
+  int num_phases() const override { return 1; }
+  PhaseDims dims(int) const override { return PhaseDims{1, 1, 0, 0, 2}; }
+  void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
+    out.resize(1, static_cast<int>(w.size()));
+  }
+  static double b(int k) { return k == 0 ? 2.0 : 1.0; }
+  void transition(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                  Eigen::Ref<VectorXd> xn) const override {
+    xn[0] = x[0] + b(k) * u[0];
+  }
+  void transition_derivatives(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
+                              TransitionOut& out) const override {
+    out.x_next[0] = x[0] + b(k) * u[0];
+    out.stm.setZero();
+    out.stm(0, 0) = 1.0;
+    out.stm(0, 1) = b(k);
+    out.stt.setZero();
+  }
+  bool has_stage_cost(int) const override { return true; }
+  void stage_cost(int, int k, const VectorXd&, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
+                  bool derivs) const override {
+    out.resize(2);
+    if (k != 0) return;
+    out.value = -c * u[0];
+    if (derivs) out.grad[1] = -c;
+  }
+  void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
+    out.resize(static_cast<int>(y.size()));
+    const double d = y[0] - target;
+    out.value = d * d;
+    if (derivs) {
+      out.grad[0] = 2.0 * d;
+      out.hess(0, 0) = 2.0;
+    }
+  }
+  void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool) const override {
+    out.resize(0, static_cast<int>(y.size()));
+  }
+  void control_bounds(int, int k, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override {
+    lo[0] = 0.0;
+    hi[0] = k == 0 ? 1.0 : 10.0;
+  }
+};
+
+// Every iteration's record, for tests that check rho step by step.
+struct IterationLog final : public Observer {
+  std::vector<IterationInfo> it;
+  void on_iteration(const IterationInfo& info) override { it.push_back(info); }
+};
+
 }  // namespace
 
 TEST_CASE("linear-quadratic problem converges in one DDP iteration (sec. 3.5.1)", "[ddp]") {
@@ -254,10 +311,6 @@ TEST_CASE("a first iterate that meets the constraints starts at the warm-start p
   // the target by about lambda* / Sigma: it leaves the constraints. With
   // warm_start_penalty = 1e4 Sigma starts there and the step keeps ||psi|| 1e4 times
   // closer. A first iterate that misses the constraints keeps the configured Sigma.
-  struct Record final : Observer {
-    std::vector<IterationInfo> rows;
-    void on_iteration(const IterationInfo& i) override { rows.push_back(i); }
-  };
   TwoPhaseToy p;
   p.two_phases = false;
   p.N0 = 8;
@@ -279,12 +332,12 @@ TEST_CASE("a first iterate that meets the constraints starts at the warm-start p
     Options w = o;
     w.warm_start_penalty = warm;
     w.max_iterations = 2;
-    Record rec;
+    IterationLog rec;
     Solver s(p, w);
     s.solve(t, &rec);
-    REQUIRE(rec.rows.size() == 2);
-    CHECK(rec.rows[0].accepted);
-    return std::make_pair(rec.rows[0].penalty, rec.rows[1].constraint_norm);
+    REQUIRE(rec.it.size() == 2);
+    CHECK(rec.it[0].accepted);
+    return std::make_pair(rec.it[0].penalty, rec.it[1].constraint_norm);
   };
   const auto [cold_sigma, cold_psi] = first_step(0.0, opt);
   const auto [warm_sigma, warm_psi] = first_step(1e4, opt);
@@ -367,61 +420,13 @@ TEST_CASE("a control leaving its bound gets no feedback, so the model predicts t
   // clips to 0: the actual change is -1 where the model says -2 (rho 0.5). u_1 sits at
   // its bound in the nominal, so it takes its feed-forward step alone.
   // The optimum: u_1 = 0 at its bound, u_0 = 5/8 (-1 + 4 (2 u_0 - 1) = 0), J = -9/16.
-  struct ClipToy final : public Problem {
-    int num_phases() const override { return 1; }
-    PhaseDims dims(int) const override { return PhaseDims{1, 1, 0, 0, 2}; }
-    void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
-      out.resize(1, static_cast<int>(w.size()));
-    }
-    static double b(int k) { return k == 0 ? 2.0 : 1.0; }
-    void transition(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                    Eigen::Ref<VectorXd> xn) const override {
-      xn[0] = x[0] + b(k) * u[0];
-    }
-    void transition_derivatives(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                                TransitionOut& out) const override {
-      out.x_next[0] = x[0] + b(k) * u[0];
-      out.stm.setZero();
-      out.stm(0, 0) = 1.0;
-      out.stm(0, 1) = b(k);
-      out.stt.setZero();
-    }
-    bool has_stage_cost(int) const override { return true; }
-    void stage_cost(int, int k, const VectorXd&, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
-                    bool derivs) const override {
-      out.resize(2);
-      if (k != 0) return;
-      out.value = -u[0];
-      if (derivs) out.grad[1] = -1.0;
-    }
-    void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
-      out.resize(static_cast<int>(y.size()));
-      const double d = y[0] - 1.0;
-      out.value = d * d;
-      if (derivs) {
-        out.grad[0] = 2.0 * d;
-        out.hess(0, 0) = 2.0;
-      }
-    }
-    void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool) const override {
-      out.resize(0, static_cast<int>(y.size()));
-    }
-    void control_bounds(int, int k, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override {
-      lo[0] = 0.0;
-      hi[0] = k == 0 ? 1.0 : 10.0;
-    }
-  };
-  struct Ratios final : public Observer {
-    std::vector<IterationInfo> it;
-    void on_iteration(const IterationInfo& info) override { it.push_back(info); }
-  };
-  ClipToy p;
+  TwoStageBoxToy p(1.0, 1.0);
   Options o;
   o.trust_region_initial = 10.0;  // no radius: the steps are the TRQPs' box-bounded minimizers
   o.optimality_tolerance = 1e-14;
   o.max_iterations = 50;
   Trajectory t = make_trajectory(p, {VectorXd::Zero(1)}, {VectorXd::Zero(0)});
-  Ratios obs;
+  IterationLog obs;
   Solver s(p, o);
   const Summary sum = s.solve(t, &obs);
   INFO(sum.brief_report());
@@ -447,56 +452,8 @@ TEST_CASE("at the minimum radius, feedback the forward pass clipped is dropped i
   // solve): the model over u_0 alone, -c s + 4 s^2, is exact for the unclipped law
   // (rho = 1) and the solve reaches the optimum u = ((eps + c / 4) / 2, 0), J = -c u_0 +
   // (c / 4)^2. Without the rule it stalls at the first iterate.
-  struct NearBoundToy final : public Problem {
-    double c = 1e-3, eps = 1e-3;
-    int num_phases() const override { return 1; }
-    PhaseDims dims(int) const override { return PhaseDims{1, 1, 0, 0, 2}; }
-    void initial_state(int, const VectorXd& w, VectorExpansion& out, bool) const override {
-      out.resize(1, static_cast<int>(w.size()));
-    }
-    static double b(int k) { return k == 0 ? 2.0 : 1.0; }
-    void transition(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                    Eigen::Ref<VectorXd> xn) const override {
-      xn[0] = x[0] + b(k) * u[0];
-    }
-    void transition_derivatives(int, int k, const VectorXd& x, const VectorXd& u, const VectorXd&,
-                                TransitionOut& out) const override {
-      out.x_next[0] = x[0] + b(k) * u[0];
-      out.stm.setZero();
-      out.stm(0, 0) = 1.0;
-      out.stm(0, 1) = b(k);
-      out.stt.setZero();
-    }
-    bool has_stage_cost(int) const override { return true; }
-    void stage_cost(int, int k, const VectorXd&, const VectorXd& u, const VectorXd&, ScalarExpansion& out,
-                    bool derivs) const override {
-      out.resize(2);
-      if (k != 0) return;
-      out.value = -c * u[0];
-      if (derivs) out.grad[1] = -c;
-    }
-    void phase_objective(int, const VectorXd& y, ScalarExpansion& out, bool derivs) const override {
-      out.resize(static_cast<int>(y.size()));
-      const double d = y[0] - eps;
-      out.value = d * d;
-      if (derivs) {
-        out.grad[0] = 2.0 * d;
-        out.hess(0, 0) = 2.0;
-      }
-    }
-    void phase_constraints(int, const VectorXd& y, VectorExpansion& out, bool) const override {
-      out.resize(0, static_cast<int>(y.size()));
-    }
-    void control_bounds(int, int k, Eigen::Ref<VectorXd> lo, Eigen::Ref<VectorXd> hi) const override {
-      lo[0] = 0.0;
-      hi[0] = k == 0 ? 1.0 : 10.0;
-    }
-  };
-  struct Ratios final : public Observer {
-    std::vector<IterationInfo> it;
-    void on_iteration(const IterationInfo& info) override { it.push_back(info); }
-  };
-  NearBoundToy p;
+  TwoStageBoxToy p(1e-3, 1e-3);
+  const double eps = p.target;
   Options o;
   o.trust_region_min = 1e-2;  // every radius is the minimum one, and eps < 2 Delta
   o.trust_region_initial = 1e-2;
@@ -504,22 +461,22 @@ TEST_CASE("at the minimum radius, feedback the forward pass clipped is dropped i
   o.optimality_tolerance = 1e-16;
   o.max_iterations = 100;
   Trajectory t = make_trajectory(p, {VectorXd::Zero(1)}, {VectorXd::Zero(0)});
-  t[0].u(0, 1) = p.eps;
-  Ratios obs;
+  t[0].u(0, 1) = eps;
+  IterationLog obs;
   Solver s(p, o);
   const Summary sum = s.solve(t, &obs);
   INFO(sum.brief_report());
   REQUIRE(obs.it.size() >= 2);
   // The first trial clips u_1 and is rejected: dJ = -c Delta + (2 Delta - eps)^2.
   CHECK_FALSE(obs.it[0].accepted);
-  CHECK(obs.it[0].ratio == Approx((-p.c * 1e-2 + std::pow(2e-2 - p.eps, 2)) / (-p.c * 1e-2)).epsilon(1e-9));
+  CHECK(obs.it[0].ratio == Approx((-p.c * 1e-2 + std::pow(2e-2 - eps, 2)) / (-p.c * 1e-2)).epsilon(1e-9));
   // The second, without u_1's feedback, is exact: s = c / 8 inside the radius.
   CHECK(obs.it[1].accepted);
   CHECK(obs.it[1].ratio == Approx(1.0).margin(1e-9));
   REQUIRE(sum.converged());
-  CHECK(t[0].u(0, 0) == Approx((p.eps + p.c / 4) / 2).epsilon(1e-9));
+  CHECK(t[0].u(0, 0) == Approx((eps + p.c / 4) / 2).epsilon(1e-9));
   CHECK(t[0].u(0, 1) == Approx(0.0).margin(1e-12));
-  CHECK(sum.cost == Approx(-p.c * (p.eps + p.c / 4) / 2 + std::pow(p.c / 4, 2)).epsilon(1e-9));
+  CHECK(sum.cost == Approx(-p.c * (eps + p.c / 4) / 2 + std::pow(p.c / 4, 2)).epsilon(1e-9));
 }
 
 TEST_CASE("a path penalty of eq. 6.2 that binds on many stages converges to its optimum", "[ddp]") {
