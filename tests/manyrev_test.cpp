@@ -216,6 +216,10 @@ TEST_CASE("Many-revolution configs: bad input names the key and the value", "[ma
       {"radius_km = 42164.169972", "radius = 42164.169972", "target.radius"},
       {"j2 = true", "j2 = 1", "perturbations.j2"},
       {"penalty = 10.0", "penalty = [1.0, 2.0]", "solver.penalty"},
+      {"stages_per_revolution = 24", "stages_per_revolution = 24\nmax_steps_per_stage = 0",
+       "transfer.max_steps_per_stage = 0"},
+      {"stages_per_revolution = 24", "stages_per_revolution = 24\nsteps_per_stage = 4\nmax_steps_per_stage = 2",
+       "transfer.max_steps_per_stage = 2: must be at least transfer.steps_per_stage (4)"},
   };
   for (const auto& c : cases) {
     INFO(c.to);
@@ -390,6 +394,48 @@ TEST_CASE("spiral solve and verify on many-revolution configs: bad input exits 2
     CHECK(r.code == 1);
     CHECK_THAT(r.out, Catch::Contains("centre.json: the re-integration in anomaly failed in stage 0"));
     CHECK_THAT(r.out, Catch::Contains("NOT FEASIBLE"));
+  }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("spiral solve re-solves a many-revolution solution that does not re-integrate with twice the RK8 steps",
+          "[manyrev][cli]") {
+  // The short MEE transfer in mean anomaly from an eccentric orbit (f = 0.3) on 4 stages
+  // per revolution: one RK8 step per 90 degrees of mean anomaly converges (23 iterations)
+  // but re-integrates at ||psi|| 1.2e-5 (measured), far above spiral verify's 1e-7; with
+  // two steps per stage it re-integrates at 1.5e-8 after 3 more iterations.
+  const fs::path dir = fs::temp_directory_path() / ("spiral_manyrev_refine_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::string cfg = read_text(data("manyrev_short_mee.toml"));
+  cfg = replace(cfg, "stages_per_revolution = 24", "stages_per_revolution = 4");
+  cfg = replace(cfg, "anomaly = \"eccentric\"", "anomaly = \"mean\"");
+  cfg = replace(cfg, "f = 0.05", "f = 0.3");
+  SECTION("by default: solved again with two steps per stage, and verified") {
+    std::ofstream(dir / "coarse.toml") << cfg;
+    const auto r = spiral_test::run_spiral("solve coarse.toml -o coarse.json --quiet", dir);
+    INFO(r.out << r.err);
+    REQUIRE(r.code == 0);
+    CHECK_THAT(r.out, Catch::Contains("with 1 RK8 steps per stage: solving again from this solution with 2"));
+    CHECK_THAT(r.out, Catch::Contains("feasible"));
+    CHECK(r.err.find("does not re-integrate") == std::string::npos);
+    const auto j = nlohmann::json::parse(read_text((dir / "coarse.json").string()));
+    CHECK(j["problem"]["steps_per_stage"].get<int>() == 2);
+    const auto v = spiral_test::run_spiral("verify coarse.json", dir);
+    INFO(v.out);
+    CHECK(v.code == 0);
+  }
+  SECTION("max_steps_per_stage = steps_per_stage: the solution as solved, and a warning") {
+    std::ofstream(dir / "coarse.toml") << replace(cfg, "stages_per_revolution = 4",
+                                                  "stages_per_revolution = 4\nmax_steps_per_stage = 1");
+    const auto r = spiral_test::run_spiral("solve coarse.toml -o coarse.json --quiet", dir);
+    INFO(r.out << r.err);
+    CHECK(r.code == 0);
+    CHECK(r.out.find("solving again") == std::string::npos);
+    CHECK_THAT(r.err, Catch::Contains("does not re-integrate"));
+    CHECK_THAT(r.err, Catch::Contains("transfer.max_steps_per_stage (now 1)"));
+    const auto j = nlohmann::json::parse(read_text((dir / "coarse.json").string()));
+    CHECK(j["problem"]["steps_per_stage"].get<int>() == 1);
+    CHECK(spiral_test::run_spiral("verify coarse.json", dir).code == 1);
   }
   fs::remove_all(dir);
 }

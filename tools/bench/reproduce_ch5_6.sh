@@ -6,7 +6,8 @@
 #    updates (Table 5.3: 720.93, 720.07, 719.30, 719.12 kg; t_f 44.84 d).
 # 3. Case E, 90 revolutions, r_apo,max = 60,000 km (sec. 6.1): 163 iterations, 11 min on
 #    24 cores; the sweep over revolutions is tools/bench/case_e_sweep.sh.
-# Each solve is followed by spiral verify. Run it on an otherwise idle machine: it prints
+# A solution that does not re-integrate is solved again by spiral solve with twice the RK8
+# steps per stage (transfer.max_steps_per_stage). Each solve is followed by spiral verify. Run it on an otherwise idle machine: it prints
 # wall times. About 12 minutes on 2 cores.
 set -u
 here="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -38,7 +39,9 @@ for r, (tm, tt) in zip(rows, thesis):
     if tt is not None:
         print("%-38s %11.2f d %12.2f d" % ("  t_f", float(r[5]), tt))
 j = sol("leo_geo_eclipse")
-print("%-38s %9.2f kg %14s %7d %9.1f  %s" % ("  final (all updates)", j["final_mass_kg"], "", j["summary"]["iterations"],
+# spiral solve re-solves with more RK8 steps per stage until the solution re-integrates.
+final = "  final (all updates, %d RK8 steps/stage)" % j["problem"]["steps_per_stage"]
+print("%-38s %9.2f kg %14s %7d %9.1f  %s" % (final, j["final_mass_kg"], "", j["summary"]["iterations"],
       wall("leo_geo_eclipse"), verdict("leo_geo_eclipse")))
 j = sol("case_e_090")
 print("%-38s %9.2f kg %14s %7d %9.1f  %s" % ("Case E 90 rev, r_apo <= 60,000 km: prop.", j["propellant_kg"], "(figure only)",

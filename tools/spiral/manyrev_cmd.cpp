@@ -21,6 +21,13 @@ namespace dd = spiral::ddp;
 
 namespace spiral::tool {
 
+namespace {
+// `spiral verify`'s judgement of a many-revolution solution: the anomaly domain at the
+// kind's rtol 1e-11 / 100, ||psi|| within the default --max-psi.
+constexpr double kReintegrationRtol = 1e-13;
+constexpr double kReintegrationMaxPsi = 1e-7;
+}  // namespace
+
 int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::ManyRevConfig cfg = sp::parse_manyrev_config(doc);
   if (args.stages) {
@@ -115,7 +122,63 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     sum.iterations = iterations;
     sum.total_seconds = seconds;
   }
-  const auto j = sp::manyrev_solution_to_json(*final_problem, *final_traj, sum, cfg.text);
+  // Re-integration, as `spiral verify` judges it (adaptive RK8(7) of the transformed
+  // equations at rtol 1e-13, ||psi|| <= 1e-7). A converged solution that misses was
+  // optimized against the fixed-step error of too few RK8 steps per stage (measured: the
+  // mesh-updated eclipsed LEO-GEO transfer, one step per stage, ||psi|| 4.7e-6). It is
+  // solved again on the same mesh (with its forced coasts) from itself with twice the
+  // steps, up to transfer.max_steps_per_stage, as the rendezvous and CRTBP kinds do; a
+  // re-solve that does not converge leaves the solution before it.
+  nlohmann::json j = sp::manyrev_solution_to_json(*final_problem, *final_traj, sum, cfg.text);
+  std::unique_ptr<sp::ManyRevProblem> finer;  // the problem of the latest re-solve
+  dd::Trajectory finer_traj;
+  std::optional<sp::ManyRevVerifyReport> vr;
+  std::string vr_error;
+  if (sum.converged()) {
+    for (;;) {
+      vr.reset();
+      try {
+        vr = sp::verify_manyrev_solution(j, args.output_path, kReintegrationRtol, sp::VerifyDomain::anomaly);
+      } catch (const sp::ReintegrationFailure& e) {
+        vr_error = e.what();
+      }
+      const int steps = final_problem->spec().steps_per_stage;
+      if (vr && vr->psi_norm <= kReintegrationMaxPsi) {
+        fmt::print("re-integration: ||psi|| {:.3e} with an adaptive RK8(7) (rtol {:.0e}): feasible\n", vr->psi_norm,
+                   kReintegrationRtol);
+        break;
+      }
+      if (2 * steps > cfg.max_steps_per_stage) break;
+      fmt::print("re-integration: ||psi|| {} above {:.0e} with {} RK8 steps per stage: solving again from this "
+                 "solution with {} (transfer.max_steps_per_stage = {})\n",
+                 vr ? fmt::format("{:.3e}", vr->psi_norm) : vr_error, kReintegrationMaxPsi, steps, 2 * steps,
+                 cfg.max_steps_per_stage);
+      std::fflush(stdout);
+      sp::ManyRevSpec spec2 = final_problem->spec();
+      spec2.steps_per_stage = 2 * steps;
+      spec2.path.continuation.clear();  // from a solution: the weights as given
+      auto p2 = std::make_unique<sp::ManyRevProblem>(spec2);
+      dd::Trajectory t2{*final_traj};
+      dd::Summary s2 = sp::solve_manyrev(*p2, {}, dd::resumed_options(cfg.solver, sum), t2,
+                                         args.quiet ? nullptr : &printer, args.quiet ? nullptr : &std::cout);
+      s2.iterations += sum.iterations;
+      s2.total_seconds += sum.total_seconds;
+      if (!s2.converged()) {
+        fmt::print("re-integration: the solve with {} steps per stage did not converge ({}); keeping the solution with "
+                   "{}\n", 2 * steps, dd::to_string(s2.termination), steps);
+        sum.iterations = s2.iterations;
+        sum.total_seconds = s2.total_seconds;
+        j["summary"] = sp::summary_to_json(sum);
+        break;
+      }
+      finer_traj = std::move(t2);
+      finer = std::move(p2);
+      final_problem = finer.get();
+      final_traj = &finer_traj[0];
+      sum = s2;
+      j = sp::manyrev_solution_to_json(*final_problem, *final_traj, sum, cfg.text);
+    }
+  }
   sp::write_json_file(args.output_path, j);
   fmt::print("final mass {:.4f} kg (propellant {:.4f} kg), time of flight {:.4f} days, ||psi|| {:.3e}, {} iterations, "
              "{:.1f} s -> {}\n",
@@ -125,6 +188,12 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return 1;
   }
+  if (!(vr && vr->psi_norm <= kReintegrationMaxPsi))
+    fmt::print(stderr,
+               "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) ends at {} (limit {:.0e}); "
+               "raise transfer.max_steps_per_stage (now {}) or the stages per revolution, then solve again\n",
+               vr ? fmt::format("||psi|| {:.3e}", vr->psi_norm) : vr_error, kReintegrationMaxPsi,
+               cfg.max_steps_per_stage);
   return 0;
 }
 

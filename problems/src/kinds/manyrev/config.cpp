@@ -24,13 +24,17 @@ void read_problem_table(const ConfigReader& p, ManyRevSpec& s) {
   p.reject_unknown();
 }
 
-void read_transfer_table(const ConfigReader& t, ManyRevSpec& s) {
+void read_transfer_table(const ConfigReader& t, ManyRevSpec& s, int& max_steps_per_stage) {
   const std::string st = t.one_of("state", {"mee", "cartesian"});
   s.state = st == "mee" ? StateRep::mee : StateRep::cartesian;
   s.anomaly = anomaly_from(t.one_of("anomaly", {"true", "eccentric", "mean"}));
   s.revolutions = t.number("revolutions", Bounds::positive());
   s.stages_per_revolution = t.integer("stages_per_revolution", Bounds::at_least(1));
   s.steps_per_stage = t.integer_or("steps_per_stage", 1, Bounds::closed(1, kMaxStepsPerStage));
+  max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(max_steps_per_stage, s.steps_per_stage),
+                                     Bounds::closed(1, kMaxStepsPerStage));
+  if (max_steps_per_stage < s.steps_per_stage)
+    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
   const double n = s.revolutions * s.stages_per_revolution;
   if (std::abs(n - std::round(n)) > 1e-9 * n)
     t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));
@@ -238,7 +242,7 @@ ManyRevConfig parse_manyrev_config(const ConfigDocument& doc) {
   s.mass_kg = sc.mass_kg;
   s.thrust_n = sc.thrust_n;
   s.isp_s = sc.isp_s;
-  read_transfer_table(root.table("transfer"), s);
+  read_transfer_table(root.table("transfer"), s, c.max_steps_per_stage);
   if (root.contains("earth") && root.contains("central_body"))
     root.table("central_body").fail("name", "give [central_body] or [earth], not both");
   if (auto e = root.optional_table("earth")) read_earth_table(*e, s);

@@ -252,6 +252,10 @@ struct ManyRevConfig {
   // [continuation] energy_to_fuel: epsilons of successive solves, ending at
   // 0; empty: one fuel-optimal solve.
   std::vector<double> energy_to_fuel;
+  // [transfer] max_steps_per_stage: a converged solve that does not re-integrate (as
+  // `spiral verify` judges it) is solved again from itself with twice the RK8 steps per
+  // stage, up to this; steps_per_stage: never. As the rendezvous and CRTBP kinds.
+  int max_steps_per_stage = 8;
   // [search]: `spiral search` hops in the number of revolutions (search_config.hpp).
   std::optional<ManyRevSearchOptions> search;
 };
