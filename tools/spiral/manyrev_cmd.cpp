@@ -21,12 +21,20 @@ namespace dd = spiral::ddp;
 
 namespace spiral::tool {
 
-namespace {
-// `spiral verify`'s judgement of a many-revolution solution: the anomaly domain at the
-// kind's rtol 1e-11 / 100, ||psi|| within the default --max-psi.
-constexpr double kReintegrationRtol = 1e-13;
-constexpr double kReintegrationMaxPsi = 1e-7;
-}  // namespace
+std::string ManyRevReintegration::describe() const {
+  return error.empty() ? fmt::format("||psi|| {:.3e}", psi_norm) : error;
+}
+
+ManyRevReintegration reintegrate_manyrev(const nlohmann::json& solution, const std::string& what) {
+  ManyRevReintegration r;
+  try {
+    r.psi_norm =
+        sp::verify_manyrev_solution(solution, what, kManyRevReintegrationRtol, sp::VerifyDomain::anomaly).psi_norm;
+  } catch (const std::exception& e) {
+    r.error = e.what();
+  }
+  return r;
+}
 
 int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   sp::ManyRevConfig cfg = sp::parse_manyrev_config(doc);
@@ -132,27 +140,20 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
   nlohmann::json j = sp::manyrev_solution_to_json(*final_problem, *final_traj, sum, cfg.text);
   std::unique_ptr<sp::ManyRevProblem> finer;  // the problem of the latest re-solve
   dd::Trajectory finer_traj;
-  std::optional<sp::ManyRevVerifyReport> vr;
-  std::string vr_error;
+  std::optional<ManyRevReintegration> re;  // of the solution written, once converged
   if (sum.converged()) {
     for (;;) {
-      vr.reset();
-      try {
-        vr = sp::verify_manyrev_solution(j, args.output_path, kReintegrationRtol, sp::VerifyDomain::anomaly);
-      } catch (const sp::ReintegrationFailure& e) {
-        vr_error = e.what();
-      }
+      re = reintegrate_manyrev(j, args.output_path);
       const int steps = final_problem->spec().steps_per_stage;
-      if (vr && vr->psi_norm <= kReintegrationMaxPsi) {
-        fmt::print("re-integration: ||psi|| {:.3e} with an adaptive RK8(7) (rtol {:.0e}): feasible\n", vr->psi_norm,
-                   kReintegrationRtol);
+      if (re->feasible()) {
+        fmt::print("re-integration: ||psi|| {:.3e} with an adaptive RK8(7) (rtol {:.0e}): feasible\n", re->psi_norm,
+                   kManyRevReintegrationRtol);
         break;
       }
       if (2 * steps > cfg.max_steps_per_stage) break;
-      fmt::print("re-integration: ||psi|| {} above {:.0e} with {} RK8 steps per stage: solving again from this "
+      fmt::print("re-integration: {} above {:.0e} with {} RK8 steps per stage: solving again from this "
                  "solution with {} (transfer.max_steps_per_stage = {})\n",
-                 vr ? fmt::format("{:.3e}", vr->psi_norm) : vr_error, kReintegrationMaxPsi, steps, 2 * steps,
-                 cfg.max_steps_per_stage);
+                 re->describe(), kManyRevReintegrationMaxPsi, steps, 2 * steps, cfg.max_steps_per_stage);
       std::fflush(stdout);
       sp::ManyRevSpec spec2 = final_problem->spec();
       spec2.steps_per_stage = 2 * steps;
@@ -188,12 +189,11 @@ int run_solve_manyrev(const sp::ConfigDocument& doc, const SolveArgs& args) {
     fmt::print(stderr, "spiral: the solve did not converge ({}): {}\n", dd::to_string(sum.termination), sum.message);
     return 1;
   }
-  if (!(vr && vr->psi_norm <= kReintegrationMaxPsi))
+  if (!re->feasible())
     fmt::print(stderr,
                "spiral: warning: the solution does not re-integrate: an adaptive RK8(7) ends at {} (limit {:.0e}); "
                "raise transfer.max_steps_per_stage (now {}) or the stages per revolution, then solve again\n",
-               vr ? fmt::format("||psi|| {:.3e}", vr->psi_norm) : vr_error, kReintegrationMaxPsi,
-               cfg.max_steps_per_stage);
+               re->describe(), kManyRevReintegrationMaxPsi, cfg.max_steps_per_stage);
   return 0;
 }
 

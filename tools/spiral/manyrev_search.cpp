@@ -23,6 +23,7 @@
 //   search only.
 #include "hop_log.hpp"
 #include "kinds.hpp"
+#include "manyrev_cmd.hpp"
 #include "search.hpp"
 #include "search_run.hpp"
 #include "signals.hpp"
@@ -59,9 +60,6 @@ namespace se = spiral::search;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-constexpr double kVerifyRtol = 1e-13;  // `spiral verify`'s tighter pass (rtol 1e-11 / 100)
-constexpr double kVerifyMaxPsi = 1e-7;
-
 // What a hop carries: the solution (for the next warm start and the archive).
 struct RevPayload {
   double revolutions = 0.0;
@@ -76,15 +74,10 @@ const RevPayload* payload_of(const std::shared_ptr<const void>& p) { return stat
 // verified_psi and feasible. Returns "" or what made the re-integration fail (then not
 // feasible: not verified).
 std::string verify_payload(RevPayload& out, const std::string& what) {
-  try {
-    const auto v = sp::verify_manyrev_solution(out.solution, what, kVerifyRtol, sp::VerifyDomain::anomaly);
-    out.verified_psi = v.psi_norm;
-    out.feasible = v.psi_norm <= kVerifyMaxPsi;
-    return {};
-  } catch (const std::exception& e) {
-    out.feasible = false;
-    return e.what();
-  }
+  const ManyRevReintegration r = reintegrate_manyrev(out.solution, what);
+  if (r.error.empty()) out.verified_psi = r.psi_norm;
+  out.feasible = r.feasible();
+  return r.error;
 }
 
 struct RevGrid {

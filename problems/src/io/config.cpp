@@ -554,6 +554,14 @@ toml::table parse_toml(std::string_view text, const std::string& source_name) {
   }
 }
 
+int read_max_steps_per_stage(const ConfigReader& t, int fallback, int steps_per_stage) {
+  const int m = t.integer_or("max_steps_per_stage", std::max(fallback, steps_per_stage),
+                             Bounds::closed(1, kMaxStepsPerStage));
+  if (m < steps_per_stage)
+    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(steps_per_stage) + ")");
+  return m;
+}
+
 ddp::Options read_solver_options(const ConfigReader& s, const ddp::Options& defaults) {
   ddp::Options o = defaults;
   o.max_iterations = s.integer_or("max_iterations", o.max_iterations);

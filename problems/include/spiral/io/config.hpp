@@ -208,6 +208,12 @@ ddp::Options read_solver_options(const ConfigReader& solver, const ddp::Options&
 // the thesis' cases use 1-2, and 1000 already makes a 40-stage solve take minutes).
 inline constexpr int kMaxStepsPerStage = 1000;
 
+// [transfer] max_steps_per_stage of a schema whose steps_per_stage is `steps_per_stage`:
+// at most kMaxStepsPerStage, at least steps_per_stage (a ConfigError naming the key
+// otherwise); absent, max(fallback, steps_per_stage). A converged solve that does not
+// re-integrate is solved again with twice the RK8 steps per stage, up to it.
+int read_max_steps_per_stage(const ConfigReader& transfer, int fallback, int steps_per_stage);
+
 struct SpacecraftConfig {
   double mass_kg = 0.0;   // initial mass
   double thrust_n = 0.0;  // maximum thrust

@@ -373,10 +373,7 @@ void read_transfer(const ConfigReader& root, const ConfigReader& t, CrtbpConfig&
   s.mass_leak = c.mass_leaks.front();
   s.thrust_norm_weight = t.number_or("thrust_norm_weight", s.thrust_norm_weight, Bounds::positive());
   s.steps_per_stage = t.integer_or("steps_per_stage", s.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
-  c.max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(c.max_steps_per_stage, s.steps_per_stage),
-                                       Bounds::closed(1, kMaxStepsPerStage));
-  if (c.max_steps_per_stage < s.steps_per_stage)
-    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
+  c.max_steps_per_stage = read_max_steps_per_stage(t, c.max_steps_per_stage, s.steps_per_stage);
   if (phases == 1) read_free_tof(t, s.tof_days, s.free_tof, s.tof_min_days, s.tof_max_days);
   s.minimum_time = t.one_of_or("objective", "mass", {"mass", "time"}) == "time";
   if (s.minimum_time && phases > 1) t.fail("objective", "\"time\" is for a single-phase transfer");

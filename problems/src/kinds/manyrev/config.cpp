@@ -31,10 +31,7 @@ void read_transfer_table(const ConfigReader& t, ManyRevSpec& s, int& max_steps_p
   s.revolutions = t.number("revolutions", Bounds::positive());
   s.stages_per_revolution = t.integer("stages_per_revolution", Bounds::at_least(1));
   s.steps_per_stage = t.integer_or("steps_per_stage", 1, Bounds::closed(1, kMaxStepsPerStage));
-  max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(max_steps_per_stage, s.steps_per_stage),
-                                     Bounds::closed(1, kMaxStepsPerStage));
-  if (max_steps_per_stage < s.steps_per_stage)
-    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(s.steps_per_stage) + ")");
+  max_steps_per_stage = read_max_steps_per_stage(t, max_steps_per_stage, s.steps_per_stage);
   const double n = s.revolutions * s.stages_per_revolution;
   if (std::abs(n - std::round(n)) > 1e-9 * n)
     t.fail("revolutions", fmt::format("revolutions x stages_per_revolution = {} must be a whole number of stages", n));

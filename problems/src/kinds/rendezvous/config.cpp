@@ -40,10 +40,7 @@ void read_transfer(const ConfigReader& t, TransferConfig& tr) {
   tr.tof_days = t.number("tof_days", Bounds::positive());
   tr.stages = t.integer("stages", Bounds::at_least(1));
   tr.steps_per_stage = t.integer_or("steps_per_stage", tr.steps_per_stage, Bounds::closed(1, kMaxStepsPerStage));
-  tr.max_steps_per_stage = t.integer_or("max_steps_per_stage", std::max(tr.max_steps_per_stage, tr.steps_per_stage),
-                                        Bounds::closed(1, kMaxStepsPerStage));
-  if (tr.max_steps_per_stage < tr.steps_per_stage)
-    t.fail("max_steps_per_stage", "must be at least transfer.steps_per_stage (" + std::to_string(tr.steps_per_stage) + ")");
+  tr.max_steps_per_stage = read_max_steps_per_stage(t, tr.max_steps_per_stage, tr.steps_per_stage);
   tr.mu_sun_km3s2 = t.number_or("mu_sun_km3s2", tr.mu_sun_km3s2, Bounds::positive());
   tr.objective = t.one_of_or("objective", tr.objective, {"mass", "time"});
   if (tr.objective == "time") {
